@@ -1,0 +1,1 @@
+"""The ``snn-deploy`` command line (one module per subcommand under ``commands/``)."""

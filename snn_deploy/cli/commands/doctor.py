@@ -1,0 +1,53 @@
+"""``snn-deploy doctor``: is this environment able to compile, emulate and simulate?"""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.option(
+    "--steps", default=16, show_default=True, help="Time steps of the Lava smoke network."
+)
+def command(steps: int) -> None:
+    """Print library versions and CUDA visibility, then run a 2-layer conv+LIF network on Lava's
+    CPU backend (Loihi2SimCfg, fixed_pt). Exit 0 only if all of that worked."""
+    import platform
+    from importlib import metadata
+
+    from snn_deploy.errors import UserError
+
+    click.echo(f"python       {platform.python_version()} ({platform.python_implementation()})")
+    failed = []
+    for dist in ("lava-nc", "lava-dl", "torch", "numpy", "onnxruntime", "h5py", "onnx", "nir"):
+        try:
+            click.echo(f"{dist:<12} {metadata.version(dist)}")
+        except metadata.PackageNotFoundError:
+            click.echo(f"{dist:<12} MISSING")
+            failed.append(dist)
+    try:
+        import torch
+
+        cuda = torch.cuda.is_available()
+        name = torch.cuda.get_device_name(0) if cuda else "-"
+        click.echo(f"cuda         {'yes' if cuda else 'no'} {name if cuda else ''}".rstrip())
+    except Exception as exc:  # a broken torch is a finding, not a crash
+        click.echo(f"cuda         error: {exc}")
+        failed.append("torch")
+
+    from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke
+
+    try:
+        result = run_conv_lif_smoke(num_steps=steps)
+    except Exception as exc:
+        raise UserError(f"Lava CPU backend (Loihi2SimCfg fixed_pt) failed: {exc}") from exc
+    click.echo(
+        f"lava cpu     2-layer conv+LIF, {result.num_steps} steps, fixed_pt: "
+        f"{result.spikes_per_layer[0]} + {result.spikes_per_layer[1]} spikes "
+        f"in {result.seconds:.2f} s"
+    )
+    if sum(result.spikes_per_layer) == 0:
+        failed.append("lava-smoke (no spikes)")
+    if failed:
+        raise UserError("doctor found problems: " + ", ".join(failed))
+    click.echo("ok")

@@ -1,0 +1,1 @@
+"""Running deployments: Lava processes, the streaming split runtime."""
