@@ -50,7 +50,9 @@ fi
 
 echo "[setup] installing pinned dependencies (first time: a few minutes, ~6 GB)"
 .venv/bin/python -m pip install -q --disable-pip-version-check --upgrade "pip<25"
-.venv/bin/python -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[dev]"
+# (pip warns about this image's absent local index folders; those lines are noise)
+.venv/bin/python -m pip install -q --disable-pip-version-check -c constraints.txt -e ".[dev]" \
+  2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
 # unittest2 (a lava-dl dependency) drags in the argparse backport, which shadows the standard
 # library and breaks pytest: remove it.
 .venv/bin/python -m pip uninstall -y -q argparse >/dev/null 2>&1 || true
