@@ -19,6 +19,14 @@ from snn_deploy.errors import UserError
 
 TARGETS_DIR = Path(__file__).resolve().parent.parent / "targets"
 
+_HOST_REQUIRED = (
+    "compute.time_basis",
+    "compute.peak_flops",
+    "compute.efficiency",
+    "compute.kernel_overhead_us",
+    "power.dynamic_w",
+)
+
 # Figures every target of a kind must carry, as "section.field".
 REQUIRED: dict[str, tuple[str, ...]] = {
     "neuromorphic": (
@@ -31,6 +39,9 @@ REQUIRED: dict[str, tuple[str, ...]] = {
         "core.neuron_state_bytes",
         "core.max_fan_in_axons",
         "core.max_fan_out_axons",
+        "core.axon_in_bytes",
+        "core.axon_out_bytes",
+        "core.conv_weight_sharing",
         "bits.weight",
         "bits.weight_exp_min",
         "bits.weight_exp_max",
@@ -50,6 +61,9 @@ REQUIRED: dict[str, tuple[str, ...]] = {
         "cost.energy_tile_hop_pj",
         "cost.time_tile_hop_ns",
     ),
+    # Hosts (GPU / CPU): dense compute priced from MACs, or timed on this machine.
+    "gpu": _HOST_REQUIRED,
+    "cpu": _HOST_REQUIRED,
 }
 
 
@@ -113,6 +127,33 @@ class NeuroCost:
 
 
 @dataclass(frozen=True)
+class HostCost:
+    """Dense compute on a GPU or CPU host.
+
+    One layer update takes ``max(2 * MACs / (peak_flops * efficiency), kernel_overhead_us)``
+    (compute-bound, or bound by the launch / synchronisation floor of one kernel); energy is
+    ``dynamic_w`` (workload minus idle power) times that time. ``time_basis`` is ``modelled``
+    (time from the figures) or ``measured`` (time measured on the machine running the tool).
+    """
+
+    time_basis: str
+    peak_flops: float
+    efficiency: float
+    kernel_overhead_us: float
+    dynamic_w: float
+
+    def __post_init__(self) -> None:
+        if self.time_basis not in ("modelled", "measured"):
+            raise ValueError(
+                f"compute.time_basis must be modelled or measured, not {self.time_basis!r}"
+            )
+        if self.peak_flops <= 0 or not 0 < self.efficiency <= 1:
+            raise ValueError("compute.peak_flops must be > 0 and compute.efficiency in (0, 1]")
+        if self.kernel_overhead_us < 0 or self.dynamic_w < 0:
+            raise ValueError("compute.kernel_overhead_us and power.dynamic_w must be >= 0")
+
+
+@dataclass(frozen=True)
 class Target:
     name: str
     kind: str
@@ -146,6 +187,20 @@ class Target:
         return NeuroCost(
             **{k: float(self.value(f"cost.{k}")) for k in NeuroCost.__dataclass_fields__}
         )
+
+    @property
+    def host_cost(self) -> HostCost:
+        """Typed view of a ``gpu`` / ``cpu`` target."""
+        try:
+            return HostCost(
+                time_basis=str(self.value("compute.time_basis")),
+                peak_flops=float(self.value("compute.peak_flops")),
+                efficiency=float(self.value("compute.efficiency")),
+                kernel_overhead_us=float(self.value("compute.kernel_overhead_us")),
+                dynamic_w=float(self.value("power.dynamic_w")),
+            )
+        except ValueError as exc:
+            raise UserError(f"target {self.path}: {exc}") from None
 
     @property
     def mesh(self) -> tuple[int, int]:

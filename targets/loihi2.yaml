@@ -29,6 +29,9 @@ core:
   neuron_state_bytes: {value: 6, estimate: true, source: lava_fixed_pt, note: "u and v at 24 bits each"}
   max_fan_in_axons: {value: 4096, estimate: true, source: loihi2_brief, note: "input axon routing table entries per core; not published as a single figure, taken as half the neuron count"}
   max_fan_out_axons: {value: 4096, estimate: true, source: loihi2_brief, note: "output axon entries per core; as for fan-in"}
+  axon_in_bytes: {value: 4, estimate: true, source: loihi2_brief, note: "one 32-bit input-axon routing entry per input neuron a core listens to; not published, an estimate"}
+  axon_out_bytes: {value: 4, estimate: true, source: loihi2_brief, note: "one 32-bit output-axon entry per neuron (at least one destination core); not published, an estimate"}
+  conv_weight_sharing: {value: true, source: loihi2_brief, note: "Loihi 2 compresses convolutional connectivity: a core stores its kernel slice once, not once per neuron"}
 
 bits:
   weight: {value: 8, source: loihi2_brief, note: "up to 8-bit weights with a per-layer exponent"}

@@ -1,0 +1,431 @@
+"""The people-detection experiment of paper 001 (its Table 2) on KITTI-format data.
+
+Stages per frame (each timed): ground removal -> segmentation -> features (75-d) -> classifier.
+The shared stages run once per frame and are cached (``FrameSegments``); the five seeded runs
+only re-split frames and re-train. The split is by *frame* (80 % train, 20 % test, a new seeded
+permutation per run): segments of one frame are strongly correlated (the same person seen by
+neighbouring lines, the same table), so a segment-level split would leak them across the split.
+
+``ms_per_frame`` of a model is its inference latency for one test frame: ground removal +
+segmentation + features (PointNet: point resampling instead) + classification of that frame's
+segments, averaged over the test frames of all runs. ``train_s`` is the fit time of one run.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from snn_deploy.baselines.classifiers import ForestConfig, MlpConfig, make_forest, make_mlp
+from snn_deploy.baselines.features import FeatureConfig, frame_features
+from snn_deploy.baselines.ground import GroundConfig, remove_ground
+from snn_deploy.baselines.labels import instance_of_points, segment_instances
+from snn_deploy.baselines.metrics import Counts, instance_counts, segment_counts
+from snn_deploy.baselines.pointnet import PointNetConfig, canonical_points
+from snn_deploy.baselines.segmentation import SegmentationConfig, segment
+from snn_deploy.errors import UserError
+
+MODELS = ("rfc", "mlp", "pointnet")
+STAGES = ("ground_removal", "segmentation", "features", "pointnet_input")
+_MODEL_TITLES = {"rfc": "RFC", "mlp": "MLP", "pointnet": "PointNet"}
+
+
+@dataclass(frozen=True)
+class PeopleRfcConfig:
+    """Every parameter of the experiment; the stage configs carry the paper's values."""
+
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    segmentation: SegmentationConfig = field(default_factory=SegmentationConfig)
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    forest: ForestConfig = field(default_factory=ForestConfig)
+    mlp: MlpConfig = field(default_factory=MlpConfig)
+    pointnet: PointNetConfig = field(default_factory=PointNetConfig)
+    person_classes: tuple[str, ...] = ("Pedestrian", "Person_sitting")
+    min_person_points: int = 10
+    majority: float = 0.5
+    test_fraction: float = 0.2
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.test_fraction < 1.0:
+            raise ValueError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
+        if not 0.0 <= self.majority < 1.0 or self.min_person_points < 1:
+            raise ValueError("majority must be in [0, 1) and min_person_points >= 1")
+
+
+@dataclass
+class FrameSegments:
+    """One frame after the shared stages: what the classifiers see, and the ground truth.
+
+    ``features`` (K, 75) and ``clouds`` (K, P, 4) describe segments 0..K-1; ``instance`` (K,) is
+    each segment's ground-truth person (-1 none); ``counted`` (M,) marks the person boxes in the
+    support; ``stage_ms`` the time of each stage on this frame.
+    """
+
+    frame_id: str
+    features: np.ndarray
+    clouds: np.ndarray
+    instance: np.ndarray
+    counted: np.ndarray
+    stage_ms: dict[str, float]
+    num_points: int
+    num_ground: int
+
+    def __post_init__(self) -> None:
+        k = len(self.features)
+        if self.clouds.shape[0] != k or self.instance.shape != (k,):
+            raise ValueError(f"frame {self.frame_id}: features, clouds, instance disagree on K")
+
+    @property
+    def num_segments(self) -> int:
+        return len(self.features)
+
+    @property
+    def is_person(self) -> np.ndarray:
+        return self.instance >= 0
+
+
+def process_points(
+    points: np.ndarray,
+    person_boxes: np.ndarray,
+    config: PeopleRfcConfig = PeopleRfcConfig(),
+    frame_id: str = "<frame>",
+    seed: int = 0,
+) -> FrameSegments:
+    """Run the shared stages on one cloud ((N, 4) x, y, z, r; LiDAR frame, sensor at the origin).
+
+    ``person_boxes`` (M, 7) are the frame's ground-truth people ``[x, y, z, l, w, h, yaw]``.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 4)
+    boxes = np.asarray(person_boxes, dtype=np.float64).reshape(-1, 7)
+    ms: dict[str, float] = {}
+
+    t0 = time.perf_counter()
+    ground, height = remove_ground(points[:, :3], config.ground)
+    ms["ground_removal"] = 1e3 * (time.perf_counter() - t0)
+    keep = np.flatnonzero(~ground)
+
+    t0 = time.perf_counter()
+    labels = segment(points[keep, :3], config.segmentation)
+    ms["segmentation"] = 1e3 * (time.perf_counter() - t0)
+    num_segments = int(labels.max()) + 1 if labels.size else 0
+
+    obj = points[keep]
+    t0 = time.perf_counter()
+    features = frame_features(obj, height[keep], labels, num_segments, config.features)
+    ms["features"] = 1e3 * (time.perf_counter() - t0)
+
+    t0 = time.perf_counter()
+    num_pts = config.pointnet.num_points
+    clouds = np.zeros((num_segments, num_pts, 4), dtype=np.float32)
+    order = np.argsort(labels, kind="stable")
+    bounds = np.searchsorted(labels[order], np.arange(num_segments + 1))
+    for k in range(num_segments):
+        idx = order[bounds[k] : bounds[k + 1]]
+        clouds[k] = canonical_points(obj[idx, :3], obj[idx, 3], height[keep][idx], num_pts, seed + k)
+    ms["pointnet_input"] = 1e3 * (time.perf_counter() - t0)
+
+    # Ground truth (not timed: it is not part of inference).
+    point_instance = instance_of_points(points[:, :3], boxes)
+    counted = np.bincount(point_instance[point_instance >= 0], minlength=len(boxes))
+    counted = counted >= config.min_person_points
+    instance = segment_instances(point_instance[keep], labels, num_segments, config.majority)
+    return FrameSegments(
+        frame_id=frame_id,
+        features=np.nan_to_num(features),
+        clouds=clouds,
+        instance=instance,
+        counted=counted,
+        stage_ms=ms,
+        num_points=len(points),
+        num_ground=int(ground.sum()),
+    )
+
+
+def warm_imports() -> None:
+    """Import the stage libraries up front so that the first frame's stage times exclude them."""
+    import open3d  # noqa: F401
+    import scipy.sparse.csgraph  # noqa: F401
+    import scipy.spatial  # noqa: F401
+    import sklearn.cluster  # noqa: F401
+
+
+def camera_view_mask(points: np.ndarray, calib) -> np.ndarray:
+    """Points that project into the left colour camera's image (KITTI labels cover only those)."""
+    cam = calib.velo_to_cam(points[:, :3])
+    uv, depth = calib.project_to_image(cam)
+    width, height = calib.image_size
+    with np.errstate(invalid="ignore"):
+        return (
+            (depth > 0.1) & (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
+        )
+
+
+def load_frames(
+    root: str | Path,
+    config: PeopleRfcConfig = PeopleRfcConfig(),
+    split: str = "all",
+    fov: str = "auto",
+    max_frames: int | None = None,
+    progress: bool = True,
+) -> list[FrameSegments]:
+    """Read a KITTI-format tree and run the shared stages on every frame.
+
+    ``fov``: ``camera`` keeps the points inside the camera image (real KITTI labels cover only
+    those), ``all`` keeps every point, ``auto`` picks ``camera`` for a tree without
+    ``sensor.json`` (real KITTI) and ``all`` for the simulator's trees, which label all around.
+    """
+    from tqdm import tqdm
+
+    from snn_deploy.data.kitti import KittiDataset
+
+    if fov not in ("auto", "camera", "all"):
+        raise UserError(f"fov must be auto, camera or all, got {fov!r}")
+    dataset = KittiDataset(root, split=split)
+    ids = dataset.frame_ids[:max_frames] if max_frames else dataset.frame_ids
+    if len(ids) < 2:
+        raise UserError(
+            f"{root}: {len(ids)} frame(s) in split {split!r}; an 80/20 frame split needs at least 2"
+        )
+    crop = fov == "camera" or (fov == "auto" and dataset.sensor is None)
+    warm_imports()
+    frames = []
+    for i, fid in enumerate(tqdm(ids, desc="people-rfc frames", disable=not progress)):
+        frame = dataset.load(fid)
+        pts = frame.points
+        if crop:
+            pts = pts[camera_view_mask(pts, frame.calib)]
+        boxes = [
+            o.to_lidar_box(frame.calib) for o in frame.objects if o.cls in config.person_classes
+        ]
+        fs = process_points(pts, np.array(boxes).reshape(-1, 7), config, frame_id=fid, seed=i)
+        if fs.num_points == fs.num_ground:
+            tqdm.write(
+                f"warning: frame {fid} ({dataset.velodyne_path(fid)}): no points left after ground "
+                "removal; it has no segments and its people count as missed",
+                file=sys.stderr,
+            )
+        frames.append(fs)
+    if sum(f.num_segments for f in frames) == 0:
+        raise UserError(f"{root}: no frame has any segment after ground removal and clustering")
+    return frames
+
+
+def _model(name: str, config: PeopleRfcConfig, seed: int):
+    if name == "rfc":
+        return make_forest(config.forest, seed)
+    if name == "mlp":
+        return make_mlp(config.mlp, seed)
+    from snn_deploy.baselines.pointnet import PointNetClassifier
+
+    return PointNetClassifier(config.pointnet, seed)
+
+
+def _inputs(name: str, frame: FrameSegments) -> np.ndarray:
+    return frame.clouds if name == "pointnet" else frame.features
+
+
+def split_frames(num_frames: int, test_fraction: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(train, test) frame indices: a seeded permutation, the first ``round(f * n)`` (>= 1) test."""
+    perm = np.random.default_rng(seed).permutation(num_frames)
+    n_test = min(max(1, int(round(test_fraction * num_frames))), num_frames - 1)
+    return np.sort(perm[n_test:]), np.sort(perm[:n_test])
+
+
+def run_experiment(
+    frames: list[FrameSegments],
+    models: tuple[str, ...] = MODELS,
+    runs: int = 5,
+    seed: int = 0,
+    config: PeopleRfcConfig = PeopleRfcConfig(),
+    progress: bool = True,
+) -> dict:
+    """Train and test every model ``runs`` times (seeds ``seed + run``); the report as a dict."""
+    from tqdm import tqdm
+
+    unknown = [m for m in models if m not in MODELS]
+    if unknown or not models:
+        raise UserError(f"unknown model(s) {', '.join(unknown) or '(none)'}; choose from {MODELS}")
+    if runs < 1:
+        raise UserError(f"runs must be >= 1, got {runs}")
+    if len(frames) < 2:
+        raise UserError(f"{len(frames)} frame(s): an 80/20 frame split needs at least 2")
+    per_run: dict[str, list[dict]] = {m: [] for m in models}
+    for run in tqdm(range(runs), desc="people-rfc runs", disable=not progress):
+        train, test = split_frames(len(frames), config.test_fraction, seed + run)
+        y = np.concatenate([frames[i].is_person for i in train]).astype(np.int64)
+        if len(np.unique(y)) < 2:
+            only = "person" if y.size and y[0] == 1 else "non-person"
+            ids = ", ".join(frames[i].frame_id for i in train)
+            raise UserError(
+                f"run {run}: the training split (frames {ids}) has only {only} segments "
+                f"({y.size} in all); a classifier needs both classes"
+            )
+        for name in models:
+            x = np.concatenate([_inputs(name, frames[i]) for i in train])
+            model = _model(name, config, seed + run)
+            t0 = time.perf_counter()
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # MLP convergence notices: max_iter is a config
+                model.fit(x, y)
+            train_s = time.perf_counter() - t0
+            inst, seg = Counts(), Counts()
+            frame_ms, cls_ms_all = [], []
+            for i in test:
+                f = frames[i]
+                t0 = time.perf_counter()
+                pred = model.predict(_inputs(name, f)) if f.num_segments else np.zeros(0, int)
+                cls_ms = 1e3 * (time.perf_counter() - t0)
+                cls_ms_all.append(cls_ms)
+                frame_ms.append(_shared_ms(f, name) + cls_ms)
+                inst += instance_counts(pred == 1, f.instance, f.counted)
+                seg += segment_counts(pred == 1, f.is_person)
+            per_run[name].append(
+                {
+                    **inst.scores(),
+                    "segment": seg.scores(),
+                    "ms_per_frame": float(np.mean(frame_ms)),
+                    "classify_ms": float(np.mean(cls_ms_all)),
+                    "train_s": train_s,
+                    "train_segments": int(y.size),
+                }
+            )
+    return _report(frames, per_run, runs, seed, config)
+
+
+def _shared_ms(frame: FrameSegments, name: str) -> float:
+    stage = "pointnet_input" if name == "pointnet" else "features"
+    ms = frame.stage_ms
+    return ms["ground_removal"] + ms["segmentation"] + ms[stage]
+
+
+def _mean(rows: list[dict], key: str) -> float:
+    return float(np.mean([r[key] for r in rows]))
+
+
+def _report(frames, per_run, runs, seed, config) -> dict:
+    models = {}
+    for name, rows in per_run.items():
+        models[name] = {
+            "ms_per_frame": _mean(rows, "ms_per_frame"),
+            "precision": _mean(rows, "precision"),
+            "recall": _mean(rows, "recall"),
+            "f1": _mean(rows, "f1"),
+            "f1_std": float(np.std([r["f1"] for r in rows])),
+            "support": _mean(rows, "support"),
+            "train_s": _mean(rows, "train_s"),
+            "classify_ms": _mean(rows, "classify_ms"),
+            "segment": {
+                k: float(np.mean([r["segment"][k] for r in rows]))
+                for k in ("precision", "recall", "f1", "support")
+            },
+            "runs": rows,
+        }
+    return {
+        "models": models,
+        "stages_ms": {s: float(np.mean([f.stage_ms[s] for f in frames])) for s in STAGES},
+        "num_frames": len(frames),
+        "runs": runs,
+        "seed": seed,
+        "split": f"frame-level, {1 - config.test_fraction:.0%} train / {config.test_fraction:.0%} "
+        "test, new seeded permutation per run",
+        "points_per_frame": float(np.mean([f.num_points for f in frames])),
+        "ground_points_per_frame": float(np.mean([f.num_ground for f in frames])),
+        "segments_per_frame": float(np.mean([f.num_segments for f in frames])),
+        "people_per_frame": float(np.mean([f.counted.sum() for f in frames])),
+        "person_segments_per_frame": float(np.mean([f.is_person.sum() for f in frames])),
+        "config": asdict(config),
+    }
+
+
+def format_table(report: dict, dataset: str = "data") -> str:
+    """The report as the paper's Table 2 (plus the per-stage times and the segment-level F1)."""
+    head = (
+        f"{'Method':<9} {'Dataset':<10} {'Support':>8} {'Precision':>9} {'Recall':>7} "
+        f"{'F1-score':>8} {'Inference (ms)':>14} {'Train (s)':>9} {'seg. F1':>7}"
+    )
+    lines = [head, "-" * len(head)]
+    for name, m in report["models"].items():
+        lines.append(
+            f"{_MODEL_TITLES[name]:<9} {dataset[:10]:<10} {m['support']:>8.1f} "
+            f"{m['precision']:>9.3f} {m['recall']:>7.3f} {m['f1']:>8.3f} "
+            f"{m['ms_per_frame']:>14.1f} {m['train_s']:>9.2f} {m['segment']['f1']:>7.3f}"
+        )
+    st = report["stages_ms"]
+    lines.append("")
+    lines.append(
+        "stages (ms/frame): "
+        + ", ".join(f"{k.replace('_', ' ')} {v:.1f}" for k, v in st.items())
+        + "; classification: "
+        + ", ".join(f"{_MODEL_TITLES[n]} {m['classify_ms']:.1f}" for n, m in report["models"].items())
+    )
+    lines.append(
+        f"{report['num_frames']} frames, {report['points_per_frame']:.0f} points, "
+        f"{report['segments_per_frame']:.1f} segments and {report['people_per_frame']:.1f} people "
+        f"per frame; {report['runs']} runs, {report['split']}"
+    )
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class CpuFrameCost:
+    """Per-frame CPU latency of the classical pipeline, for the energy/latency tables.
+
+    ``stages_ms`` splits ``ms_per_frame`` into its stages; a CPU drawing P W for t ms spends
+    P * t mJ (``energy_mj``).
+    """
+
+    model: str
+    ms_per_frame: float
+    stages_ms: dict[str, float]
+    num_frames: int
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS or self.ms_per_frame < 0 or self.num_frames < 1:
+            raise ValueError(f"bad CpuFrameCost({self.model!r}, {self.ms_per_frame}, {self.num_frames})")
+
+    def energy_mj(self, watts: float) -> float:
+        """Energy per frame in mJ at an average CPU power of ``watts``."""
+        return watts * self.ms_per_frame
+
+
+def cpu_cost_from_report(report: dict, model: str = "rfc") -> CpuFrameCost:
+    """The ``CpuFrameCost`` of one model of a finished report (``run_experiment`` or its JSON)."""
+    try:
+        m = report["models"][model]
+        stages = {
+            "ground_removal": report["stages_ms"]["ground_removal"],
+            "segmentation": report["stages_ms"]["segmentation"],
+            "pointnet_input" if model == "pointnet" else "features": report["stages_ms"][
+                "pointnet_input" if model == "pointnet" else "features"
+            ],
+            "classification": m["classify_ms"],
+        }
+        return CpuFrameCost(model, float(m["ms_per_frame"]), stages, int(report["num_frames"]))
+    except (KeyError, TypeError) as exc:
+        raise UserError(f"people-rfc report lacks model {model!r} or field {exc}") from exc
+
+
+def per_frame_cpu_ms(
+    data: str | Path,
+    model: str = "rfc",
+    runs: int = 1,
+    seed: int = 0,
+    config: PeopleRfcConfig = PeopleRfcConfig(),
+    split: str = "all",
+    fov: str = "auto",
+    max_frames: int | None = None,
+    progress: bool = False,
+) -> CpuFrameCost:
+    """Measure the classical pipeline's per-frame CPU latency on a KITTI-format tree.
+
+    Runs the shared stages on every frame, trains ``model`` on 80 % of the frames and times
+    inference on the rest (``runs`` seeded splits); returns stage and total ms per frame.
+    """
+    frames = load_frames(data, config, split=split, fov=fov, max_frames=max_frames, progress=progress)
+    report = run_experiment(frames, (model,), runs=runs, seed=seed, config=config, progress=progress)
+    return cpu_cost_from_report(report, model)

@@ -1,0 +1,74 @@
+"""``snn-deploy compile``: a checkpoint -> a DEPLOY directory for Loihi 2 + host."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.argument("checkpoint")
+@click.option("--target", default="loihi2", show_default=True, help="Target name or YAML file.")
+@click.option(
+    "-o", "--output", "out_dir", required=True, type=click.Path(), help="DEPLOY directory to write."
+)
+@click.option("--force", is_flag=True, help="Replace DEPLOY if it exists.")
+@click.option("--data", type=click.Path(), help="KITTI-format dataset: AP before/after, finetuning.")
+@click.option(
+    "--finetune-epochs", default=0, show_default=True, type=int, help="QAT epochs (needs --data)."
+)
+@click.option(
+    "--input-message-bits",
+    default=8,
+    show_default=True,
+    type=int,
+    help="Bits of the graded input spikes.",
+)
+@click.option("--max-frames", type=int, help="Use only the first frames of each split.")
+@click.option("--device", default="cpu", show_default=True, help="torch device for finetuning.")
+@click.option(
+    "--emit", "emit", multiple=True, type=click.Choice(["nir"]), help="Extra formats to write."
+)
+@click.option("--json", "as_json", is_flag=True, help="Print only a JSON summary to stdout.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def command(
+    checkpoint, target, out_dir, force, data, finetune_epochs, input_message_bits, max_frames,
+    device, emit, as_json, quiet,
+) -> None:
+    """Compile CHECKPOINT (a path, or 'default') for TARGET into -o DEPLOY.
+
+    Fuses BatchNorm, maps PLIF to CUBA-LIF, quantises to 8-bit even weights, optionally
+    finetunes with the fixed-point forward in the loop, partitions onto neuro cores and writes
+    backbone.net (netx), host.onnx, manifest.json and report.md.
+    """
+    import json
+
+    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
+
+    options = CompileOptions(
+        target=target,
+        input_message_bits=input_message_bits,
+        data=data,
+        finetune_epochs=finetune_epochs,
+        emit_nir="nir" in emit,
+        force=force,
+        progress=not quiet,
+        device=device,
+        max_frames=max_frames,
+    )
+    result = compile_checkpoint(checkpoint, out_dir, options)
+    summary = result.summary()
+    if as_json:
+        click.echo(json.dumps(summary, indent=2))
+        return
+    click.echo(
+        f"compiled {summary['checkpoint']['name']} -> {summary['deploy']}: "
+        f"{summary['layers']} layers, {summary['cores']} cores on {summary['chips']} chip(s), "
+        f"{summary['num_steps']} steps per frame"
+    )
+    if summary["overflow_risk_layers"]:
+        click.echo(
+            f"note: worst-case 24-bit overflow possible in layer(s) "
+            f"{summary['overflow_risk_layers']} (see report.md)"
+        )
+    for name, seconds in summary["timings_s"].items():
+        click.echo(f"  {name:<12} {seconds:8.3f} s")

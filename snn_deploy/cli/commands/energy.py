@@ -1,0 +1,75 @@
+"""``snn-deploy energy``: Table VII / VI from a run's real activity, per target."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.argument("network", type=click.Path(exists=True))
+@click.option("--data", type=click.Path(exists=True, file_okay=False),
+              help="KITTI tree to run a DEPLOY on.")  # fmt: skip
+@click.option("--frames", type=int, default=2, show_default=True, help="Frames of the split.")
+@click.option("--split", default="all", show_default=True, help="ImageSets split, or 'all'.")
+@click.option("--input", "input_npy", type=click.Path(exists=True, dir_okay=False),
+              help="For a netx file: input spikes (Lava shape + time axis) or input-layer bias, .npy.")
+@click.option("--steps", type=int, help="For a netx file: time steps (default: the input's).")
+@click.option("--input-message-bits", type=int, default=0, show_default=True,
+              help="For a netx file: graded input spike width (0 = binary).")
+@click.option("--target", "targets", multiple=True,
+              help="Targets to price (repeatable; default loihi2, agx-orin-15w, rtx2080, cpu).")
+@click.option("--baseline", is_flag=True,
+              help="Add the classical Random Forest people detector's per-frame CPU row.")
+@click.option("--format", "fmt", type=click.Choice(["md", "csv", "json"]), default="md",
+              show_default=True)  # fmt: skip
+@click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG of E_dyn and T_BbTot.")
+@click.option("-o", "--out", "out_file", type=click.Path(dir_okay=False),
+              help="Also write the table to this file.")
+def command(network, data, frames, split, input_npy, steps, input_message_bits, targets,
+            baseline, fmt, plot, out_file) -> None:  # fmt: skip
+    """Per-layer SynOps, neuron updates, spike messages and tile hops from a real run, and per
+    target T_Bb, T_BbTot, E_dyn and EDP (paper Table VII) with Table VI's sparsity, MACs, ACs,
+    M_Sensor and M_Feat. NETWORK is a DEPLOY directory (with --data) or any netx file (with
+    --input). Every figure says whether it was measured or modelled, and from what."""
+    from pathlib import Path
+
+    from snn_deploy.cost.report import DEFAULT_TARGETS, deployment_report, netx_report
+    from snn_deploy.cost.tables import plot_report, render_csv, render_markdown
+    from snn_deploy.errors import UserError
+
+    names = tuple(targets) or DEFAULT_TARGETS
+    progress = fmt != "json"
+    path = Path(network)
+    if path.is_dir():
+        if not data:
+            raise UserError("a DEPLOY directory needs --data (the frames to run)")
+        report = deployment_report(path, data, frames, names, split, progress, baseline)
+    else:
+        if not input_npy:
+            raise UserError(f"{path}: a netx file needs --input (spikes or input-layer bias .npy)")
+        report = netx_report(path, input_npy, steps, input_message_bits, names, progress)
+    text = _render(report, fmt, render_markdown, render_csv)
+    if out_file:
+        _write_atomic(Path(out_file), text)
+    if plot:
+        plot_report(report, plot)
+    click.echo(text, nl=False)
+
+
+def _render(report, fmt, md, csv) -> str:
+    import json
+
+    if fmt == "json":
+        return json.dumps(report, indent=2) + "\n"
+    return md(report) if fmt == "md" else csv(report)
+
+
+def _write_atomic(path, text: str) -> None:
+    import os
+    import tempfile
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(text)
+    os.replace(tmp, path)

@@ -1,0 +1,62 @@
+"""``snn-deploy partition``: size any lava-dl netx network on a target's neuro cores."""
+
+from __future__ import annotations
+
+import click
+
+
+def _shape(text: str | None):
+    if text is None:
+        return None
+    try:
+        parts = tuple(int(v) for v in text.split(","))
+    except ValueError:
+        parts = ()
+    if len(parts) != 3:
+        raise click.BadParameter("give X,Y,C (three integers)", param_hint="--input-shape")
+    return parts
+
+
+@click.command()
+@click.argument("net", type=click.Path())
+@click.option("--target", default="loihi2", show_default=True, help="Target name or YAML file.")
+@click.option("--input-shape", help="X,Y,C of the input when the file has no input layer.")
+@click.option("--json", "as_json", is_flag=True, help="Print only JSON to stdout.")
+def command(net, target, input_shape, as_json) -> None:
+    """Place the layers of NET (a netx .net file) on TARGET's cores and print, per layer, the
+    neurons, synapses, fan-in axons and cores, and the total."""
+    import json
+
+    from snn_deploy.compiler.netx_layers import read_netx_layers
+    from snn_deploy.compiler.partition import partition
+    from snn_deploy.errors import UserError
+    from snn_deploy.targets import load_target
+
+    tgt = load_target(target)
+    if tgt.kind != "neuromorphic":
+        raise UserError(f"target {tgt.name} is a {tgt.kind} target, not a neuromorphic one")
+    layers, notes = read_netx_layers(net, _shape(input_shape), int(tgt.value("bits.weight")))
+    core_map = partition(layers, tgt)
+    if as_json:
+        out = core_map.as_dict()
+        out["net"] = str(net)
+        out["notes"] = notes
+        click.echo(json.dumps(out, indent=2))
+        return
+    for note in notes:
+        click.echo(f"note: {note}", err=True)
+    head = f"{'layer':<10} {'kind':<6} {'shape (x,y,f)':<16} {'neurons':>10} {'synapses':>13} " \
+           f"{'axons/core':>10} {'cores':>6}  bound by"
+    click.echo(head)
+    click.echo("-" * len(head))
+    for p in core_map.layers:
+        click.echo(
+            f"{p.name:<10} {p.kind:<6} {str(tuple(p.shape)):<16} {p.neurons:>10,} "
+            f"{p.synapses:>13,} {p.load.axons_in:>10,} {p.num_cores:>6}  {p.binding}"
+        )
+    click.echo("-" * len(head))
+    click.echo(
+        f"{'total':<10} {'':<6} {'':<16} {sum(p.neurons for p in core_map.layers):>10,} "
+        f"{sum(p.synapses for p in core_map.layers):>13,} {'':>10} {core_map.total_cores:>6}"
+        f"  ({core_map.chips_used} chip(s) of {tgt.name})"
+    )

@@ -1,0 +1,55 @@
+"""``snn-deploy run``: stream frames through the split deployment (backbone + host.onnx)."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.argument("deploy", type=click.Path(file_okay=False))
+@click.option("--data", required=True, type=click.Path(exists=True, file_okay=False),
+              help="KITTI object tree (real or from snn-deploy simulate).")  # fmt: skip
+@click.option("--frames", type=int, default=None, help="First N frames of the split (all).")
+@click.option("--split", default="all", show_default=True,
+              help="ImageSets split, or 'all' for every frame.")  # fmt: skip
+@click.option("--backend", type=click.Choice(["emulator", "lava", "torch"]), default="emulator",
+              show_default=True, help="How the backbone runs.")  # fmt: skip
+@click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option("--realtime", is_flag=True,
+              help="Pace scanlines at the sensor's rate and report updates that miss their slot.")
+@click.option("--dense-checkpoint", type=click.Path(dir_okay=False),
+              help="Trained dense-reference checkpoint (else it is timed with untrained weights).")
+@click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
+              help="Output directory (detections, PNGs, run.json).")  # fmt: skip
+@click.option("--force", is_flag=True, help="Replace an existing, non-empty output directory.")
+@click.option("--json", "as_json", is_flag=True, help="Print only the JSON summary to stdout.")
+def command(deploy, data, frames, split, backend, device, realtime, dense_checkpoint, out_dir,
+            force, as_json) -> None:  # fmt: skip
+    """Stream each frame of DATA scanline by scanline through the DEPLOY backbone, sum the tap
+    spikes on the host, run host.onnx once per scan and decode boxes. Writes KITTI result files
+    (OUT/data/NNNNNN.txt), a BEV PNG per frame and a latency pipeline PNG, and measures the
+    end-to-end latency T_Tot beside the dense full-scan reference on this machine."""
+    import json
+
+    from snn_deploy.runtime.run import run_deployment
+
+    s = run_deployment(
+        deploy, data, out_dir, frames=frames, backend=backend, device=device, realtime=realtime,
+        split=split, force=force, progress=not as_json, dense_checkpoint=dense_checkpoint,
+    )  # fmt: skip
+    doc = s.as_dict()
+    if as_json:
+        click.echo(json.dumps(doc, indent=2))
+        return
+    for f in doc["frames"]:
+        click.echo(
+            f"frame {f['frame']}: {f['detections']} detections; update {f['update_mean_ms']:.2f} "
+            f"ms/scanline (slot {doc['scanline_period_ms']:.2f} ms), final "
+            f"{f['final_update_ms']:.2f} ms, neck+head {f['neck_head_ms']:.2f} ms; T_Tot "
+            f"{f['T_Tot_ms']:.1f} ms vs dense full scan {f['dense_T_Tot_ms']:.1f} ms"
+            + (f"; missed slots {f['missed_slots']}" if f["missed_slots"] else "")
+        )
+    click.echo(
+        f"T_Tot streaming / dense full scan = {doc['T_Tot_ratio_streaming_over_dense']:.3f} "
+        f"(measured, {backend} on {device}); wrote {out_dir}"
+    )

@@ -1,0 +1,58 @@
+"""``snn-deploy train``: train SpikeCloudNet (or its dense reference) from a recipe."""
+
+from __future__ import annotations
+
+import click
+
+
+@click.command()
+@click.option(
+    "--recipe",
+    "recipe_path",
+    required=True,
+    type=click.Path(dir_okay=False),
+    help="Recipe YAML (recipes/*.yaml): encoding, model and train sections.",
+)
+@click.option(
+    "--data",
+    required=True,
+    type=click.Path(file_okay=False),
+    help="KITTI-format tree (real KITTI or `snn-deploy simulate` output).",
+)
+@click.option(
+    "-o", "--output", required=True, type=click.Path(dir_okay=False), help="Checkpoint to write."
+)
+@click.option("--resume", is_flag=True, help="Continue from OUTPUT's last finished epoch.")
+@click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option("--epochs", type=click.IntRange(min=1), default=None, help="Override train.epochs.")
+@click.option(
+    "--threads", type=click.IntRange(min=1), default=None, help="torch CPU threads per process."
+)
+def command(
+    recipe_path: str,
+    data: str,
+    output: str,
+    resume: bool,
+    device: str,
+    epochs: int | None,
+    threads: int | None,
+) -> None:
+    """Train with AdamW on L_SC (Eq. 5), writing OUTPUT after every epoch.
+
+    Seeded and deterministic. For data-parallel training start it under torchrun, e.g.
+    `torchrun --nproc_per_node 2 -m snn_deploy.cli.main train ...` (gloo on CPU, NCCL on CUDA).
+    """
+    import json
+
+    import torch
+
+    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.training.trainer import train
+
+    if threads is not None:
+        torch.set_num_threads(threads)
+    recipe = load_recipe(recipe_path)
+    metrics = train(recipe, data, output, resume=resume, device=device, epochs=epochs)
+    ap = metrics.get("val_ap")
+    if ap:
+        click.echo(json.dumps({"checkpoint": output, "val_ap": ap}, indent=2), err=True)

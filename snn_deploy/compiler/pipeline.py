@@ -1,0 +1,244 @@
+"""``compile``: checkpoint -> DEPLOY directory, pass by pass.
+
+``import -> fuse_bn -> map_neurons -> quantise -> [finetune] -> partition -> emit``. The output is
+written into a temporary sibling directory and renamed into place only when every file is
+complete; an existing DEPLOY is refused unless ``force`` (then it is replaced, never merged).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from snn_deploy.errors import UserError
+
+DEPLOY_FILES = ("backbone.net", "host.onnx", "report.md", "manifest.json")
+
+
+@dataclass(frozen=True)
+class CompileOptions:
+    """Options of ``snn-deploy compile`` (see the command's help)."""
+
+    target: str = "loihi2"
+    input_message_bits: int = 8
+    data: str | None = None
+    finetune_epochs: int = 0
+    emit_nir: bool = False
+    force: bool = False
+    progress: bool = True
+    device: str = "cpu"
+    train_split: str = "train"
+    eval_split: str = "val"
+    max_frames: int | None = None
+
+
+@dataclass
+class CompileResult:
+    """What a compile produced: the DEPLOY path, the manifest and seconds per pass."""
+
+    out_dir: Path
+    manifest: dict
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def summary(self) -> dict:
+        m = self.manifest
+        return {
+            "deploy": str(self.out_dir),
+            "target": m["target"],
+            "checkpoint": m["checkpoint"],
+            "layers": len(m["layers"]),
+            "cores": m["core_map"]["total_cores"],
+            "chips": m["core_map"]["chips_used"],
+            "input_shape": m["input_shape"],
+            "input_message_bits": m["input_message_bits"],
+            "num_steps": m["schedule"]["num_steps"],
+            "overflow_risk_layers": [
+                layer["index"] for layer in m["layers"] if layer["saturation"]["overflow_risk"]
+            ],
+            "metrics": m["metrics"],
+            "files": m["hashes"],
+            "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
+        }
+
+
+class _Progress:
+    """One tqdm bar over the passes, on stderr (silent when disabled)."""
+
+    def __init__(self, names: list[str], enabled: bool) -> None:
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=len(names), desc="compile", unit="pass", file=sys.stderr)
+        self.timings: dict[str, float] = {}
+
+    def run(self, name: str, fn, *args, **kwargs):
+        if self.bar is not None:
+            self.bar.set_postfix_str(name)
+        t0 = time.perf_counter()
+        out = fn(*args, **kwargs)
+        self.timings[name] = time.perf_counter() - t0
+        if self.bar is not None:
+            self.bar.update(1)
+        return out
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def geometry_of(graph) -> list:
+    """The partitioner's view of the backbone's netx layers."""
+    from snn_deploy.compiler.emit.netx import netx_shape
+    from snn_deploy.compiler.partition import LayerGeometry
+
+    return [
+        LayerGeometry(
+            name=layer.name,
+            kind="conv",
+            shape=tuple(netx_shape(layer.out_shape)),
+            in_shape=tuple(netx_shape(layer.in_shape)),
+            kernel=layer.kernel,
+            stride=layer.stride,
+            padding=layer.padding,
+            groups=layer.groups,
+            weight_bits=layer.quant.weight_bits if layer.quant else 8,
+        )
+        for layer in graph.layers
+    ]
+
+
+def _check_out_dir(out_dir: Path, force: bool) -> None:
+    if out_dir.exists() and not force:
+        raise UserError(f"{out_dir} exists; use --force to replace it")
+    if out_dir.exists() and not out_dir.is_dir():
+        raise UserError(f"{out_dir} exists and is not a directory")
+    parent = out_dir.parent
+    if not parent.is_dir():
+        raise UserError(f"{parent}: no such directory for the deployment")
+
+
+def _install(tmp: Path, out_dir: Path) -> None:
+    """Move the finished ``tmp`` into place (replacing ``out_dir`` if it exists)."""
+    old = None
+    if out_dir.exists():
+        old = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
+        os.replace(out_dir, old / out_dir.name)
+    os.replace(tmp, out_dir)
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def emit_deployment(tmp: Path, graph, imported, core_map, target_name: str, metrics: dict,
+                    emit_nir: bool, host_module=None, activity=None, progress=None) -> dict:
+    """Write every DEPLOY file into ``tmp``; returns the manifest."""
+    from snn_deploy.compiler.emit import manifest as man
+    from snn_deploy.compiler.emit.netx import write_netx
+    from snn_deploy.compiler.emit.onnx import export_host
+    from snn_deploy.compiler.emit.report import render_report
+    from snn_deploy.compiler.importer import file_sha256
+    from snn_deploy.compiler.schedule import lava_schedule
+
+    run = progress.run if progress is not None else (lambda _n, fn, *a, **k: fn(*a, **k))
+    schedule = lava_schedule(graph)
+    run("emit netx", write_netx, graph, tmp / "backbone.net")
+    host = host_module if host_module is not None else imported.checkpoint.model.host
+    tap_shapes = [graph.layers[t].out_shape for t in graph.taps]
+    host_info = run("emit onnx", export_host, host, tap_shapes, tmp / "host.onnx")
+    files = ["backbone.net", "host.onnx", "report.md"]
+    if emit_nir:
+        from snn_deploy.compiler.emit.nir import write_nir
+
+        run("emit nir", write_nir, graph, tmp / "backbone.nir")
+        files.append("backbone.nir")
+    checkpoint = {"name": imported.name, "sha256": imported.sha256}
+    report = render_report(graph, schedule, core_map, checkpoint, target_name, metrics, activity)
+    (tmp / "report.md").write_text(report)
+    hashes = {f: file_sha256(tmp / f) for f in sorted(files)}
+    manifest = man.build_manifest(
+        graph,
+        schedule,
+        core_map,
+        host_info,
+        imported.checkpoint.recipe.to_dict(),
+        target_name,
+        checkpoint,
+        hashes,
+        metrics,
+    )
+    (tmp / "manifest.json").write_text(man.dumps(manifest))
+    return manifest
+
+
+def compile_checkpoint(checkpoint: str, out_dir: str | Path, options: CompileOptions) -> CompileResult:
+    """Compile ``checkpoint`` (a path or ``default``) into ``out_dir``; see the module docstring."""
+    from snn_deploy.compiler.importer import import_checkpoint
+    from snn_deploy.compiler.partition import partition
+    from snn_deploy.compiler.passes.fuse_bn import fuse_bn
+    from snn_deploy.compiler.passes.map_neurons import map_neurons
+    from snn_deploy.compiler.passes.quantise import quantise
+    from snn_deploy.targets import load_target
+
+    out_dir = Path(out_dir)
+    _check_out_dir(out_dir, options.force)
+    target = load_target(options.target)
+    if target.kind != "neuromorphic":
+        raise UserError(f"target {target.name} is a {target.kind} target, not a neuromorphic one")
+    if options.finetune_epochs and not options.data:
+        raise UserError("--finetune-epochs needs --data (the dataset to finetune on)")
+    if options.finetune_epochs < 0:
+        raise UserError("--finetune-epochs must be >= 0")
+
+    names = ["import", "fuse_bn", "map_neurons", "quantise"]
+    if options.data:
+        names += ["evaluate", "finetune"] if options.finetune_epochs else ["evaluate"]
+    names += ["partition", "emit netx", "emit onnx"] + (["emit nir"] if options.emit_nir else [])
+    bar = _Progress(names, options.progress)
+    try:
+        imported = bar.run("import", import_checkpoint, checkpoint)
+        fused = bar.run("fuse_bn", fuse_bn, imported.graph)
+        mapped = bar.run("map_neurons", map_neurons, fused)
+        graph = bar.run("quantise", quantise, mapped, target, options.input_message_bits)
+        metrics: dict = {"finetune_epochs": int(options.finetune_epochs)}
+        host_module, activity = None, None
+        if options.data:
+            from snn_deploy.compiler.passes import finetune as ft
+
+            ctx = ft.DataContext.load(imported.checkpoint.recipe, options.data, options)
+            ap = bar.run("evaluate", ft.evaluate_stages, imported.checkpoint.model, graph, ctx)
+            if options.finetune_epochs:
+                result = bar.run(
+                    "finetune",
+                    ft.finetune,
+                    graph,
+                    mapped,
+                    imported.checkpoint.model,
+                    ctx,
+                    target,
+                    options.finetune_epochs,
+                )
+                graph, host_module = result.graph, result.host
+                ap["finetuned"] = ft.evaluate_fixed(graph, host_module, imported.checkpoint.model, ctx)
+                metrics["finetune_history"] = result.history
+            metrics["ap"] = {k: ap[k] for k in ("float", "quantised", "finetuned") if k in ap}
+            metrics["ap_metric"] = ft.AP_METRIC
+            activity = ft.measure_activity(graph, ctx)
+        core_map = bar.run("partition", partition, geometry_of(graph), target)
+        tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
+        try:
+            manifest = emit_deployment(
+                tmp, graph, imported, core_map, target.name, metrics, options.emit_nir,
+                host_module, activity, bar,
+            )
+            _install(tmp, out_dir)
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+    finally:
+        bar.close()
+    return CompileResult(out_dir=out_dir, manifest=manifest, timings=bar.timings)

@@ -1,0 +1,160 @@
+"""Where each layer's neurons sit: neuro cores, chips and mesh positions.
+
+A core holds a box of one layer's neurons: ``x[0] <= x < x[1]``, ``y[0] <= y < y[1]``,
+``f[0] <= c < f[1]`` in the layer's (x, y, c) netx order (a dense layer of n neurons is treated as
+(1, 1, n)). The boxes of a layer tile it without gaps or overlaps. The compiler's partitioner
+(``snn_deploy.compiler.partition``) cuts every layer into a regular grid of such tiles and writes
+the result into ``manifest.json``; ``CoreMap.from_partition`` reads that document.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from snn_deploy.cost.netx_layers import LayerGeometry
+from snn_deploy.errors import UserError
+
+
+def box_shape(shape: Sequence[int]) -> tuple[int, int, int]:
+    """A layer's shape as (x, y, c): dense (n,) layers are (1, 1, n)."""
+    if len(shape) == 3:
+        return int(shape[0]), int(shape[1]), int(shape[2])
+    if len(shape) == 1:
+        return 1, 1, int(shape[0])
+    raise ValueError(f"layer shape must be (x, y, c) or (n,), got {tuple(shape)}")
+
+
+@dataclass(frozen=True)
+class CoreSlice:
+    """One core: the neuron box ``x``, ``y``, ``f`` (half-open ranges) of one layer, on chip
+    ``chip`` at mesh ``position`` (row, column)."""
+
+    core: int
+    chip: int
+    position: tuple[int, int]
+    x: tuple[int, int]
+    y: tuple[int, int]
+    f: tuple[int, int]
+
+    def __post_init__(self) -> None:
+        for name in ("x", "y", "f"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo < hi:
+                raise ValueError(f"core {self.core}: empty or negative range {name}={lo, hi}")
+        if self.chip < 0 or min(self.position) < 0:
+            raise ValueError(f"core {self.core}: negative chip or mesh position")
+
+    @property
+    def neurons(self) -> int:
+        return (self.x[1] - self.x[0]) * (self.y[1] - self.y[0]) * (self.f[1] - self.f[0])
+
+    @property
+    def xy(self) -> tuple[slice, slice]:
+        return slice(*self.x), slice(*self.y)
+
+
+def hops_between(a: CoreSlice, b: CoreSlice) -> int:
+    """Mesh hops of a spike from core ``a`` to core ``b``: the Manhattan distance of their mesh
+    positions (dimension-order routing). Crossing to another chip is counted apart."""
+    return abs(a.position[0] - b.position[0]) + abs(a.position[1] - b.position[1])
+
+
+@dataclass(frozen=True)
+class CoreMap:
+    """Per layer (netx layer index), the cores holding its neurons."""
+
+    layers: tuple[tuple[CoreSlice, ...], ...]
+
+    def validate(self, geometry: Sequence[LayerGeometry]) -> None:
+        """Raise ``UserError`` unless each layer's boxes tile exactly its neurons."""
+        if len(self.layers) != len(geometry):
+            raise UserError(f"core map has {len(self.layers)} layers, the network {len(geometry)}")
+        for i, (g, cores) in enumerate(zip(geometry, self.layers)):
+            if not cores:
+                raise UserError(f"core map: layer {g.name} has no cores")
+            shape = box_shape(g.out_shape)
+            for c in cores:
+                if c.x[1] > shape[0] or c.y[1] > shape[1] or c.f[1] > shape[2]:
+                    raise UserError(f"core map: layer {g.name} core {c.core} lies outside {shape}")
+            cover = np.zeros(shape, np.int32)
+            for c in cores:
+                cover[c.x[0] : c.x[1], c.y[0] : c.y[1], c.f[0] : c.f[1]] += 1
+            if cover.max() > 1:
+                raise UserError(f"core map: layer {g.name} has neurons on two cores")
+            if cover.min() == 0:
+                missing = int((cover == 0).sum())
+                raise UserError(f"core map: layer {g.name}: {missing} neurons are on no core")
+
+    @property
+    def num_cores(self) -> int:
+        return sum(len(c) for c in self.layers)
+
+    def owner(self, layer: int, shape: Sequence[int]) -> np.ndarray:
+        """Index into ``layers[layer]`` of the core holding each neuron, shaped (x, y, c)."""
+        out = np.empty(box_shape(shape), dtype=np.int32)
+        for k, c in enumerate(self.layers[layer]):
+            out[c.x[0] : c.x[1], c.y[0] : c.y[1], c.f[0] : c.f[1]] = k
+        return out
+
+    @classmethod
+    def from_partition(cls, doc: dict, geometry: Sequence[LayerGeometry]) -> CoreMap:
+        """From the compiler's core map document (``partition.CoreMap.as_dict()``, the
+        manifest's ``core_map``): per layer a ``tile`` (tx, ty, tf), the tile grid and one
+        ``(chip, row, col)`` position per tile, tiles in (x, y, f) order with f fastest."""
+        try:
+            entries = doc["layers"]
+        except (KeyError, TypeError):
+            raise UserError("core map: no 'layers' list") from None
+        if len(entries) != len(geometry):
+            raise UserError(f"core map has {len(entries)} layers, the network {len(geometry)}")
+        layers, core = [], 0
+        for g, e in zip(geometry, entries):
+            shape = box_shape(g.out_shape)
+            try:
+                tile = [int(v) for v in e["tile"]]
+                positions = [tuple(int(v) for v in p) for p in e["positions"]]
+            except (KeyError, TypeError, ValueError) as exc:
+                raise UserError(f"core map: layer {g.name}: malformed entry ({exc})") from None
+            ranges = [[(a, min(n, a + t)) for a in range(0, n, t)] for n, t in zip(shape, tile)]
+            boxes = [(rx, ry, rf) for rx in ranges[0] for ry in ranges[1] for rf in ranges[2]]
+            if len(boxes) != len(positions):
+                raise UserError(
+                    f"core map: layer {g.name} has {len(boxes)} tiles but "
+                    f"{len(positions)} positions"
+                )
+            cores = []
+            for (rx, ry, rf), (chip, row, col) in zip(boxes, positions):
+                cores.append(CoreSlice(core, chip, (row, col), rx, ry, rf))
+                core += 1
+            layers.append(tuple(cores))
+        cmap = cls(tuple(layers))
+        cmap.validate(geometry)
+        return cmap
+
+    @classmethod
+    def place(cls, geometry: Sequence[LayerGeometry], target) -> CoreMap:
+        """Place a bare netx network with the compiler's partitioner (fewest cores within the
+        target's neuron, memory and axon limits)."""
+        from snn_deploy.compiler import partition as part
+
+        layers = []
+        for g in geometry:
+            kind = g.kind
+            layers.append(
+                part.LayerGeometry(
+                    name=g.name,
+                    kind=kind,
+                    shape=box_shape(g.out_shape),
+                    in_shape=None if kind == "input" else box_shape(g.in_shape),
+                    kernel=g.kernel,
+                    stride=g.stride,
+                    padding=g.padding,
+                    dilation=g.dilation,
+                    groups=g.groups,
+                    weight_bits=int(target.value("bits.weight")),
+                )
+            )
+        return cls.from_partition(part.partition(layers, target).as_dict(), geometry)

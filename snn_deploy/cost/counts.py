@@ -1,0 +1,279 @@
+"""Operation counts of a run: SynOps, neuron updates, spike messages and tile hops per layer/core.
+
+Fed one time step at a time with the network input and every layer's output spikes (from the
+emulator, Lava or any other source), ``ActivityCounter`` counts, per frame and step:
+
+- ``in_events``: nonzero inputs arriving at the layer (spikes, or graded input payloads);
+- ``synops``: synaptic ops = sum over input events of their fan-out (``LayerGeometry.fanout_map``:
+  kernel taps times output channels per group, fewer at the borders); split per core by the
+  synapses landing on the core's neurons;
+- ``out_spikes``; ``host_spikes`` for tap layers (their spikes leave the chip for the host);
+- ``messages``: one spike message per (spike, destination core that holds a neuron it feeds);
+- ``hops``: mesh hops of those messages (``coremap.hops_between``); ``chip_crossings``: messages
+  whose destination is on another chip.
+
+Every neuron is updated every step (Loihi services all compartments each time step), so neuron
+updates are ``neurons x steps``. Ops are counted at the step the spike is sent; Lava's one-step
+delay per layer moves them by a step but changes no total.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from snn_deploy.cost.coremap import CoreMap, hops_between
+from snn_deploy.cost.netx_layers import LayerGeometry
+
+
+@dataclass
+class LayerCounts:
+    """Counts of one layer over a run: arrays are (frames, steps), ``synops_core`` is
+    (frames, steps, cores)."""
+
+    geometry: LayerGeometry
+    neurons_core: np.ndarray
+    in_events: np.ndarray
+    synops: np.ndarray
+    synops_core: np.ndarray
+    out_spikes: np.ndarray
+    host_spikes: np.ndarray
+    messages: np.ndarray
+    hops: np.ndarray
+    chip_crossings: np.ndarray
+
+    @property
+    def cores(self) -> int:
+        return int(self.neurons_core.size)
+
+    @property
+    def neuron_updates(self) -> np.ndarray:
+        """(frames, steps) neurons updated: all of them, every step."""
+        return np.full(self.synops.shape, self.geometry.neurons, dtype=np.int64)
+
+    @property
+    def macs(self) -> int:
+        """Synaptic ops that multiply (graded input payloads), over the whole run."""
+        return int(self.synops.sum()) if self.geometry.graded_input else 0
+
+    @property
+    def acs(self) -> int:
+        """Synaptic ops that only accumulate (binary input spikes), over the whole run."""
+        return 0 if self.geometry.graded_input else int(self.synops.sum())
+
+    @property
+    def sparsity(self) -> float:
+        """1 - output spikes / (neurons x steps): the fraction of silent neuron-steps."""
+        total = self.geometry.neurons * self.out_spikes.size
+        return 1.0 - float(self.out_spikes.sum()) / total if total else 1.0
+
+
+@dataclass
+class RunCounts:
+    """All layers' counts; ``frames`` x ``steps`` observed."""
+
+    layers: list[LayerCounts]
+    frames: int
+    steps: int
+    taps: tuple[int, ...] = ()
+
+    @property
+    def synops_per_frame(self) -> float:
+        return float(sum(lc.synops.sum() for lc in self.layers)) / max(self.frames, 1)
+
+    @property
+    def spiking_sparsity(self) -> float:
+        """Activation sparsity over the spiking layers (all but a pass-through input layer)."""
+        spiking = [lc for lc in self.layers if lc.geometry.kind != "input"] or self.layers
+        spikes = sum(float(lc.out_spikes.sum()) for lc in spiking)
+        slots = sum(lc.geometry.neurons * lc.out_spikes.size for lc in spiking)
+        return 1.0 - spikes / slots if slots else 1.0
+
+
+@dataclass
+class _Routing:
+    """Per source neuron of a layer: messages, hops and chip crossings one spike causes."""
+
+    messages: np.ndarray  # broadcastable to the layer's output shape
+    hops: np.ndarray
+    crossings: np.ndarray
+
+
+@dataclass
+class _Frame:
+    in_events: list = field(default_factory=list)
+    synops: list = field(default_factory=list)
+    synops_core: list = field(default_factory=list)
+    out_spikes: list = field(default_factory=list)
+    host_spikes: list = field(default_factory=list)
+    messages: list = field(default_factory=list)
+    hops: list = field(default_factory=list)
+    crossings: list = field(default_factory=list)
+
+
+class ActivityCounter:
+    """Counts operations step by step; see the module docstring for what each count means.
+
+    ``taps``: indices of the layers whose spikes the host reads.
+    """
+
+    def __init__(
+        self, layers: Sequence[LayerGeometry], core_map: CoreMap, taps: Sequence[int] = ()
+    ) -> None:
+        core_map.validate(layers)
+        self.layers = list(layers)
+        self.core_map = core_map
+        self.taps = tuple(int(t) for t in taps)
+        # per layer: (K, 6) boxes x0, x1, y0, y1, f0, f1 of its cores
+        self._boxes = [
+            np.array([[*c.x, *c.y, *c.f] for c in cores], dtype=np.int64)
+            for cores in core_map.layers
+        ]
+        self._fanout = [g.fanout_map() for g in self.layers]
+        self._routing = [self._route(i) for i in range(len(self.layers))]
+        self._frames: list[list[_Frame]] = []
+        self._current: list[_Frame] | None = None
+
+    # -- set-up --------------------------------------------------------------------------
+    def _route(self, i: int) -> _Routing | None:
+        """What a spike of layer ``i`` costs on its way to layer ``i + 1``'s cores."""
+        if i + 1 >= len(self.layers):
+            return None
+        src_cores = self.core_map.layers[i]
+        dst_cores = self.core_map.layers[i + 1]
+        nxt = self.layers[i + 1]
+        out_shape = self.layers[i].out_shape
+        owner = self.core_map.owner(i, out_shape).reshape(out_shape)
+        dist = np.array([[hops_between(a, b) for b in dst_cores] for a in src_cores], np.int64)
+        cross = np.array([[a.chip != b.chip for b in dst_cores] for a in src_cores], np.int64)
+        if nxt.kind != "conv":
+            # dense (or 1:1 input) layers: every destination core takes every spike
+            return _Routing(
+                messages=np.full(out_shape, len(dst_cores), np.int64),
+                hops=dist.sum(axis=1)[owner],
+                crossings=cross.sum(axis=1)[owner],
+            )
+        xo, yo, _ = nxt.out_shape
+        messages = np.zeros(out_shape[:2], np.int64)
+        hops = np.zeros(out_shape, np.int64)
+        crossings = np.zeros(out_shape, np.int64)
+        for d, core in enumerate(dst_cores):
+            positions = np.zeros((xo, yo), bool)
+            positions[core.xy] = True
+            feeds = nxt.footprint(positions)  # (x, y) of layer i's output that reach core d
+            messages += feeds
+            hops += feeds[:, :, None] * dist[owner, d]
+            crossings += feeds[:, :, None] * cross[owner, d]
+        return _Routing(messages[:, :, None], hops, crossings)
+
+    # -- stepping ------------------------------------------------------------------------
+    def begin_frame(self) -> None:
+        if self._current is not None:
+            self.end_frame()
+        self._current = [_Frame() for _ in self.layers]
+
+    def end_frame(self) -> None:
+        if self._current is not None:
+            self._frames.append(self._current)
+            self._current = None
+
+    def observe(self, network_input: np.ndarray, outputs: Sequence[np.ndarray]) -> None:
+        """One time step: the input to layer 0 and every layer's output (any shape with the
+        layer's number of elements, in its (x, y, c) C order; nonzero = spike)."""
+        if self._current is None:
+            self.begin_frame()
+        if len(outputs) != len(self.layers):
+            raise ValueError(
+                f"observe() needs {len(self.layers)} layer outputs, got {len(outputs)}"
+            )
+        for i, g in enumerate(self.layers):
+            src = network_input if i == 0 else outputs[i - 1]
+            active_in = np.asarray(src).reshape(g.in_shape) != 0
+            active_out = np.asarray(outputs[i]).reshape(g.out_shape) != 0
+            self._count_layer(i, g, active_in, active_out)
+
+    def _count_layer(self, i: int, g: LayerGeometry, active_in, active_out) -> None:
+        fr = self._current[i]
+        boxes = self._boxes[i]
+        n_events = int(active_in.sum())
+        if g.kind == "conv":
+            count_xy = active_in.sum(axis=2, dtype=np.int64)
+            synops = int((count_xy * self._fanout[i]).sum())
+            core = self._conv_core_synops(g, active_in, count_xy, boxes)
+        elif g.kind == "dense":
+            synops = n_events * g.neurons
+            core = (boxes[:, 5] - boxes[:, 4]) * n_events
+        else:  # input layer: one synapse per neuron
+            synops = n_events
+            core = [int(active_in[b[0] : b[1], b[2] : b[3], b[4] : b[5]].sum()) for b in boxes]
+        n_out = int(active_out.sum())
+        route = self._routing[i]
+        if route is None or n_out == 0:
+            messages = hops = crossings = 0
+        else:
+            messages = int((active_out * route.messages).sum())
+            hops = int(route.hops[active_out].sum())
+            crossings = int(route.crossings[active_out].sum())
+        fr.in_events.append(n_events)
+        fr.synops.append(synops)
+        fr.synops_core.append(np.asarray(core, dtype=np.int64))
+        fr.out_spikes.append(n_out)
+        fr.host_spikes.append(n_out if i in self.taps else 0)
+        fr.messages.append(messages)
+        fr.hops.append(hops)
+        fr.crossings.append(crossings)
+
+    @staticmethod
+    def _conv_core_synops(g, active_in, count_xy, boxes) -> np.ndarray:
+        """Synaptic ops landing on each core's neuron box: every neuron at output position
+        (x', y') of a group receives the input events of its window in that group."""
+
+        def box_sums(received: np.ndarray) -> np.ndarray:
+            integral = np.zeros((received.shape[0] + 1, received.shape[1] + 1), np.int64)
+            integral[1:, 1:] = received.cumsum(0).cumsum(1)
+            x0, x1, y0, y1 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
+            return integral[x1, y1] - integral[x0, y1] - integral[x1, y0] + integral[x0, y0]
+
+        f0, f1 = boxes[:, 4], boxes[:, 5]
+        if g.groups == 1:
+            return box_sums(g.received(count_xy)) * (f1 - f0)
+        ci, co = g.in_shape[2] // g.groups, g.out_shape[2] // g.groups
+        total = np.zeros(len(boxes), np.int64)
+        for k in range(g.groups):
+            received = g.received(active_in[:, :, k * ci : (k + 1) * ci].sum(axis=2))
+            channels = np.clip(np.minimum(f1, (k + 1) * co) - np.maximum(f0, k * co), 0, None)
+            total += box_sums(received) * channels
+        return total
+
+    # -- result --------------------------------------------------------------------------
+    def result(self) -> RunCounts:
+        self.end_frame()
+        if not self._frames:
+            raise ValueError("no frames observed")
+        steps = {len(fr[0].synops) for fr in self._frames}
+        if len(steps) != 1:
+            raise ValueError(f"frames have different step counts: {sorted(steps)}")
+        out = []
+        for i, g in enumerate(self.layers):
+            per = [fr[i] for fr in self._frames]
+
+            def stack(name: str, per=per) -> np.ndarray:
+                return np.array([getattr(f, name) for f in per], dtype=np.int64)
+
+            out.append(
+                LayerCounts(
+                    geometry=g,
+                    neurons_core=np.array([c.neurons for c in self.core_map.layers[i]]),
+                    in_events=stack("in_events"),
+                    synops=stack("synops"),
+                    synops_core=np.array([np.stack(f.synops_core) for f in per], np.int64),
+                    out_spikes=stack("out_spikes"),
+                    host_spikes=stack("host_spikes"),
+                    messages=stack("messages"),
+                    hops=stack("hops"),
+                    chip_crossings=stack("crossings"),
+                )
+            )
+        return RunCounts(out, frames=len(self._frames), steps=steps.pop(), taps=self.taps)

@@ -1,0 +1,323 @@
+"""The energy command's work: real activity -> counts -> every target's row -> the report.
+
+Two entry points:
+
+- ``deployment_report(deploy, data, frames)``: a compiled DEPLOY on frames of a KITTI tree. The
+  bit-exact emulator runs the backbone (the deployed integers, Lava's timing) and the counter
+  sees every layer's spikes; Loihi 2 is priced from those counts and the compiler's core map, the
+  GPU/CPU targets from the dense MACs (CPU: timed here), the dense full-scan reference from its
+  own MACs (CPU: timed here); Table VI from the same run.
+- ``netx_report(net, input_npy, ...)``: any lava-dl netx file with its input (spikes with a
+  trailing time axis, or an input layer's bias); the core map comes from the compiler's
+  partitioner and there is no sensor time line (steps back to back).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from snn_deploy.cost.coremap import CoreMap
+from snn_deploy.cost.counts import ActivityCounter, RunCounts
+from snn_deploy.cost.estimate import (
+    MEASURED,
+    TargetResult,
+    estimate_host_full_scan,
+    estimate_host_streaming,
+    estimate_neuromorphic,
+)
+from snn_deploy.cost.netx_layers import LayerGeometry, read_netx_layers
+from snn_deploy.cost.schedule import Schedule
+from snn_deploy.cost.tables import build_report
+from snn_deploy.errors import UserError
+from snn_deploy.targets import Target, load_target
+
+DEFAULT_TARGETS = ("loihi2", "agx-orin-15w", "rtx2080", "cpu")
+
+
+def load_targets(names: Sequence[str]) -> list[Target]:
+    targets = [load_target(n) for n in names]
+    for t in targets:
+        t.neuro_cost if t.kind == "neuromorphic" else t.host_cost  # typed views validate
+    return targets
+
+
+def count_emulated(
+    geometry: list[LayerGeometry],
+    core_map: CoreMap,
+    emulator,
+    frames_inputs: Sequence[np.ndarray | None],
+    num_steps: int,
+    taps: Sequence[int] = (),
+    input_bias: np.ndarray | None = None,
+    progress: bool = False,
+) -> RunCounts:
+    """Run every frame's input (Lava input shape + (T,), or None with ``input_bias``) through
+    ``emulator`` for ``num_steps`` steps and count its operations."""
+    from tqdm import tqdm
+
+    counter = ActivityCounter(geometry, core_map, taps)
+    for inp in tqdm(frames_inputs, desc="activity (emulator)", unit="frame", file=sys.stderr,
+                    disable=not progress):  # fmt: skip
+        trace = emulator.run(num_steps, input_spikes=inp, input_bias=input_bias, record=("s",))
+        counter.begin_frame()
+        for t in range(num_steps):
+            x = np.zeros(geometry[0].in_shape) if inp is None else inp[..., t % inp.shape[-1]]
+            counter.observe(x, [layer.s[..., t] for layer in trace.layers])
+        counter.end_frame()
+    return counter.result()
+
+
+def _host_rows(
+    targets: Sequence[Target],
+    dense_macs: list[int],
+    schedule: Schedule,
+    measured_update_s: float | None,
+    synops: float,
+) -> list[TargetResult]:
+    rows = []
+    for t in targets:
+        if t.kind == "neuromorphic":
+            continue
+        measured = measured_update_s if t.host_cost.time_basis == MEASURED else None
+        rows.append(estimate_host_streaming(dense_macs, t, schedule, measured, synops=synops))
+    return rows
+
+
+def _measure_dense_update(geometry) -> float:
+    """One dense single-step update of these layers, timed on this machine's CPU."""
+    from snn_deploy.runtime.full_scan import time_dense_netx_update
+
+    return time_dense_netx_update(geometry)
+
+
+def deployment_report(
+    deploy_dir: str | os.PathLike,
+    data: str | os.PathLike,
+    frames: int | None = 2,
+    target_names: Sequence[str] = DEFAULT_TARGETS,
+    split: str = "all",
+    progress: bool = True,
+    baseline: bool = False,
+) -> dict:
+    """Table VII / VI for a DEPLOY on frames of ``data``; see the module docstring."""
+    from snn_deploy.data.kitti import KittiDataset
+    from snn_deploy.deploy import load_deployment
+    from snn_deploy.emulator import Emulator
+    from snn_deploy.encoding.config import EncodingConfig
+    from snn_deploy.encoding.metrics import m_feat_bits, sensor_footprint
+    from snn_deploy.runtime.full_scan import FullScanReference
+    from snn_deploy.runtime.run import scanline_period_s, select_frames
+    from snn_deploy.runtime.spec import StreamSpec
+
+    dep = load_deployment(deploy_dir)
+    spec = StreamSpec.from_deployment(dep)
+    targets = load_targets(target_names)
+    ds = KittiDataset(data, split=split)
+    ids = select_frames(ds, frames)
+    encoding = EncodingConfig.model_validate(spec.recipe["encoding"])
+    dt, dt_source = scanline_period_s(ds.sensor, spec.num_scanlines)
+    schedule = Schedule(spec.num_scanlines, spec.steps_per_scanline, spec.flush_steps, dt)
+
+    geometry = read_netx_layers(spec.netx_path, spec.input_shape, spec.input_message_bits)
+    core_map = CoreMap.from_partition(spec.core_map, geometry)
+    emu = Emulator.from_netx(spec.netx_path, input_shape=spec.input_shape,
+                             input_message_bits=spec.input_message_bits)  # fmt: skip
+
+    from snn_deploy.encoding.spikecloud import encode_points
+
+    clouds, inputs = [], []
+    for fid in ids:
+        frame = ds.load(fid)
+        cloud = encode_points(frame.points, encoding, frame.scanline)
+        clouds.append(cloud)
+        inputs.append(spec.graded_input(cloud))
+    counts = count_emulated(geometry, core_map, emu, inputs, spec.num_steps,
+                            taps=[t.layer for t in spec.taps], progress=progress)  # fmt: skip
+
+    streaming: list[TargetResult] = []
+    for t in targets:
+        if t.kind == "neuromorphic":
+            streaming.append(estimate_neuromorphic(counts, t, schedule))
+    dense_macs = [g.dense_macs for g in geometry]
+    measured_update = _measure_dense_update(geometry)
+    streaming += _host_rows(targets, dense_macs, schedule, measured_update, counts.synops_per_frame)
+
+    # The dense full-scan reference: its own MACs; timed on this CPU.
+    reference = FullScanReference(spec.recipe, "cpu")
+    ref_timings, nonzero = [], []
+    for cloud in clouds:
+        timing, _, nz = reference.run(cloud)
+        ref_timings.append(timing)
+        nonzero.append(nz)
+    ref_macs = [m for _, m in ref_timings[0].backbone_macs]
+    ref_measured = float(np.mean([r.backbone_s for r in ref_timings]))
+    dense_rows = []
+    for t in targets:
+        if t.kind == "neuromorphic":
+            continue
+        measured = ref_measured if t.host_cost.time_basis == MEASURED else None
+        dense_rows.append(estimate_host_full_scan(ref_macs, t, schedule, measured))
+
+    baseline_rows = _baseline_rows(ds, ids, targets) if baseline else []
+
+    taps_elements = sum(int(np.prod(t.shape)) for t in spec.taps)
+    tap_spikes = sum(float(counts.layers[t.layer].host_spikes.sum()) for t in spec.taps)
+    sensors = [sensor_footprint(c.points_per_scanline) for c in clouds]
+    table_vi = {
+        "SCNet (streaming)": {
+            "sparsity": counts.spiking_sparsity,
+            "macs": sum(lc.macs for lc in counts.layers) / counts.frames,
+            "acs": sum(lc.acs for lc in counts.layers) / counts.frames,
+            "m_sensor_bytes": float(np.mean([s.scanline_mean_bytes for s in sensors])),
+            "m_sensor_basis": "mean scanline packet, 196 bits per point",
+            "m_feat_bytes": m_feat_bits(num_spikes=int(round(tap_spikes / counts.frames))) / 8,
+            "m_feat_basis": "tap spikes over the scan x 48 bits",
+            "basis": MEASURED,
+        },
+        "dense full-scan reference": {
+            "sparsity": 1.0 - float(np.mean(nonzero)) / taps_elements,
+            "macs": float(sum(ref_macs)),
+            "acs": 0.0,
+            "m_sensor_bytes": float(np.mean([s.full_bytes for s in sensors])),
+            "m_sensor_basis": "full scan, 196 bits per point",
+            "m_feat_bytes": m_feat_bits(num_dense_elements=int(round(np.mean(nonzero)))) / 8,
+            "m_feat_basis": "nonzero tap elements x 80 bits (untrained weights unless given)",
+            "basis": MEASURED,
+        },
+    }
+    network = {
+        "name": Path(deploy_dir).name,
+        "deploy": str(deploy_dir),
+        "checkpoint": dep.manifest.get("checkpoint"),
+        "frames": counts.frames,
+        "frame_ids": ids,
+        "steps_per_frame": counts.steps,
+        "num_scanlines": schedule.num_scanlines,
+        "flush_steps": schedule.flush_steps,
+        "scanline_period_ms": dt * 1e3,
+        "scanline_period_source": dt_source,
+        "cores": core_map.num_cores,
+        "activity_source": "snn_deploy.emulator (bit-exact with Lava fixed_pt)",
+        "dense_update_measured_ms": None if measured_update is None else measured_update * 1e3,
+    }
+    return build_report(network, streaming, dense_rows, baseline_rows, table_vi)
+
+
+def _baseline_rows(ds, ids, targets) -> list[TargetResult]:
+    """The classical Random Forest people detector's per-frame CPU time (ground removal,
+    segmentation, features; measured) priced on the CPU target."""
+    from snn_deploy.baselines.people_rfc import process_points, warm_imports
+    from snn_deploy.cost.estimate import _sources
+
+    cpu = [t for t in targets if t.kind == "cpu"]
+    if not cpu:
+        return []
+    warm_imports()
+    ms = []
+    for fid in ids:
+        frame = ds.load(fid)
+        people = [o.to_lidar_box(frame.calib) for o in frame.objects if o.cls == "Pedestrian"]
+        seg = process_points(frame.points, np.array(people).reshape(-1, 7), frame_id=fid)
+        s = seg.stage_ms
+        ms.append(s["ground_removal"] + s["segmentation"] + s["features"])
+    t = float(np.mean(ms)) / 1e3
+    target = cpu[0]
+    return [
+        TargetResult(
+            target=target.name,
+            kind=target.kind,
+            backbone="people RF (classical)",
+            t_bb_s=t,
+            t_bbtot_s=t,
+            e_dyn_j=target.host_cost.dynamic_w * t,
+            synops=0.0,
+            time_basis=MEASURED,
+            energy_basis="modelled",
+            sources=_sources(target, ["power.dynamic_w"]),
+            notes=["ground removal + segmentation + 75-d features per frame, measured; the "
+                   "forest's predict is excluded (it needs a trained model)",
+                   "a full-scan pipeline: T_BbTot counts from the end of the scan"],
+        )  # fmt: skip
+    ]
+
+
+def netx_report(
+    net: str | os.PathLike,
+    input_npy: str | os.PathLike,
+    num_steps: int | None = None,
+    input_message_bits: int = 0,
+    target_names: Sequence[str] = DEFAULT_TARGETS,
+    progress: bool = True,
+) -> dict:
+    """Table VII for any netx file driven by ``input_npy`` (see the module docstring)."""
+    from snn_deploy.emulator import Emulator
+
+    path = Path(input_npy)
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{path}: not a readable .npy array ({exc})") from None
+    if not np.issubdtype(arr.dtype, np.number):
+        raise UserError(f"{path}: dtype {arr.dtype} is not numeric")
+    geometry = _netx_geometry(net, arr, input_message_bits)
+    driven_by_bias = geometry[0].kind == "input"
+    if driven_by_bias:
+        if num_steps is None:
+            raise UserError("a network with an input layer is driven by its bias: give --steps")
+        frames_inputs, bias = [None], arr
+        steps = int(num_steps)
+    else:
+        steps = int(num_steps or arr.shape[-1])
+        frames_inputs, bias = [arr], None
+    targets = load_targets(target_names)
+    neuro = [t for t in targets if t.kind == "neuromorphic"]
+    core_map = CoreMap.place(geometry, neuro[0] if neuro else load_target("loihi2"))
+    emu = Emulator.from_netx(net, input_shape=None if driven_by_bias else geometry[0].in_shape,
+                             input_message_bits=input_message_bits)  # fmt: skip
+    counts = count_emulated(geometry, core_map, emu, frames_inputs, steps, input_bias=bias,
+                            progress=progress)  # fmt: skip
+    # No sensor: steps back to back (period 0), one "scanline" per step, no flush.
+    schedule = Schedule(steps, 1, 0, scanline_period_s=0.0)
+    rows = [estimate_neuromorphic(counts, t, schedule, backbone=Path(net).name) for t in neuro]
+    measured = _measure_dense_update(geometry)
+    for r in _host_rows(targets, [g.dense_macs for g in geometry], schedule, measured,
+                        counts.synops_per_frame):  # fmt: skip
+        r.backbone = Path(net).name
+        rows.append(r)
+    network = {
+        "name": Path(net).name,
+        "netx": str(net),
+        "input": str(path),
+        "input_kind": "input-layer bias" if driven_by_bias else "input spikes",
+        "frames": 1,
+        "steps_per_frame": steps,
+        "num_scanlines": steps,
+        "scanline_period_ms": 0.0,
+        "scanline_period_source": "none: steps back to back",
+        "cores": core_map.num_cores,
+        "activity_source": "snn_deploy.emulator (bit-exact with Lava fixed_pt)",
+        "dense_update_measured_ms": None if measured is None else measured * 1e3,
+    }
+    sparsity = {"sparsity": counts.spiking_sparsity,
+                "macs": sum(lc.macs for lc in counts.layers),
+                "acs": sum(lc.acs for lc in counts.layers)}  # fmt: skip
+    return build_report(network, rows, table_vi={"network": {**sparsity, "m_sensor_bytes": 0.0,
+                                                             "m_feat_bytes": 0.0}})  # fmt: skip
+
+
+def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerGeometry]:
+    """Geometry of ``net``; a first conv/dense layer takes its input shape from the spikes."""
+    try:
+        geometry = read_netx_layers(net, None, input_message_bits)
+    except UserError as exc:
+        if "input shape" not in str(exc):
+            raise
+        if arr.ndim < 2:
+            raise UserError(f"input spikes need a trailing time axis, got shape {arr.shape}")
+        geometry = read_netx_layers(net, tuple(arr.shape[:-1]), input_message_bits)
+    return geometry

@@ -1,0 +1,207 @@
+"""Table VII (backbones on targets) and Table VI (sparsity, operations, memory) as JSON, Markdown,
+CSV and a PNG.
+
+Every figure carries its basis: ``measured`` (timed or counted in this run, on this machine) or
+``modelled`` (a count from the run priced with a target file's per-operation figures), and the
+target file figures it rests on.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Sequence
+from dataclasses import asdict
+
+from snn_deploy.cost.estimate import LayerCost, TargetResult
+
+SCHEMA = "snn-deploy/energy/1"
+
+
+def _fig(value: float, unit: str, basis: str) -> dict:
+    return {"value": float(value), "unit": unit, "basis": basis}
+
+
+def row_json(r: TargetResult) -> dict:
+    """One Table VII row: T_Bb, T_BbTot (ms), E_dyn (mJ), EDP (mJ s), SynOps per frame."""
+    out = {
+        "target": r.target,
+        "kind": r.kind,
+        "backbone": r.backbone,
+        "T_Bb": _fig(r.t_bb_s * 1e3, "ms", r.time_basis),
+        "T_BbTot": _fig(r.t_bbtot_s * 1e3, "ms", r.time_basis),
+        "E_dyn": _fig(r.e_dyn_j * 1e3, "mJ", r.energy_basis),
+        "EDP": _fig(r.edp_js * 1e3, "mJs", r.energy_basis),
+        "SynOps": _fig(r.synops, "ops/frame", "measured" if r.kind == "neuromorphic" else "n/a"),
+        "missed_slots": list(r.missed_slots),
+        "sources": dict(r.sources),
+        "notes": list(r.notes),
+    }
+    if r.energy_parts_j:
+        out["E_dyn_parts_mJ"] = {k: v * 1e3 for k, v in r.energy_parts_j.items()}
+    if r.pipeline is not None:
+        p = r.pipeline
+        out["pipeline"] = {
+            "scanline_period_ms": p.scanline_period_s * 1e3,
+            "scan_ms": p.scan_time_s * 1e3,
+            "update_start_ms": [s * 1e3 for s in p.start_s],
+            "update_finish_ms": [f * 1e3 for f in p.finish_s],
+            "final_start_ms": p.final_start_s * 1e3,
+            "final_finish_ms": p.final_finish_s * 1e3,
+        }
+    return out
+
+
+def layer_json(layer: LayerCost) -> dict:
+    d = asdict(layer)
+    d["shape"] = list(layer.shape)
+    return d
+
+
+def build_report(
+    network: dict,
+    streaming: Sequence[TargetResult],
+    dense: Sequence[TargetResult] = (),
+    baselines: Sequence[TargetResult] = (),
+    table_vi: dict | None = None,
+) -> dict:
+    """The energy command's JSON document."""
+    neuro = [r for r in streaming if r.kind == "neuromorphic"]
+    return {
+        "schema": SCHEMA,
+        "network": network,
+        "targets": {r.target: row_json(r) for r in streaming},
+        "dense_reference": {r.target: row_json(r) for r in dense},
+        "baselines": {f"{r.backbone}@{r.target}": row_json(r) for r in baselines},
+        "layers": [layer_json(lc) for lc in neuro[0].layers] if neuro else [],
+        "layers_target": neuro[0].target if neuro else None,
+        "table_vi": table_vi or {},
+    }
+
+
+def _all_rows(report: dict) -> list[dict]:
+    return (
+        list(report["targets"].values())
+        + list(report["dense_reference"].values())
+        + list(report["baselines"].values())
+    )
+
+
+def _b(fig: dict) -> str:
+    return "meas." if fig["basis"] == "measured" else "model"
+
+
+def render_markdown(report: dict) -> str:
+    """Table VII, the per-layer breakdown and Table VI as Markdown."""
+    net = report["network"]
+    lines = [
+        f"## Backbones on targets (Table VII style): {net.get('name', 'network')}",
+        "",
+        f"{net.get('frames', '?')} frame(s), {net.get('num_scanlines', '?')} scanlines of "
+        f"{net.get('scanline_period_ms', float('nan')):.3g} ms; per frame. "
+        "meas. = measured in this run; model = modelled from counts / MACs and the target file.",
+        "",
+        "| Backbone | Hardware | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | SynOps | missed slots |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in _all_rows(report):
+        syn = f"{r['SynOps']['value']:.3g}" if r["SynOps"]["value"] else "-"
+        lines.append(
+            f"| {r['backbone']} | {r['target']} | {r['T_Bb']['value']:.3f} ({_b(r['T_Bb'])}) "
+            f"| {r['T_BbTot']['value']:.2f} ({_b(r['T_BbTot'])}) "
+            f"| {r['E_dyn']['value']:.4g} ({_b(r['E_dyn'])}) "
+            f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {len(r['missed_slots'])} |"
+        )
+    if report["layers"]:
+        lines += [
+            "",
+            f"### Per layer on {report['layers_target']} (per frame, modelled from counted ops)",
+            "",
+            "| layer | kind | shape | cores | SynOps | MACs | ACs | dense MACs | neuron upd. "
+            "| spikes | msgs | hops | sparsity | busy ms | E mJ |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
+        for lc in report["layers"]:
+            lines.append(
+                f"| {lc['name']} | {lc['kind']} | {'x'.join(map(str, lc['shape']))} "
+                f"| {lc['cores']} | {lc['synops']:.3g} | {lc['macs']:.3g} | {lc['acs']:.3g} "
+                f"| {lc['dense_macs']:.3g} | {lc['neuron_updates']:.3g} | {lc['out_spikes']:.3g} "
+                f"| {lc['messages']:.3g} | {lc['hops']:.3g} | {lc['sparsity']:.4f} "
+                f"| {lc['time_s'] * 1e3:.4f} | {lc['energy_j'] * 1e3:.4g} |"
+            )
+    vi = report.get("table_vi") or {}
+    if vi:
+        lines += [
+            "",
+            "### Sparsity, operations and memory (Table VI style, per frame)",
+            "",
+            "| Backbone | Spars. | MACs | ACs | M_Sensor | M_Feat |",
+            "|---|---|---|---|---|---|",
+        ]
+        for name, row in vi.items():
+            spars = "-" if row.get("sparsity") is None else f"{row['sparsity']:.4f}"
+            acs = "-" if not row.get("acs") else f"{row['acs']:.3g}"
+            lines.append(
+                f"| {name} | {spars} | {row['macs']:.3g} | {acs} "
+                f"| {row['m_sensor_bytes'] / 1e6:.4f} MB | {row['m_feat_bytes'] / 1e6:.4f} MB |"
+            )
+    lines += ["", "Sources of the modelled figures:", ""]
+    seen = set()
+    for r in _all_rows(report):
+        for key, src in r["sources"].items():
+            if (r["target"], key) not in seen:
+                seen.add((r["target"], key))
+                lines.append(f"- {r['target']} `{key}` = {src}")
+    return "\n".join(lines) + "\n"
+
+
+CSV_FIELDS = (
+    "section", "backbone", "target", "T_Bb_ms", "T_Bb_basis", "T_BbTot_ms", "E_dyn_mJ",
+    "E_dyn_basis", "EDP_mJs", "SynOps", "missed_slots",
+)  # fmt: skip
+
+
+def render_csv(report: dict) -> str:
+    """Table VII rows, one per (backbone, target)."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(CSV_FIELDS)
+    for section in ("targets", "dense_reference", "baselines"):
+        for r in report[section].values():
+            w.writerow(
+                [
+                    section, r["backbone"], r["target"], f"{r['T_Bb']['value']:.6g}",
+                    r["T_Bb"]["basis"], f"{r['T_BbTot']['value']:.6g}",
+                    f"{r['E_dyn']['value']:.6g}", r["E_dyn"]["basis"],
+                    f"{r['EDP']['value']:.6g}", f"{r['SynOps']['value']:.6g}",
+                    len(r["missed_slots"]),
+                ]
+            )  # fmt: skip
+    return buf.getvalue()
+
+
+def plot_report(report: dict, path) -> None:
+    """Bar charts of E_dyn and T_BbTot per row (log scale), hatched where modelled."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = _all_rows(report)
+    labels = [f"{r['backbone']}\n{r['target']}" for r in rows]
+    fig, axes = plt.subplots(1, 2, figsize=(max(8, 1.6 * len(rows)), 4.5))
+    for ax, key, unit in ((axes[0], "E_dyn", "mJ"), (axes[1], "T_BbTot", "ms")):
+        vals = [max(r[key]["value"], 1e-9) for r in rows]
+        bars = ax.bar(range(len(rows)), vals, color="tab:blue")
+        for bar, r in zip(bars, rows):
+            if r[key]["basis"] != "measured":
+                bar.set_hatch("//")
+                bar.set_facecolor("tab:orange")
+        ax.set_yscale("log")
+        ax.set_xticks(range(len(rows)))
+        ax.set_xticklabels(labels, fontsize=7, rotation=30, ha="right")
+        ax.set_ylabel(f"{key} [{unit}] per frame")
+        ax.set_title(f"{key} (hatched: modelled, solid: measured)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

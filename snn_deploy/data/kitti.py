@@ -1,0 +1,251 @@
+"""The KITTI object layout, read and written.
+
+```
+ROOT/
+  ImageSets/train.txt, val.txt        frame ids, one per line
+  training/velodyne/NNNNNN.bin        float32 x, y, z, reflectance (LiDAR frame)
+  training/label_2/NNNNNN.txt         KITTI label lines (snn_deploy.data.labels)
+  training/calib/NNNNNN.txt           KITTI calib (snn_deploy.data.calib)
+  training/scanline/NNNNNN.npz        optional: scanline (int32), timestamp (float64 s) per point
+  sensor.json                         optional: the scanner that produced the data (simulator)
+```
+
+A real KITTI tree has no ``scanline/`` and no ``sensor.json``; everything else reads the same.
+The scanline side file gives each point's scanline index in *emission order* (0 = first line of
+the scan) and its time in seconds from the start of the scan, so streaming can follow the
+sensor's real order instead of slicing by elevation.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from snn_deploy.data.calib import Calib, read_calib
+from snn_deploy.data.labels import Object3D, parse_label_file
+from snn_deploy.errors import UserError
+
+SPLITS_DIR = "ImageSets"
+SENSOR_FILE = "sensor.json"
+
+
+def read_velodyne(path: str | os.PathLike) -> np.ndarray:
+    """A velodyne .bin as (N, 4) float32 [x, y, z, reflectance].
+
+    Raises UserError naming the file when its size is not a multiple of 16 bytes (4 float32 per
+    point) or when a value is NaN or infinite.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read velodyne file ({exc.strerror})") from exc
+    if len(raw) % 16:
+        raise UserError(
+            f"{path}: size {len(raw)} bytes is not a multiple of 16 (4 float32 per point); "
+            "the file is truncated or not a KITTI velodyne scan"
+        )
+    points = np.frombuffer(raw, dtype="<f4").reshape(-1, 4).astype(np.float32)
+    bad = ~np.isfinite(points).all(axis=1)
+    if bad.any():
+        first = int(np.flatnonzero(bad)[0])
+        raise UserError(
+            f"{path}: {int(bad.sum())} point(s) with NaN or infinite values (first: point {first})"
+        )
+    return points
+
+
+def write_velodyne(path: str | os.PathLike, points: np.ndarray) -> None:
+    """Write (N, 4) points as a little-endian float32 .bin, atomically."""
+    pts = np.ascontiguousarray(np.asarray(points, dtype="<f4").reshape(-1, 4))
+    _atomic_write_bytes(Path(path), pts.tobytes())
+
+
+def read_scanline_file(path: str | os.PathLike, num_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(scanline int64, timestamp float64)`` of a scanline side file with ``num_points`` rows."""
+    path = Path(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            if "scanline" not in npz or "timestamp" not in npz:
+                raise UserError(f"{path}: scanline file needs arrays 'scanline' and 'timestamp'")
+            scanline = np.asarray(npz["scanline"])
+            timestamp = np.asarray(npz["timestamp"], dtype=np.float64)
+    except (OSError, ValueError) as exc:
+        raise UserError(f"{path}: cannot read scanline file ({exc})") from exc
+    if scanline.shape != (num_points,) or timestamp.shape != (num_points,):
+        raise UserError(
+            f"{path}: scanline/timestamp have shapes {scanline.shape}/{timestamp.shape}, "
+            f"the velodyne scan has {num_points} points"
+        )
+    if not np.issubdtype(scanline.dtype, np.integer) or (scanline.size and scanline.min() < 0):
+        raise UserError(f"{path}: scanline indices must be non-negative integers")
+    if not np.all(np.isfinite(timestamp)):
+        raise UserError(f"{path}: timestamp has NaN or infinite values")
+    return scanline.astype(np.int64), timestamp
+
+
+def write_scanline_file(
+    path: str | os.PathLike, scanline: np.ndarray, timestamp: np.ndarray
+) -> None:
+    """Write a scanline side file (int32 scanline, float64 timestamp), atomically.
+
+    The .npz is written by hand because ``np.savez`` stamps each zip entry with the current
+    time; a fixed entry date keeps equal arrays byte-identical on disk.
+    """
+    arrays = {
+        "scanline": np.asarray(scanline, dtype="<i4"),
+        "timestamp": np.asarray(timestamp, dtype="<f8"),
+    }
+    buf = io.BytesIO()
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as zf:
+        for name, arr in arrays.items():
+            entry = io.BytesIO()
+            np.lib.format.write_array(entry, np.ascontiguousarray(arr), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            zf.writestr(info, entry.getvalue())
+    _atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def read_sensor_meta(root: str | os.PathLike) -> dict | None:
+    """The scanner description ``ROOT/sensor.json`` (None for a dataset without one, e.g. KITTI).
+
+    Keys written by the simulator: ``num_scanlines``, ``h_rate_hz``, ``v_rate_hz``,
+    ``scanline_period_s`` (1 / h_rate_hz), ``scan_period_s`` (1 / v_rate_hz), ``vertical_mode``,
+    ``h_fov_deg``, ``h_res_deg``, ``v_fov_deg``, ``mount_height_m``, ``max_range_m``.
+    """
+    path = Path(root) / SENSOR_FILE
+    if not path.exists():
+        return None
+    try:
+        meta = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise UserError(f"{path}: not a readable JSON sensor description ({exc})") from exc
+    if not isinstance(meta, dict):
+        raise UserError(f"{path}: sensor description must be a JSON object")
+    for key in ("num_scanlines", "scanline_period_s", "scan_period_s"):
+        if key in meta and not (isinstance(meta[key], int | float) and meta[key] > 0):
+            raise UserError(f"{path}: {key} must be a positive number")
+    return meta
+
+
+@dataclass(eq=False)
+class Frame:
+    """One scan: ``points`` (N, 4) float32 [x, y, z, r] in the LiDAR frame, its labels and calib.
+
+    ``scanline`` (N,) int is each point's scanline in emission order and ``timestamp`` (N,)
+    float64 its time in seconds from the start of the scan; both None without a side file.
+    """
+
+    frame_id: str
+    points: np.ndarray
+    objects: list[Object3D]
+    calib: Calib
+    scanline: np.ndarray | None = None
+    timestamp: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.points.ndim != 2 or self.points.shape[1] != 4 or self.points.dtype != np.float32:
+            raise ValueError(f"frame {self.frame_id}: points must be (N, 4) float32")
+        n = len(self.points)
+        for name in ("scanline", "timestamp"):
+            arr = getattr(self, name)
+            if arr is not None and arr.shape != (n,):
+                raise ValueError(f"frame {self.frame_id}: {name} must have shape ({n},)")
+
+
+class KittiDataset:
+    """A KITTI object tree (real or simulated).
+
+    ``split`` names ``ImageSets/<split>.txt``; ``"all"`` takes every .bin under
+    ``training/velodyne``; ``"test"`` reads ``testing/`` (no labels).
+    """
+
+    def __init__(self, root: str | os.PathLike, split: str = "train") -> None:
+        self.root = Path(root)
+        self.split = split
+        self.part = self.root / ("testing" if split == "test" else "training")
+        velodyne = self.part / "velodyne"
+        if not velodyne.is_dir():
+            raise UserError(f"{self.root}: not a KITTI object tree (no {velodyne})")
+        if split == "all":
+            self.frame_ids = sorted(p.stem for p in velodyne.glob("*.bin"))
+        else:
+            split_file = self.root / SPLITS_DIR / f"{split}.txt"
+            if not split_file.exists():
+                raise UserError(f"{split_file}: split file not found (use split='all')")
+            self.frame_ids = [
+                ln.strip() for ln in split_file.read_text().splitlines() if ln.strip()
+            ]
+        self.sensor = read_sensor_meta(self.root)
+
+    def __len__(self) -> int:
+        return len(self.frame_ids)
+
+    def __iter__(self):
+        return (self.load(fid) for fid in self.frame_ids)
+
+    def velodyne_path(self, frame_id: str) -> Path:
+        return self.part / "velodyne" / f"{frame_id}.bin"
+
+    def label_path(self, frame_id: str) -> Path:
+        return self.part / "label_2" / f"{frame_id}.txt"
+
+    def calib_path(self, frame_id: str) -> Path:
+        return self.part / "calib" / f"{frame_id}.txt"
+
+    def scanline_path(self, frame_id: str) -> Path:
+        return self.part / "scanline" / f"{frame_id}.npz"
+
+    def load_points(self, frame_id: str) -> np.ndarray:
+        path = self.velodyne_path(frame_id)
+        if not path.exists():
+            raise UserError(f"{path}: frame {frame_id} has no velodyne file")
+        return read_velodyne(path)
+
+    def load(self, frame_id: str) -> Frame:
+        """Points, labels (empty for ``testing/``), calib and the optional scanline side file."""
+        points = self.load_points(frame_id)
+        label_path = self.label_path(frame_id)
+        if label_path.exists():
+            objects = parse_label_file(label_path)
+        elif self.split == "test":
+            objects = []
+        else:
+            raise UserError(f"{label_path}: frame {frame_id} has no label file")
+        calib_path = self.calib_path(frame_id)
+        if not calib_path.exists():
+            raise UserError(f"{calib_path}: frame {frame_id} has no calib file")
+        calib = read_calib(calib_path)
+        scanline = timestamp = None
+        side = self.scanline_path(frame_id)
+        if side.exists():
+            scanline, timestamp = read_scanline_file(side, len(points))
+        return Frame(frame_id, points, objects, calib, scanline, timestamp)
+
+
+def write_image_sets(root: str | os.PathLike, splits: dict[str, list[str]]) -> None:
+    """Write ``ImageSets/<name>.txt`` for each split."""
+    for name, ids in splits.items():
+        _atomic_write_bytes(
+            Path(root) / SPLITS_DIR / f"{name}.txt", "".join(f"{i}\n" for i in ids).encode()
+        )
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,277 @@
+"""Per-layer runtime of the emulator: a synapse (conv or dense, dense or sparse evaluation) and a
+CUBA neuron population, on torch tensors.
+
+Internal layout: a 3-D layer of Lava shape (x, y, f) is held as a logical (B, f, x, y) tensor in
+channels-last memory, so its Lava view ``permute(0, 2, 3, 1)`` is contiguous; a 1-D layer as
+(B, n). Conv weights are transposed to (out, in, kx, ky) to correlate over (x, y) directly.
+
+Two exact evaluations, chosen per step from interval bounds (never from data values alone):
+
+- fast: the synapse result is ``64 * a_in`` in float32 (the activation shift folded into the
+  weights; exact because every partial sum is an integer below 2**24), and the neuron runs in
+  float64 (exact: every value is an integer below 2**36). It is used when the bounds prove that
+  none of Lava's wraps can fire: the conv sum stays within 2**17 (so neither its 24-bit wrap nor
+  ``u``'s wrap at 2**23 happens) and ``|u| < 2**23`` holds by induction over the decay.
+- reference: :func:`snn_deploy.emulator.synapse.conv_synapse` / ``dense_synapse`` and
+  :func:`snn_deploy.emulator.cuba.cuba_step`, int64 with every wrap, for the rest.
+
+Both give Lava's integers; the tests hold them to each other and to Lava.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from snn_deploy.emulator import cuba
+from snn_deploy.emulator.netx_reader import LayerSpec, NeuronSpec
+from snn_deploy.emulator.synapse import (
+    FLOAT32_EXACT,
+    conv_output,
+    dense_output,
+    exact_float_dtype,
+    netx_dense_weights,
+    no_tf32,
+)
+
+FAST_A_LIMIT = 1 << 17  # |a_in| below this: 64 * a_in stays inside u's 24 bits
+U_LIMIT = float(cuba.UV_MAX)  # |u| < 2**23: Lava's single wrap of u cannot fire
+MODES = ("dense", "sparse")
+
+
+@dataclass
+class SynapseOutput:
+    """A synapse's output for one step: ``value`` is ``64 * a_in`` as float when ``scaled``, else
+    the int64 ``a_in`` Lava sends; ``bound`` >= max |a_in|."""
+
+    value: torch.Tensor
+    scaled: bool
+    bound: float
+
+    def a_in(self) -> torch.Tensor:
+        if self.scaled:
+            return torch.div(self.value.double(), 64).round().long()
+        return self.value
+
+
+def to_internal(array: np.ndarray, lava_shape: tuple[int, ...]) -> np.ndarray:
+    """Lava-order per-neuron array (x, y, f) -> internal (f, x, y); 1-D unchanged."""
+    array = np.broadcast_to(np.asarray(array), lava_shape)
+    return np.ascontiguousarray(array.transpose(2, 0, 1)) if len(lava_shape) == 3 else array
+
+
+def lava_view(t: torch.Tensor) -> torch.Tensor:
+    """Internal (B, f, x, y) -> Lava (B, x, y, f); 1-D unchanged."""
+    return t.permute(0, 2, 3, 1) if t.dim() == 4 else t
+
+
+def internal_from_lava(t: torch.Tensor) -> torch.Tensor:
+    """Lava (B, x, y, f) -> internal (B, f, x, y) in channels-last memory; (B, n) unchanged."""
+    if t.dim() == 4:
+        return t.permute(0, 3, 1, 2).contiguous(memory_format=torch.channels_last)
+    return t
+
+
+def _param(value: np.ndarray, lava_shape, device) -> torch.Tensor:
+    """A per-channel (or scalar) neuron parameter shaped to broadcast in the internal layout."""
+    value = np.asarray(value, dtype=np.int64)
+    t = torch.as_tensor(value, device=device)
+    if value.ndim == 0:
+        return t
+    return t.reshape(1, -1, 1, 1) if len(lava_shape) == 3 else t.reshape(1, -1)
+
+
+class Neurons:
+    """A CUBA-LIF population with Lava's fixed-point semantics (state ``u``, ``v``)."""
+
+    def __init__(self, spec: NeuronSpec, lava_shape: tuple[int, ...], device: torch.device):
+        self.spec = spec
+        self.lava_shape = lava_shape
+        self.internal_shape = (
+            (lava_shape[2], lava_shape[0], lava_shape[1]) if len(lava_shape) == 3 else lava_shape
+        )
+        self.device = device
+        self.du = _param(spec.du, lava_shape, device)
+        self.dv = _param(spec.dv, lava_shape, device)
+        keep_u = cuba.DECAY_UNITY - (np.asarray(spec.du) + 1)
+        keep_v = cuba.DECAY_UNITY - np.asarray(spec.dv)
+        self.keep_u_max = float(np.max(keep_u)) / cuba.DECAY_UNITY
+        self.u_forgets = bool(np.all(keep_u == 0))
+        self.keep_u = (_param(keep_u, lava_shape, device).double() / cuba.DECAY_UNITY).to(device)
+        self.keep_v = (_param(keep_v, lava_shape, device).double() / cuba.DECAY_UNITY).to(device)
+        self.keep_v_is_one = bool(np.all(keep_v == cuba.DECAY_UNITY))
+        self.threshold = float(spec.vth << cuba.VTH_SHIFT)
+        self.set_bias(spec.bias_mant)
+        self.u = self.v = None
+        self.u_bound = 0.0
+
+    def set_bias(self, bias_mant: np.ndarray | torch.Tensor) -> None:
+        """Replace ``bias_mant``: Lava order, (*shape) or (B, *shape); int16-wrapped like Lava."""
+        bias = torch.as_tensor(np.asarray(bias_mant), dtype=torch.int64)
+        batched = bias.dim() == len(self.lava_shape) + 1
+        if not batched:
+            bias = torch.broadcast_to(bias, self.lava_shape).unsqueeze(0)
+        if tuple(bias.shape[1:]) != tuple(self.lava_shape):
+            raise ValueError(f"bias of shape {tuple(bias.shape)} does not fit {self.lava_shape}")
+        bias = cuba.wrap_int(bias, 16)
+        self.bias_mant = internal_from_lava(bias).to(self.device)
+        eff = cuba.effective_bias(self.bias_mant, self.spec.bias_exp)
+        self.bias_zero = not bool(eff.any())
+        self.bias_eff = eff.double()
+
+    def reset(self, batch: int) -> None:
+        fmt = torch.channels_last if len(self.internal_shape) == 3 else torch.contiguous_format
+        shape = (batch, *self.internal_shape)
+        self.u = torch.zeros(shape, dtype=torch.float64, device=self.device).contiguous(
+            memory_format=fmt
+        )
+        self.v = torch.zeros_like(self.u)
+        self.u_bound = 0.0
+        if self.bias_eff.shape[0] not in (1, batch):
+            raise ValueError(f"bias for {self.bias_eff.shape[0]} frames, state for {batch}")
+
+    def resets_at(self, t: int) -> bool:
+        """Whether LIFReset zeroes u and v before the dynamics of (1-based) step ``t``."""
+        spec = self.spec
+        return spec.reset_interval is not None and t % spec.reset_interval == spec.reset_offset
+
+    def step(self, syn: SynapseOutput | None, t: int) -> torch.Tensor:
+        """Advance one step with this step's synaptic input; returns the spikes (bool)."""
+        if self.resets_at(t):
+            self.u.zero_()
+            self.v.zero_()
+            self.u_bound = 0.0
+        a_bound = 0.0 if syn is None else syn.bound
+        u_bound = self.u_bound * self.keep_u_max + 64.0 * a_bound
+        if (syn is None or syn.scaled) and u_bound < U_LIMIT:
+            s = self._fast(syn)
+            self.u_bound = u_bound
+        else:
+            s = self._reference(syn)
+            self.u_bound = float(self.u.abs().max()) if self.u.numel() else 0.0
+        return s
+
+    def _fast(self, syn: SynapseOutput | None) -> torch.Tensor:
+        if self.u_forgets:
+            self.u = syn.value if syn is not None else torch.zeros_like(self.v)
+        else:
+            u = torch.mul(self.u, self.keep_u).trunc_()
+            if syn is not None:
+                u += syn.value
+            self.u = u
+        v = self.v if self.keep_v_is_one else torch.mul(self.v, self.keep_v).trunc_()
+        v = v + self.u
+        if not self.bias_zero:
+            v += self.bias_eff
+        v.clamp_(-cuba.V_LIMIT, cuba.V_LIMIT)
+        s = v > self.threshold
+        self.v = v.masked_fill_(s, 0.0)
+        return s
+
+    def _reference(self, syn: SynapseOutput | None) -> torch.Tensor:
+        a_in = torch.zeros_like(self.v, dtype=torch.int64) if syn is None else syn.a_in()
+        u, v, s = cuba.cuba_step(
+            self.u.long(),
+            self.v.long(),
+            a_in,
+            self.du,
+            self.dv,
+            self.bias_mant,
+            self.spec.bias_exp,
+            self.spec.vth,
+        )
+        self.u, self.v = u.double(), v.double()
+        return s
+
+
+class ConvSynapse:
+    """Lava's fixed-point Conv on the internal (B, C, x, y) layout."""
+
+    def __init__(self, spec: LayerSpec, device: torch.device):
+        self.spec = spec
+        # HDF5 (out, in, ky, kx) -> (out, in, kx, ky): correlation over the internal (x, y) axes
+        w = torch.as_tensor(spec.weight.transpose(0, 1, 3, 2).copy(), dtype=torch.int64)
+        self.weight = w.to(device)
+        self.unit_bound = float(w.abs().reshape(w.shape[0], -1).sum(1).max()) if w.numel() else 0.0
+        self.weight64_f32 = (w * 64).float().contiguous(memory_format=torch.channels_last)
+        self.weight64_f32 = self.weight64_f32.to(device)
+        self.args = dict(
+            stride=spec.stride, padding=spec.padding, dilation=spec.dilation, groups=spec.groups
+        )
+        self.out_shape = (spec.shape[2], spec.shape[0], spec.shape[1])
+        self._sparse = None
+
+    def __call__(self, x: torch.Tensor, x_max: float, mode: str) -> SynapseOutput:
+        bound = self.unit_bound * x_max
+        if bound < FAST_A_LIMIT:
+            if mode == "sparse":
+                return SynapseOutput(self.sparse().scaled(x), True, bound)
+            with no_tf32():
+                value = F.conv2d(x.float(), self.weight64_f32, **self.args)
+            return SynapseOutput(value, True, bound)
+        dtype = exact_float_dtype(bound)
+        if mode == "sparse":
+            acc = self.sparse().exact(x, dtype)
+        else:
+            with no_tf32():
+                acc = F.conv2d(x.to(dtype), self.weight.to(dtype), **self.args)
+        return SynapseOutput(conv_output(acc), False, min(bound, float(cuba.UV_MAX)))
+
+    def sparse(self):
+        if self._sparse is None:
+            from snn_deploy.emulator.sparse import SparseConv
+
+            self._sparse = SparseConv(self.weight, self.spec, self.weight.device)
+        return self._sparse
+
+
+class DenseSynapse:
+    """Lava's fixed-point Dense after netx's weight re-quantisation, on (B, n) inputs."""
+
+    def __init__(self, spec: LayerSpec, device: torch.device):
+        self.spec = spec
+        prepared = netx_dense_weights(spec.weight)
+        w = torch.as_tensor(prepared.weights.astype(np.int64))
+        if spec.flatten_input:
+            # netx flattens (x, y, f) in (f, y, x) order; the internal flat order is (x, y, f)
+            x, y, f = spec.input_shape
+            netx_index = np.arange(x * y * f).reshape(f, y, x).transpose(2, 1, 0).reshape(-1)
+            w = w[:, torch.as_tensor(netx_index)]
+        self.weight = w.to(device)
+        self.weight_exp = prepared.weight_exp
+        self.graded = spec.input_message_bits > 0
+        self.unit_bound = float(w.abs().sum(1).max()) if w.numel() else 0.0
+        self.shift = -self.weight_exp
+        self.weight_f32 = (w * (64 if self.shift == 0 else 1)).float().to(device)
+        self.weight_t_f32 = self.weight_f32.T.contiguous()
+
+    def flat(self, x: torch.Tensor) -> torch.Tensor:
+        return x.permute(0, 2, 3, 1).reshape(x.shape[0], -1) if x.dim() == 4 else x
+
+    def __call__(self, x: torch.Tensor, x_max: float, mode: str) -> SynapseOutput:
+        x = self.flat(x)
+        bound = self.unit_bound * x_max
+        a_bound = bound / 2.0**self.shift + 1 if self.shift >= 0 else bound * 2.0**-self.shift
+        if self.shift >= 0 and bound * 64 < FLOAT32_EXACT and a_bound < FAST_A_LIMIT:
+            acc = self._accumulate(x, self.weight_t_f32 if mode == "sparse" else None, mode)
+            if self.shift > 0:  # floor(acc / 2**k) is Lava's arithmetic right shift
+                acc = torch.floor(acc * 2.0**-self.shift) * 64
+            return SynapseOutput(acc, True, a_bound)
+        dtype = exact_float_dtype(bound)
+        acc = self._accumulate(x.to(dtype), self.weight.to(dtype).T.contiguous(), mode)
+        return SynapseOutput(
+            dense_output(acc, self.weight_exp, self.graded), False, min(a_bound, 2.0**31)
+        )
+
+    def _accumulate(self, x: torch.Tensor, weight_t: torch.Tensor | None, mode: str):
+        if weight_t is None:
+            weight_t = self.weight_t_f32
+        if mode == "sparse":
+            from snn_deploy.emulator.sparse import sparse_dense
+
+            return sparse_dense(x, weight_t)
+        with no_tf32():
+            return x.to(weight_t.dtype) @ weight_t

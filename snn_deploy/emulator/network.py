@@ -1,0 +1,304 @@
+"""The bit-exact emulator of a netx network on Lava's fixed-point CPU models.
+
+Timing is Lava's: every synapse sends, at step t, what it computed from its input at step t - 1
+(its buffer starts at 0), so layer i's spikes at step t depend on the input up to step t - 1 - i
+(an input layer, driven by its bias, has no synapse and no delay)::
+
+    for t = 1, 2, ...:                         (Lava's time_step)
+        x = input[t]
+        for layer i:
+            a_in      = buffer_i               # sent at t, computed at t - 1
+            buffer_i  = synapse_i(x)           # from this step's input spikes
+            s_i[t]    = neurons_i.step(a_in)   # LIF(Reset): cuba.cuba_step
+            x         = s_i[t]
+
+``input[t]`` is column ``(t - 1) % T`` of ``input_spikes`` (T columns), as Lava's
+``io.source.RingBuffer`` repeats its data. With ``input_message_bits == 0`` any nonzero input is a
+binary spike, else the value is the graded payload.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from snn_deploy.emulator.layers import (
+    MODES,
+    ConvSynapse,
+    DenseSynapse,
+    Neurons,
+    SynapseOutput,
+    internal_from_lava,
+    lava_view,
+)
+from snn_deploy.emulator.netx_reader import LayerSpec, read_netx
+from snn_deploy.errors import UserError
+
+RECORDABLE = ("u", "v", "s")
+
+
+@dataclass
+class LayerTrace:
+    """Recorded variables of one layer, each (B?, *lava_shape, T) or None if not recorded:
+    ``u``, ``v`` int32, ``s`` int8 spikes (0/1)."""
+
+    u: np.ndarray | None = None
+    v: np.ndarray | None = None
+    s: np.ndarray | None = None
+
+
+@dataclass
+class Trace:
+    """What :meth:`Emulator.run` recorded; ``layers[i]`` matches ``netx.hdf5.Network.layers[i]``."""
+
+    num_steps: int
+    layers: list[LayerTrace] = field(default_factory=list)
+
+
+class _Layer:
+    def __init__(self, spec: LayerSpec, device: torch.device):
+        self.spec = spec
+        self.neurons = Neurons(spec.neuron, spec.shape, device)
+        if spec.kind == "conv":
+            self.synapse = ConvSynapse(spec, device)
+        elif spec.kind == "dense":
+            self.synapse = DenseSynapse(spec, device)
+        else:
+            self.synapse = None
+        self.buffer: SynapseOutput | None = None
+
+
+class Emulator:
+    """A netx network (Input, Conv, Dense blocks with CUBA neurons) in bit-exact torch.
+
+    Build with :meth:`from_netx`; run a whole input with :meth:`run`, or stream with
+    :meth:`reset_state` and :meth:`step`. ``mode``: "dense" (convolutions / matmuls) or "sparse"
+    (scatter-add of the active inputs' weights); both give the same integers.
+    """
+
+    def __init__(self, specs: list[LayerSpec], device: str | torch.device = "cpu", mode="dense"):
+        if not specs:
+            raise UserError("an emulator needs at least one layer")
+        self.device = torch.device(device)
+        self.specs = specs
+        self.layers = [_Layer(spec, self.device) for spec in specs]
+        self.mode = mode
+        self.batch: int | None = None
+        self.time_step = 0
+
+    @classmethod
+    def from_netx(
+        cls,
+        path: str | Path,
+        input_shape: tuple[int, ...] | None = None,
+        reset_interval: int | None = None,
+        reset_offset: int = 0,
+        input_message_bits: int = 0,
+        device: str | torch.device = "cpu",
+        mode: str = "dense",
+    ) -> Emulator:
+        """Read ``path`` as ``lava.lib.dl.netx.hdf5.Network`` would, with the same keywords and
+        meanings (``input_shape`` in (x, y, f) order for a conv first layer; ``reset_interval``
+        None = no reset; ``input_message_bits`` 0 = binary input spikes)."""
+        specs = read_netx(
+            path,
+            input_shape=input_shape,
+            reset_interval=reset_interval,
+            reset_offset=reset_offset,
+            input_message_bits=input_message_bits,
+        )
+        return cls(specs, device=device, mode=mode)
+
+    # ---- properties -------------------------------------------------------------------------
+    @property
+    def mode(self) -> str:
+        return self._mode
+
+    @mode.setter
+    def mode(self, mode: str) -> None:
+        if mode not in MODES:
+            raise UserError(f"emulator mode must be one of {MODES}, got {mode!r}")
+        self._mode = mode
+
+    @property
+    def input_shape(self) -> tuple[int, ...] | None:
+        """Lava shape of the input spikes (None when the first layer is a bias-driven input)."""
+        first = self.specs[0]
+        return None if first.kind == "input" else first.input_shape
+
+    @property
+    def input_message_bits(self) -> int:
+        return self.specs[0].input_message_bits
+
+    def __len__(self) -> int:
+        return len(self.layers)
+
+    # ---- streaming --------------------------------------------------------------------------
+    def reset_state(self, batch: int | None = None, input_bias=None) -> None:
+        """Zero every layer's ``u``, ``v`` and synapse buffer and restart time at step 0.
+
+        ``batch`` None streams one unbatched frame; an int B streams B frames at once (inputs and
+        outputs then carry a leading batch axis). ``input_bias`` replaces the input layer's
+        ``bias_mant`` (Lava order, optionally with a batch axis)."""
+        if input_bias is not None:
+            self.set_input_bias(input_bias)
+        self.batch = batch
+        n = 1 if batch is None else int(batch)
+        if n < 1:
+            raise UserError(f"batch must be >= 1, got {batch}")
+        for layer in self.layers:
+            layer.neurons.reset(n)
+            layer.buffer = None
+        self.time_step = 0
+
+    def set_input_bias(self, input_bias) -> None:
+        """Replace the input layer's ``bias_mant`` (how netx drives a network from an image)."""
+        first = self.layers[0]
+        if first.spec.kind != "input":
+            raise UserError("input_bias needs a netx input layer (the first layer is a synapse)")
+        try:
+            first.neurons.set_bias(np.asarray(input_bias))
+        except ValueError as exc:
+            raise UserError(f"input_bias: {exc}") from exc
+
+    def step(self, input_t=None) -> list[torch.Tensor]:
+        """Advance one time step; returns every layer's spikes (bool, Lava order, on the device).
+
+        ``input_t``: this step's input spikes in Lava order ((B,) + input_shape when batched), or
+        None for no input spikes."""
+        if self.batch is None and self.layers[0].neurons.u is None:
+            self.reset_state()
+        n = 1 if self.batch is None else self.batch
+        x, x_max = self._prepare_input(input_t, n)
+        self.time_step += 1
+        spikes = []
+        for layer in self.layers:
+            syn_in = None
+            if layer.synapse is not None:
+                syn_in = layer.buffer if layer.buffer is not None else self._zero_buffer(layer, n)
+                layer.buffer = layer.synapse(x, x_max, self._mode)
+            s = layer.neurons.step(syn_in, self.time_step)
+            spikes.append(s)
+            x, x_max = s, 1.0
+        out = [lava_view(s) for s in spikes]
+        return out if self.batch is not None else [s[0] for s in out]
+
+    def state(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(u, v)`` of layer ``index`` as int64 tensors in Lava order (batch axis if batched)."""
+        neurons = self.layers[index].neurons
+        u, v = lava_view(neurons.u).long(), lava_view(neurons.v).long()
+        return (u, v) if self.batch is not None else (u[0], v[0])
+
+    def _zero_buffer(self, layer: _Layer, n: int) -> SynapseOutput:
+        shape = (n, *layer.neurons.internal_shape)
+        value = torch.zeros(shape, dtype=torch.float32, device=self.device)
+        return SynapseOutput(value, True, 0.0)
+
+    def _prepare_input(self, input_t, n: int) -> tuple[torch.Tensor | None, float]:
+        first = self.specs[0]
+        if first.kind == "input":
+            if input_t is not None:
+                raise UserError(
+                    "this netx network starts with an input layer, driven by its bias only "
+                    "(Lava drops input spikes there): pass input_bias, not input spikes"
+                )
+            return None, 0.0
+        shape = tuple(first.input_shape)
+        if input_t is None:
+            x = torch.zeros((n, *shape), dtype=torch.bool, device=self.device)
+        else:
+            x = torch.as_tensor(input_t, device=self.device)
+            if self.batch is None:
+                x = x.unsqueeze(0)
+            if tuple(x.shape) != (n, *shape):
+                want = shape if self.batch is None else (n, *shape)
+                raise UserError(f"input spikes of shape {tuple(input_t.shape)}, expected {want}")
+        if first.input_message_bits == 0:
+            x = x != 0
+            x_max = 1.0
+        else:
+            if x.is_floating_point() and not torch.equal(x, x.round()):
+                raise UserError("graded input spikes must be integers")
+            x = x.to(torch.int64)
+            lo, hi = (int(x.min()), int(x.max())) if x.numel() else (0, 0)
+            if lo < -(2**31) or hi >= 2**31:
+                raise UserError("graded input spikes must fit int32, as Lava's ports carry them")
+            x_max = float(max(abs(lo), abs(hi)))
+        return internal_from_lava(x), x_max
+
+    # ---- whole runs -------------------------------------------------------------------------
+    def run(
+        self,
+        num_steps: int,
+        input_spikes=None,
+        input_bias=None,
+        record=RECORDABLE,
+    ) -> Trace:
+        """Run ``num_steps`` steps from a zero state; returns the recorded :class:`Trace`.
+
+        ``input_spikes``: Lava input shape plus a trailing time axis, optionally with a leading
+        batch axis (batched frames); columns are reused cyclically like Lava's RingBuffer.
+        ``input_bias``: replaces the input layer's ``bias_mant`` (Lava order, optionally batched).
+        ``record``: any of "u", "v", "s"."""
+        unknown = set(record) - set(RECORDABLE)
+        if unknown:
+            raise UserError(f"record: unknown variables {sorted(unknown)}; use {RECORDABLE}")
+        if num_steps < 0:
+            raise UserError(f"num_steps must be >= 0, got {num_steps}")
+        batch = None
+        spikes = None
+        if input_spikes is not None:
+            spikes = torch.as_tensor(np.asarray(input_spikes) if not torch.is_tensor(input_spikes) else input_spikes)
+            shape = self.input_shape
+            if shape is None:
+                raise UserError(
+                    "this netx network starts with an input layer driven by its bias: pass "
+                    "input_bias, not input_spikes"
+                )
+            if spikes.dim() == len(shape) + 2:
+                batch = spikes.shape[0]
+            elif spikes.dim() != len(shape) + 1:
+                raise UserError(
+                    f"input_spikes must be {shape} + (T,) or (B,) + {shape} + (T,), got "
+                    f"{tuple(spikes.shape)}"
+                )
+            if spikes.shape[-1] < 1:
+                raise UserError("input_spikes has no time steps")
+            spikes = spikes.to(self.device)
+        if input_bias is not None:
+            bias = np.asarray(input_bias)
+            if batch is None and bias.ndim == len(self.specs[0].shape) + 1:
+                batch = bias.shape[0]
+        self.reset_state(batch=batch, input_bias=input_bias)
+        records = self._allocate(record, num_steps)
+        for t in range(num_steps):
+            x_t = None if spikes is None else spikes[..., t % spikes.shape[-1]]
+            out = self.step(x_t)
+            for i, layer in enumerate(self.layers):
+                rec = records[i]
+                if "s" in rec:
+                    rec["s"][..., t] = out[i]
+                if "u" in rec or "v" in rec:
+                    u, v = self.state(i)
+                    if "u" in rec:
+                        rec["u"][..., t] = u
+                    if "v" in rec:
+                        rec["v"][..., t] = v
+        trace = Trace(num_steps=num_steps)
+        for rec in records:
+            trace.layers.append(LayerTrace(**{k: val.cpu().numpy() for k, val in rec.items()}))
+        return trace
+
+    def _allocate(self, record, num_steps: int) -> list[dict[str, torch.Tensor]]:
+        dtypes = {"u": torch.int32, "v": torch.int32, "s": torch.int8}
+        lead = () if self.batch is None else (self.batch,)
+        return [
+            {
+                name: torch.zeros((*lead, *spec.shape, num_steps), dtype=dtypes[name], device=self.device)
+                for name in record
+            }
+            for spec in self.specs
+        ]

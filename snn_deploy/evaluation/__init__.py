@@ -1,0 +1,1 @@
+"""KITTI-style evaluation: rotated BEV / 3D IoU (shapely) and 40-point interpolated AP."""

@@ -1,0 +1,230 @@
+"""Backends by name behind one interface (Lava's split: the process is the DEPLOY's
+``backbone.net``; a backend is how it runs, picked from a registry by name).
+
+Every backend streams one frame at a time: ``reset()`` at the start of a frame, then ``step(x)``
+once per time step with that step's input payload in netx (x, y, c) order (floats straight from
+the SpikeCloud encoding, or None for a step without input); it returns every layer's spikes of
+that step, each in its layer's (x, y, c) order. ``delay_per_layer`` says whether the backbone
+keeps Lava's one step of delay per layer (then the taps read the windows of the manifest's
+schedule) or computes all layers in the same step.
+
+Backends:
+
+- ``emulator``: the project's bit-exact emulator of Lava's fixed-point models
+  (``snn_deploy.emulator.Emulator``), CPU or CUDA. What the deployment computes, spike for spike.
+- ``lava``: Lava's own CPU simulation (``Loihi2SimCfg``, ``fixed_pt``) through the verifier's
+  runner; the reference, slow. The Lava runtime is always stopped (``close``).
+- ``torch``: the float SCNet of the checkpoint the deployment was compiled from, in single-step
+  mode (the paper's end-to-end GPU recipe, III-F1): no quantisation and no per-layer delay, so
+  its spikes are close to, not equal to, the deployed ones. It is there to time the GPU recipe
+  and to compare the float model with the deployed one.
+"""
+
+from __future__ import annotations
+
+import abc
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from snn_deploy.errors import UserError
+from snn_deploy.runtime.spec import StreamSpec
+
+DEVICES = ("cpu", "cuda")
+
+
+def to_numpy(x) -> np.ndarray:
+    if hasattr(x, "detach"):
+        return x.detach().cpu().numpy()
+    return np.asarray(x)
+
+
+class Backbone(abc.ABC):
+    """One deployed backbone, stepped one time step at a time."""
+
+    name: str = ""
+    delay_per_layer: bool = True
+
+    def __init__(self, spec: StreamSpec, device: str) -> None:
+        self.spec = spec
+        self.device = device
+
+    @abc.abstractmethod
+    def reset(self) -> None:
+        """Zero all state: a new frame starts."""
+
+    @abc.abstractmethod
+    def step(self, payload: np.ndarray | None) -> Sequence:
+        """One time step; ``payload`` (x, y, c) float32 or None. Returns every layer's spikes."""
+
+    streams: bool = True  # False: the backend can only run whole frames (``run_frame``)
+
+    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
+        """Reset, then one ``step`` per payload; ``on_step(t, outputs)`` after each step (the
+        runtime times scanline updates there). Returns every step's outputs."""
+        self.reset()
+        out = []
+        for t, p in enumerate(payloads):
+            spikes = self.step(p)
+            if on_step is not None:
+                on_step(t, spikes)
+            out.append(spikes)
+        return out
+
+    def close(self) -> None:
+        """Release what the backend holds (processes, GPU memory)."""
+
+    def __enter__(self) -> Backbone:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+_REGISTRY: dict[str, Callable[[StreamSpec, str], Backbone]] = {}
+
+
+def register(name: str):
+    """Class decorator: make a backend available under ``name``."""
+
+    def deco(cls):
+        cls.name = name
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def available_backends() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def get_backend(name: str, spec: StreamSpec, device: str = "cpu") -> Backbone:
+    """The backend ``name`` for the deployment ``spec`` on ``device`` (cpu / cuda)."""
+    if name not in _REGISTRY:
+        raise UserError(f"unknown backend '{name}' (known: {', '.join(available_backends())})")
+    if device not in DEVICES:
+        raise UserError(f"unknown device '{device}' (known: {', '.join(DEVICES)})")
+    if device == "cuda":
+        import torch
+
+        if not torch.cuda.is_available():
+            raise UserError("--device cuda: no CUDA device is visible (torch.cuda.is_available())")
+    return _REGISTRY[name](spec, device)
+
+
+@register("emulator")
+class EmulatorBackbone(Backbone):
+    """``snn_deploy.emulator.Emulator`` streaming: ``reset_state`` / ``step``."""
+
+    delay_per_layer = True
+
+    def __init__(self, spec: StreamSpec, device: str) -> None:
+        super().__init__(spec, device)
+        from snn_deploy.emulator import Emulator
+
+        self.emulator = Emulator.from_netx(
+            spec.netx_path,
+            input_shape=spec.input_shape,
+            input_message_bits=spec.input_message_bits,
+            reset_interval=spec.reset_interval,
+            device=device,
+            mode=spec.emulator_mode,
+        )
+
+    def reset(self) -> None:
+        self.emulator.reset_state()
+
+    def step(self, payload: np.ndarray | None) -> Sequence:
+        graded = None if payload is None else self.spec.quantise(payload)
+        return self.emulator.step(graded)
+
+
+@register("torch")
+class TorchFloatBackbone(Backbone):
+    """The float SCNet of the source checkpoint, one ``SCNet.step`` per time step."""
+
+    delay_per_layer = False
+
+    def __init__(self, spec: StreamSpec, device: str) -> None:
+        super().__init__(spec, device)
+        import torch
+
+        from snn_deploy.models.checkpoint import load_checkpoint
+
+        ckpt = load_checkpoint(spec.checkpoint_path())
+        backbone = getattr(ckpt.model, "backbone", None)
+        if backbone is None or not hasattr(backbone, "step"):
+            raise UserError(f"{spec.checkpoint_path()}: the checkpoint has no streaming backbone")
+        if len(backbone.blocks) != len(spec.layer_shapes):
+            raise UserError(
+                f"the checkpoint's backbone has {len(backbone.blocks)} blocks, the deployment "
+                f"{len(spec.layer_shapes)} layers"
+            )
+        self.torch = torch
+        self.backbone = backbone.to(device).eval()
+        self.state = None
+
+    def reset(self) -> None:
+        self.state = None
+
+    def step(self, payload: np.ndarray | None) -> Sequence:
+        torch = self.torch
+        x, y, c = self.spec.input_shape
+        if payload is None:
+            inp = torch.zeros((1, c, x, y), device=self.device)
+        else:
+            inp = torch.as_tensor(np.asarray(payload, np.float32), device=self.device)
+            inp = inp.permute(2, 0, 1).unsqueeze(0)  # (x, y, c) -> [1, C, X, Y]
+        state = self.backbone.initial_state() if self.state is None else self.state
+        spikes, new_state = [], []
+        with torch.no_grad():
+            for block, v in zip(self.backbone.blocks, state):
+                inp, v = block.step(inp, v)
+                spikes.append(inp[0].permute(1, 2, 0))  # [C, X, Y] -> (x, y, c)
+                new_state.append(v)
+        self.state = new_state
+        return spikes
+
+
+@register("lava")
+class LavaBackbone(Backbone):
+    """Lava's CPU simulation of ``backbone.net`` (``snn_deploy.verify.lava_run.run_netx``, which
+    always stops the Lava runtime): one Lava run per frame, so it cannot stream step by step
+    (``streams = False``)."""
+
+    delay_per_layer = True
+    streams = False
+
+    def __init__(self, spec: StreamSpec, device: str) -> None:
+        super().__init__(spec, device)
+        if device != "cpu":
+            raise UserError("the lava backend is Lava's CPU simulation: use --device cpu")
+
+    def reset(self) -> None:
+        pass
+
+    def step(self, payload: np.ndarray | None) -> Sequence:
+        raise UserError("the lava backend runs whole frames only (run_frame)")
+
+    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
+        from snn_deploy.verify.lava_run import run_netx
+
+        x, y, c = self.spec.input_shape
+        graded = np.zeros((x, y, c, len(payloads)), dtype=np.int64)
+        for t, p in enumerate(payloads):
+            if p is not None:
+                graded[..., t] = self.spec.quantise(p)
+        run = run_netx(
+            self.spec.netx_path,
+            num_steps=len(payloads),
+            input_spikes=graded,
+            input_shape=self.spec.input_shape,
+            input_message_bits=self.spec.input_message_bits,
+            record=("s",),
+        )  # one frame per run: Lava starts from rest, no reset_interval needed
+        out = [[layer.s[..., t] for layer in run.trace.layers] for t in range(len(payloads))]
+        if on_step is not None:
+            for t, spikes in enumerate(out):
+                on_step(t, spikes)
+        return out

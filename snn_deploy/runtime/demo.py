@@ -1,0 +1,118 @@
+"""``demo``: the main job end to end on the embedded default, with nothing prepared.
+
+    1. simulate a few frames of the MEMS LiDAR (KITTI layout)        -> OUT/data/
+    2. compile the default checkpoint for Loihi 2                     -> OUT/deploy/
+    3. verify: Lava's fixed-point simulation == the emulator, bit for bit (one frame)
+    4. run the split deployment (emulator backbone, host.onnx)        -> OUT/run/ (PNGs, KITTI results)
+    5. the energy / latency table (Table VII style)                   -> OUT/energy.{md,json,png}
+
+Each stage calls the library function behind its command. ``OUT`` (default ``demo-out``) is
+replaced when it holds a previous demo's output (a ``.snn-deploy-demo`` marker) and refused
+otherwise unless ``force``: a demo never deletes a directory it did not make.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from snn_deploy.errors import UserError
+
+MARKER = ".snn-deploy-demo"
+STAGES = ("simulate", "compile", "verify", "run", "energy")
+
+
+@dataclass
+class DemoResult:
+    out_dir: Path
+    seconds: dict[str, float] = field(default_factory=dict)
+    verify_mismatches: int = 0
+    run: dict = field(default_factory=dict)
+    energy: dict = field(default_factory=dict)
+    energy_markdown: str = ""
+    pngs: list[str] = field(default_factory=list)
+
+
+def _claim_out_dir(out_dir: Path, force: bool) -> None:
+    if out_dir.exists():
+        if not out_dir.is_dir():
+            raise UserError(f"{out_dir}: exists and is not a directory")
+        ours = (out_dir / MARKER).is_file()
+        if any(out_dir.iterdir()) and not ours and not force:
+            raise UserError(
+                f"{out_dir}: exists and is not a previous demo's output; use --force to replace "
+                "it or --out to choose another directory"
+            )
+        shutil.rmtree(out_dir)
+    out_dir.mkdir(parents=True)
+    (out_dir / MARKER).write_text("written by snn-deploy demo; replaced by the next demo run\n")
+
+
+def _say(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def run_demo(
+    out_dir: str | os.PathLike = "demo-out",
+    frames: int = 3,
+    seed: int = 7,
+    force: bool = False,
+    verify_frames: int = 1,
+) -> DemoResult:
+    """Run the five stages (see the module docstring); progress goes to stderr."""
+    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
+    from snn_deploy.cost.report import deployment_report
+    from snn_deploy.cost.tables import plot_report, render_markdown
+    from snn_deploy.data.simulator import simulate_dataset
+    from snn_deploy.runtime.run import run_deployment
+    from snn_deploy.verify.deployment import describe_failure, verify_deployment
+
+    if frames < 1:
+        raise UserError(f"--frames must be >= 1, got {frames}")
+    out = Path(out_dir)
+    _claim_out_dir(out, force)
+    result = DemoResult(out)
+    data, deploy, run_dir = out / "data", out / "deploy", out / "run"
+
+    def stage(i: int, name: str, what: str):
+        _say(f"[{i}/{len(STAGES)}] {name}: {what}")
+        return time.perf_counter()
+
+    t = stage(1, "simulate", f"{frames} frames of a MEMS scanline LiDAR (seed {seed}) -> {data}")
+    simulate_dataset(data, frames, seed=seed, scene="urban")
+    result.seconds["simulate"] = time.perf_counter() - t
+
+    t = stage(2, "compile", f"the embedded default checkpoint for Loihi 2 -> {deploy}")
+    compile_checkpoint("default", deploy, CompileOptions(target="loihi2", progress=True))
+    result.seconds["compile"] = time.perf_counter() - t
+
+    t = stage(3, "verify", f"Lava fixed_pt simulation vs the emulator, {verify_frames} frame(s)")
+    report = verify_deployment(deploy, data, frames=verify_frames)
+    result.verify_mismatches = report.total
+    (out / "verify.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
+    if report.total:
+        raise UserError(f"demo: verification failed: {describe_failure(report)}")
+    _say(f"      0 mismatches in {report.frames[0].num_steps} steps x all layers (u, v, s), "
+         "spike sums and boxes")  # fmt: skip
+    result.seconds["verify"] = time.perf_counter() - t
+
+    t = stage(4, "run", f"stream {frames} frames through the split deployment -> {run_dir}")
+    summary = run_deployment(deploy, data, run_dir, frames=frames, backend="emulator")
+    result.run = summary.as_dict()
+    result.seconds["run"] = time.perf_counter() - t
+
+    t = stage(5, "energy", "SynOps / latency / energy per target from the run's activity")
+    energy = deployment_report(deploy, data, frames=min(frames, 2))
+    result.energy = energy
+    result.energy_markdown = render_markdown(energy)
+    (out / "energy.md").write_text(result.energy_markdown)
+    (out / "energy.json").write_text(json.dumps(energy, indent=2) + "\n")
+    plot_report(energy, out / "energy.png")
+    result.seconds["energy"] = time.perf_counter() - t
+    result.pngs = sorted(str(p.relative_to(out)) for p in out.rglob("*.png"))
+    return result

@@ -1,0 +1,231 @@
+"""Timing on this machine: the dense full-scan reference detector and the dense single-step
+SCNet update (what a GPU/CPU runs per scanline, paper III-F1).
+
+Both are built from the deployment's recipe with the model helper's classes. Their compute does
+not depend on the weights (dense convolutions), so an untrained model times the same as a trained
+one; boxes are only decoded from the reference when a trained checkpoint is given.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+
+def conv_macs(module, example) -> list[tuple[str, int]]:
+    """MACs of every Conv2d / Linear of ``module`` for one forward of ``example``."""
+    import torch
+    from torch import nn
+
+    found: list[tuple[str, int]] = []
+    hooks = []
+    for name, sub in module.named_modules():
+        if isinstance(sub, nn.Conv2d):
+
+            def hook(m, inp, out, name=name):
+                k = m.kernel_size[0] * m.kernel_size[1] * m.in_channels // m.groups
+                found.append((name, int(out.numel() // out.shape[0] * k)))
+
+            hooks.append(sub.register_forward_hook(hook))
+        elif isinstance(sub, nn.Linear):
+
+            def hook_fc(m, inp, out, name=name):
+                found.append((name, int(out.numel() // out.shape[0] * m.in_features)))
+
+            hooks.append(sub.register_forward_hook(hook_fc))
+    try:
+        with torch.no_grad():
+            module(*example) if isinstance(example, tuple) else module(example)
+    finally:
+        for h in hooks:
+            h.remove()
+    return found
+
+
+def _recipe_for(recipe: dict, architecture: str):
+    from snn_deploy.training.recipe import load_recipe
+
+    data = {k: v for k, v in recipe.items()}
+    data["model"] = {**recipe["model"], "architecture": architecture}
+    return load_recipe(data)
+
+
+def _median_time(fn, repeats: int, sync) -> float:
+    fn()  # warm-up: allocator, kernels
+    sync()
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        sync()
+        runs.append(time.perf_counter() - t0)
+    return statistics.median(runs)
+
+
+def _sync(device: str):
+    import torch
+
+    return torch.cuda.synchronize if device == "cuda" else (lambda: None)
+
+
+@dataclass(frozen=True)
+class DenseTiming:
+    """Median wall times (s) on this machine and the MACs per layer."""
+
+    backbone_s: float
+    head_s: float
+    backbone_macs: list[tuple[str, int]]
+    device: str
+    threads: int
+
+
+def time_dense_streaming_update(recipe: dict, device: str = "cpu", repeats: int = 5) -> DenseTiming:
+    """One single-step update of the float SCNet (dense tensors), and its MACs."""
+    import torch
+
+    from snn_deploy.models.checkpoint import build_model
+
+    model = build_model(_recipe_for(recipe, "spikecloudnet")).to(device).eval()
+    backbone = model.backbone
+    x, y = _grid(recipe)
+    c = backbone.in_channels
+    inp = torch.zeros((1, c, x, y), device=device)
+    inp[0, :, ::7, ::5] = 1.0  # some input; dense compute does not depend on it
+    state = backbone.initial_state()
+
+    def update():
+        with torch.no_grad():
+            backbone.step(inp, state)
+
+    t = _median_time(update, repeats, _sync(device))
+    macs = conv_macs(_StepModule(backbone, state), inp)
+    return DenseTiming(t, 0.0, macs, device, torch.get_num_threads())
+
+
+def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 5) -> float:
+    """Median time of one dense, single-step update of a netx network's layers on ``device``:
+    every conv / dense layer computed in full, then a leaky integrate-and-fire step (what a GPU
+    or CPU runs per scanline; the weights do not change the time, so they are random)."""
+    import torch
+    from torch import nn
+
+    gen = torch.Generator().manual_seed(0)
+    layers = []
+    for g in geometry:
+        if g.kind == "conv":
+            m = nn.Conv2d(g.in_shape[2], g.out_shape[2], g.kernel, g.stride, g.padding,
+                          g.dilation, g.groups, bias=False)  # fmt: skip
+        elif g.kind == "dense":
+            m = nn.Linear(g.inputs, g.neurons, bias=False)
+        else:
+            m = nn.Identity()
+        for p in m.parameters():
+            p.data = torch.randn(p.shape, generator=gen) * 0.1
+        layers.append((g, m.to(device).eval()))
+    g0 = geometry[0]
+    x0 = (torch.rand((1, *g0.in_shape), generator=gen) < 0.05).float().to(device)
+    state = [None] * len(layers)
+
+    def update():
+        with torch.no_grad():
+            x = x0
+            for i, (g, m) in enumerate(layers):
+                if g.kind == "conv":
+                    cur = m(x.reshape(1, *g.in_shape).permute(0, 3, 1, 2))
+                elif g.kind == "dense":
+                    cur = m(x.reshape(1, -1))
+                else:
+                    cur = x.reshape(1, *g.in_shape).permute(0, 3, 1, 2)
+                v = cur if state[i] is None else 0.5 * state[i] + cur
+                s = (v > 1.0).float()
+                state[i] = v * (1 - s)
+                x = s.permute(0, 2, 3, 1) if s.dim() == 4 else s
+
+    return _median_time(update, repeats, _sync(device))
+
+
+class _StepModule:
+    """Callable wrapper so ``conv_macs`` can hook one ``SCNet.step``."""
+
+    def __init__(self, backbone, state) -> None:
+        self.backbone, self.state = backbone, state
+
+    def named_modules(self):
+        return self.backbone.named_modules()
+
+    def __call__(self, inp):
+        return self.backbone.step(inp, self.state)
+
+
+def _grid(recipe: dict) -> tuple[int, int]:
+    from snn_deploy.encoding.config import EncodingConfig
+
+    return EncodingConfig.model_validate(recipe["encoding"]).grid.shape
+
+
+class FullScanReference:
+    """The dense full-scan reference detector (``snn_deploy.models.dense_reference``): sum the
+    scan's SpikeCloud over time, one dense backbone forward, then the host network."""
+
+    def __init__(self, recipe: dict, device: str = "cpu", checkpoint: str | None = None) -> None:
+        import torch
+
+        from snn_deploy.models.checkpoint import build_model, load_checkpoint
+
+        self.torch = torch
+        self.device = device
+        self.trained = checkpoint is not None
+        if checkpoint is not None:
+            model = load_checkpoint(checkpoint).model
+            if getattr(model, "architecture", "") != "dense-reference":
+                from snn_deploy.errors import UserError
+
+                raise UserError(f"{checkpoint}: not a dense-reference checkpoint")
+        else:
+            model = build_model(_recipe_for(recipe, "dense-reference"))
+        self.model = model.to(device).eval()
+
+    def run(self, cloud, repeats: int = 3) -> tuple[DenseTiming, dict, int]:
+        """Times on one frame; returns (timing, head outputs as numpy, nonzero tap elements)."""
+        torch = self.torch
+        dense = torch.as_tensor(cloud.to_dense()[None], device=self.device)  # [1, T, C, X, Y]
+        bev = dense.sum(1)
+        sync = _sync(self.device)
+        taps_holder = {}
+
+        def backbone():
+            with torch.no_grad():
+                taps_holder["taps"] = self.model.backbone(bev)
+
+        def head():
+            with torch.no_grad():
+                taps_holder["head"] = self.model.host(*taps_holder["taps"])
+
+        t_bb = _median_time(backbone, repeats, sync)
+        t_head = _median_time(head, repeats, sync)
+        macs = conv_macs(self.model.backbone, bev)
+        from snn_deploy.models.decode import HEAD_OUTPUTS
+
+        outputs = {k: v.cpu().numpy() for k, v in zip(HEAD_OUTPUTS, taps_holder["head"])}
+        nonzero = int(sum((t != 0).sum().item() for t in taps_holder["taps"]))
+        timing = DenseTiming(t_bb, t_head, macs, self.device, torch.get_num_threads())
+        return timing, outputs, nonzero
+
+
+def frames_encoded(ds, frame_ids, encoding) -> list:
+    """SpikeClouds of the given frames (points outside the grid dropped)."""
+    from snn_deploy.encoding.spikecloud import encode_points
+
+    out = []
+    for fid in frame_ids:
+        frame = ds.load(fid)
+        out.append((frame, encode_points(frame.points, encoding, frame.scanline)))
+    return out
+
+
+def mean(values) -> float:
+    values = list(values)
+    return float(np.mean(values)) if values else float("nan")

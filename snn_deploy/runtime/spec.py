@@ -1,0 +1,164 @@
+"""What the runtime needs from a deployment, read once from its validated manifest.
+
+``StreamSpec.from_deployment`` takes what ``snn_deploy.deploy.load_deployment`` returns (files
+present, hashes checked; see ``snn_deploy.compiler.emit.manifest`` and ``compiler.schedule``) and pulls out the input (shape in netx (x, y, c) order, graded-spike
+width, payload quantisation), the scan schedule (steps per scanline, flush steps, tap windows)
+and the taps. ``frame_payloads`` lays a SpikeCloud out on the schedule's time steps.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from snn_deploy.errors import UserError
+
+
+@dataclass(frozen=True)
+class TapSpec:
+    """A backbone layer whose spikes the host sums: netx layer index, (x, y, c) shape, the
+    host's (C, X, Y) layout, stride w.r.t. the input grid, and the half-open step window
+    ``[start, stop)`` summed (Lava's per-layer delay shifts it by the layer's depth)."""
+
+    layer: int
+    shape: tuple[int, int, int]
+    torch_shape: tuple[int, int, int]
+    stride: int
+    window: tuple[int, int]
+
+
+@dataclass(frozen=True)
+class StreamSpec:
+    root: Path
+    netx_path: Path
+    host_path: Path
+    input_shape: tuple[int, int, int]
+    input_message_bits: int
+    payload_scale: tuple[float, ...]
+    payload_clip: int
+    num_scanlines: int
+    steps_per_scanline: int
+    flush_steps: int
+    reset_interval: int | None
+    taps: tuple[TapSpec, ...]
+    layer_shapes: tuple[tuple[int, ...], ...]
+    recipe: dict
+    checkpoint: dict
+    core_map: dict | None
+    manifest: dict
+    emulator_mode: str = "dense"
+
+    @property
+    def num_steps(self) -> int:
+        return self.num_scanlines * self.steps_per_scanline + self.flush_steps
+
+    def input_step(self, scanline: int) -> int:
+        """The time step that carries scanline ``scanline``'s packet (the first of its steps)."""
+        return scanline * self.steps_per_scanline
+
+    def quantise(self, payload: np.ndarray) -> np.ndarray:
+        """Payload floats (x, y, c) -> the integer graded spikes of the first layer."""
+        from snn_deploy.compiler.passes.quantise import quantise_payload
+
+        p = np.asarray(payload, dtype=np.float32).transpose(2, 0, 1)
+        q = quantise_payload(p, self.payload_scale, self.payload_clip)
+        return np.ascontiguousarray(np.asarray(q).transpose(1, 2, 0)).astype(np.int64)
+
+    def frame_payloads(self, cloud) -> list[np.ndarray | None]:
+        """A SpikeCloud -> one (x, y, c) float payload (or None) per time step of the schedule."""
+        x, y, c = self.input_shape
+        if cloud.grid_shape != (x, y) or cloud.num_channels != c:
+            raise UserError(
+                f"the data encode to a {cloud.num_channels}x{cloud.grid_shape} grid, the "
+                f"deployment takes {c}x{(x, y)}: use the recipe the deployment was compiled with"
+            )
+        if cloud.num_scanlines != self.num_scanlines:
+            raise UserError(
+                f"the frame has {cloud.num_scanlines} scanlines, the deployment's schedule "
+                f"{self.num_scanlines}"
+            )
+        steps: list[np.ndarray | None] = [None] * self.num_steps
+        for k in range(cloud.num_scanlines):
+            px, py, pc, val = cloud.packet(k)
+            if len(val) == 0:
+                continue
+            dense = np.zeros((x, y, c), dtype=np.float32)
+            dense[px, py, pc] = val
+            steps[self.input_step(k)] = dense
+        return steps
+
+    def graded_input(self, cloud) -> np.ndarray:
+        """A SpikeCloud -> the first layer's integer input spikes (x, y, c, num_steps)."""
+        x, y, c = self.input_shape
+        out = np.zeros((x, y, c, self.num_steps), dtype=np.int64)
+        for t, p in enumerate(self.frame_payloads(cloud)):
+            if p is not None:
+                out[..., t] = self.quantise(p)
+        return out
+
+    def checkpoint_path(self) -> Path:
+        """The float checkpoint the deployment was compiled from (for the torch backend)."""
+        from snn_deploy.models.checkpoint import resolve_checkpoint_path
+
+        name = self.checkpoint.get("name") if isinstance(self.checkpoint, dict) else None
+        if not name:
+            raise UserError(f"{self.root}/manifest.json names no source checkpoint")
+        try:
+            return resolve_checkpoint_path(name)
+        except UserError as exc:
+            raise UserError(f"the deployment's source checkpoint: {exc}") from None
+
+    # -------------------------------------------------------------------------------------
+    @classmethod
+    def from_deployment(cls, deployment) -> StreamSpec:
+        """From ``snn_deploy.deploy.load_deployment(...)`` (files and hashes already checked)."""
+        root, manifest = Path(deployment.path), deployment.manifest
+        where = f"{root}/manifest.json"
+
+        def need(d: dict, key: str, what: str) -> Any:
+            if not isinstance(d, dict) or key not in d:
+                raise UserError(f"{where}: missing field '{what}.{key}'")
+            return d[key]
+
+        sched = need(manifest, "schedule", "manifest")
+        quant = need(manifest, "input_quantisation", "manifest")
+        windows = need(sched, "tap_windows", "schedule")
+        taps = []
+        for n, t in enumerate(need(manifest, "taps", "manifest")):
+            if n >= len(windows):
+                raise UserError(f"{where}: schedule.tap_windows has no window for taps[{n}]")
+            taps.append(
+                TapSpec(
+                    layer=int(need(t, "layer", f"taps[{n}]")),
+                    shape=tuple(int(v) for v in need(t, "shape", f"taps[{n}]")),
+                    torch_shape=tuple(int(v) for v in need(t, "torch_shape", f"taps[{n}]")),
+                    stride=int(t.get("stride", 1)),
+                    window=(int(windows[n][0]), int(windows[n][1])),
+                )
+            )
+        layers = need(manifest, "layers", "manifest")
+        return cls(
+            root=root,
+            netx_path=deployment.backbone,
+            host_path=deployment.host,
+            input_shape=tuple(int(v) for v in deployment.input_shape),
+            input_message_bits=int(deployment.input_message_bits),
+            payload_scale=tuple(float(v) for v in need(quant, "scale", "input_quantisation")),
+            payload_clip=int(need(quant, "clip", "input_quantisation")),
+            num_scanlines=int(need(sched, "num_scanlines", "schedule")),
+            steps_per_scanline=int(sched.get("steps_per_scanline", 1)),
+            flush_steps=int(need(sched, "flush_steps", "schedule")),
+            reset_interval=sched.get("reset_interval"),
+            taps=tuple(taps),
+            layer_shapes=tuple(
+                tuple(int(v) for v in need(e, "out_shape", f"layers[{i}]"))
+                for i, e in enumerate(layers)
+            ),
+            recipe=need(manifest, "recipe", "manifest"),
+            checkpoint=manifest.get("checkpoint", {}),
+            core_map=manifest.get("core_map"),
+            manifest=manifest,
+        )

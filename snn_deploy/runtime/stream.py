@@ -1,0 +1,206 @@
+"""The split runtime: scanlines stream through the backbone, spike sums go to the host once per scan.
+
+Per frame::
+
+    encode the points into a SpikeCloud (the deployment's recipe)
+    backbone.reset()
+    for each time step t of the schedule (scanline k's packet at step k * steps_per_scanline):
+        spikes = backbone.step(payload_t)          # timed per scanline: the update
+        for each tap: if t in its window: sums += spikes      (host side, streamed)
+    after the last scanline: the flush steps        # the final update
+    host.onnx(spike sums) -> head outputs -> boxes  # neck + head, once per scan
+
+Timing is wall-clock on this machine. Without ``realtime`` the scanlines arrive as fast as the
+backbone takes them and the sensor's time line (``cost.schedule.streaming_pipeline``) is laid over
+the measured update times; with ``realtime`` the runtime waits for each scanline's slot
+(``(k + 1) * dt`` after the scan starts) and reports the updates that end after their slot.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from snn_deploy.cost.schedule import Pipeline, streaming_pipeline
+from snn_deploy.errors import UserError
+from snn_deploy.runtime.backends import Backbone, to_numpy
+from snn_deploy.runtime.spec import StreamSpec
+
+
+class HostNetwork:
+    """``host.onnx`` on onnxruntime: spike sums of the taps -> the six head outputs."""
+
+    def __init__(self, path, threads: int = 1) -> None:
+        import onnxruntime as ort
+
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = threads
+        opts.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(
+                str(path), sess_options=opts, providers=["CPUExecutionProvider"]
+            )
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise UserError(f"{path}: onnxruntime cannot load it ({exc})") from None
+        self.inputs = [i.name for i in self.session.get_inputs()]
+        self.outputs = [o.name for o in self.session.get_outputs()]
+
+    def __call__(self, spike_sums: Sequence[np.ndarray]) -> dict[str, np.ndarray]:
+        if len(spike_sums) != len(self.inputs):
+            raise UserError(f"host.onnx takes {len(self.inputs)} inputs, got {len(spike_sums)}")
+        feeds = {
+            name: np.ascontiguousarray(s, dtype=np.float32)[None]
+            for name, s in zip(self.inputs, spike_sums)
+        }
+        return dict(zip(self.outputs, self.session.run(None, feeds)))
+
+
+@dataclass
+class FrameRun:
+    """One frame through the split deployment (times in seconds)."""
+
+    frame_id: str
+    detections: list
+    spike_sums: list[np.ndarray]  # per tap, host layout (C, X, Y)
+    update_s: list[float]  # per scanline: its backbone steps
+    final_s: float  # the flush steps after the last scanline
+    head_s: float  # host.onnx + decoding
+    encode_s: float
+    pipeline: Pipeline
+    realtime: bool = False
+
+    @property
+    def t_tot_s(self) -> float:
+        """End-to-end: scan accumulation + final update + neck and head (paper IV-C)."""
+        return self.pipeline.t_bbtot_s + self.head_s
+
+    @property
+    def missed_slots(self) -> tuple[int, ...]:
+        return self.pipeline.missed_slots
+
+
+def tap_windows(spec: StreamSpec, backbone: Backbone) -> list[tuple[int, int]]:
+    """Steps each tap sums: the manifest's windows (Lava's delay), or, for a delay-free
+    backbone, the steps that carry scanlines."""
+    if backbone.delay_per_layer:
+        return [t.window for t in spec.taps]
+    return [(0, spec.num_scanlines * spec.steps_per_scanline)] * len(spec.taps)
+
+
+class SplitRuntime:
+    """Streams frames through ``backbone`` and ``host``; see the module docstring.
+
+    ``observer(payload, outputs)`` (optional) sees every step, e.g. a cost
+    ``ActivityCounter``'s ``observe``.
+    """
+
+    def __init__(
+        self,
+        spec: StreamSpec,
+        backbone: Backbone,
+        host: HostNetwork,
+        encoding,
+        decode_config,
+        scanline_period_s: float,
+        realtime: bool = False,
+        observer=None,
+    ) -> None:
+        self.spec = spec
+        self.backbone = backbone
+        self.host = host
+        self.encoding = encoding
+        self.decode_config = decode_config
+        self.dt = float(scanline_period_s)
+        self.realtime = realtime
+        self.observer = observer
+        self.windows = tap_windows(spec, backbone)
+        if realtime and not backbone.streams:
+            raise UserError(f"the {backbone.name} backend cannot stream: drop --realtime")
+
+    def encode(self, frame):
+        from snn_deploy.encoding.spikecloud import encode_points
+
+        return encode_points(frame.points, self.encoding, frame.scanline)
+
+    def run_frame(self, frame, cloud=None) -> FrameRun:
+        """One frame; ``cloud`` its SpikeCloud when the caller encoded it already."""
+        from snn_deploy.models.decode import decode_head_outputs
+
+        t0 = time.perf_counter()
+        if cloud is None:
+            cloud = self.encode(frame)
+        encode_s = time.perf_counter() - t0
+        payloads = self.spec.frame_payloads(cloud)
+        sums = [np.zeros(t.shape, np.int64) for t in self.spec.taps]
+        spl, k_lines = self.spec.steps_per_scanline, self.spec.num_scanlines
+        step_end = np.zeros(len(payloads))  # wall time at the end of each step
+        start_wall = {}
+
+        def consume(t: int, outputs) -> None:
+            if self.observer is not None:
+                self.observer(payloads[t], [to_numpy(o) for o in outputs])
+            for n, (tap, (a, b)) in enumerate(zip(self.spec.taps, self.windows)):
+                if a <= t < b:
+                    sums[n] += to_numpy(outputs[tap.layer]).reshape(tap.shape).astype(np.int64)
+            step_end[t] = time.perf_counter()
+
+        self.backbone.reset()
+        scan_start = time.perf_counter()
+        if self.backbone.streams:
+            for t, p in enumerate(payloads):
+                k = t // spl
+                if t % spl == 0 and k < k_lines:
+                    if self.realtime:  # wait until scanline k is complete
+                        _sleep_until(scan_start + (k + 1) * self.dt)
+                    start_wall[k] = time.perf_counter()
+                elif t == k_lines * spl:
+                    start_wall["final"] = time.perf_counter()
+                consume(t, self.backbone.step(p))
+        else:
+            self.backbone.run_frame(payloads, on_step=consume)
+            # no per-step timing from a whole-frame run: spread its wall time over the steps
+            total = time.perf_counter() - scan_start
+            step_end = scan_start + total * np.arange(1, len(payloads) + 1) / len(payloads)
+            for k in range(k_lines):
+                start_wall[k] = scan_start + total * k * spl / len(payloads)
+            start_wall["final"] = scan_start + total * k_lines * spl / len(payloads)
+        update_s = [
+            float(step_end[(k + 1) * spl - 1] - start_wall[k]) for k in range(k_lines)
+        ]
+        final_s = float(step_end[-1] - start_wall["final"]) if self.spec.flush_steps else 0.0
+
+        h0 = time.perf_counter()
+        head = self.host([s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)])
+        detections = decode_head_outputs(head, self.decode_config)[0]
+        head_s = time.perf_counter() - h0
+
+        if self.realtime:
+            starts = tuple(start_wall[k] - scan_start for k in range(k_lines))
+            finishes = tuple(step_end[(k + 1) * spl - 1] - scan_start for k in range(k_lines))
+            final_start = start_wall.get("final", scan_start + finishes[-1]) - scan_start
+            pipe = Pipeline(self.dt, k_lines, starts, finishes, final_start,
+                            float(step_end[-1] - scan_start))  # fmt: skip
+        else:
+            pipe = streaming_pipeline(update_s, final_s, self.dt)
+        return FrameRun(
+            frame_id=frame.frame_id,
+            detections=detections,
+            spike_sums=[s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)],
+            update_s=update_s,
+            final_s=final_s,
+            head_s=head_s,
+            encode_s=encode_s,
+            pipeline=pipe,
+            realtime=self.realtime,
+        )
+
+
+def _sleep_until(deadline: float) -> None:
+    while True:
+        left = deadline - time.perf_counter()
+        if left <= 0:
+            return
+        time.sleep(min(left, 0.002) if left < 0.004 else left - 0.002)

@@ -1,0 +1,266 @@
+"""The train loop: AdamW on L_SC, one-cycle learning rate, a checkpoint every epoch, resumable,
+deterministic, single process or DDP under ``torchrun``.
+
+Determinism: the model is initialised from ``torch.manual_seed(train.seed)``; the sample order of
+epoch e is ``default_rng([seed, e, ...]).permutation``; each sample's augmentation comes from
+``(seed, e, index)``; ``torch.use_deterministic_algorithms`` is on. So the same recipe and data
+give the same checkpoint bytes, and a run resumed at an epoch boundary ends where an uninterrupted
+one does.
+
+DDP: started by ``torchrun`` (``WORLD_SIZE`` > 1), gloo on CPU, NCCL on CUDA. Global step s uses
+the global batch ``order[s*B*W : (s+1)*B*W]`` and rank r takes its r-th slice of B frames; DDP
+averages gradients, i.e. one step on the whole global batch. Rank 0 alone writes checkpoints.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from snn_deploy.errors import UserError
+
+
+@dataclass(frozen=True)
+class DistInfo:
+    rank: int = 0
+    world_size: int = 1
+    local_rank: int = 0
+
+    @property
+    def is_main(self) -> bool:
+        return self.rank == 0
+
+
+def _init_distributed(device: str) -> DistInfo:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return DistInfo()
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if device == "cuda" else "gloo")
+    info = DistInfo(dist.get_rank(), dist.get_world_size(), int(os.environ.get("LOCAL_RANK", 0)))
+    return info
+
+
+def head_grid(recipe) -> tuple[int, int]:
+    """(H, W) of the head outputs for the recipe's grid (fine tap stride)."""
+    from snn_deploy.models.backbone import block_strides, strided_size
+
+    x, y = recipe.encoding.grid.shape
+    n = recipe.model.num_blocks
+    for stride in block_strides(n)[: n - 1]:  # up to the fine tap, block N-2
+        x, y = strided_size(x, stride), strided_size(y, stride)
+    return x, y
+
+
+def target_config(recipe):
+    """``TargetConfig`` of the recipe's head grid."""
+    from snn_deploy.models.decode import DecodeConfig
+    from snn_deploy.training.targets import TargetConfig
+
+    dc = DecodeConfig.from_recipe(recipe)
+    h, w = head_grid(recipe)
+    return TargetConfig(
+        num_classes=len(recipe.model.classes),
+        x_min=dc.x_min,
+        y_min=dc.y_min,
+        cell_x=dc.cell_x,
+        cell_y=dc.cell_y,
+        height=h,
+        width=w,
+        gaussian_overlap=recipe.model.head.gaussian_overlap,
+        min_radius=recipe.model.head.min_radius,
+    )
+
+
+def lr_at(step: int, total: int, cfg) -> float:
+    """One-cycle: linear warm-up from lr/10 over ``warmup_fraction``, then cosine to lr/1000."""
+    warm = max(1, int(round(cfg.warmup_fraction * total)))
+    if step < warm:
+        return cfg.lr * (0.1 + 0.9 * step / warm)
+    progress = min(1.0, (step - warm) / max(1, total - warm))
+    return cfg.lr * (1e-3 + (1 - 1e-3) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
+def _param_groups(model, weight_decay: float):
+    decay, no_decay = [], []
+    for _, p in sorted(model.named_parameters()):
+        if not p.requires_grad:
+            continue
+        (decay if p.dim() > 1 else no_decay).append(p)  # no decay on BN, biases, PLIF decays
+    return [
+        {"params": decay, "weight_decay": weight_decay},
+        {"params": no_decay, "weight_decay": 0.0},
+    ]
+
+
+def _recipe_without_epochs(d: dict) -> dict:
+    d = {**d, "train": {**d["train"]}}
+    d["train"].pop("epochs", None)
+    return d
+
+
+def train(
+    recipe,
+    data_root: str | os.PathLike,
+    output: str | os.PathLike,
+    *,
+    resume: bool = False,
+    device: str = "cpu",
+    epochs: int | None = None,
+    progress: bool = True,
+    evaluate_at_end: bool = True,
+    max_steps: int | None = None,
+    log=None,
+) -> dict[str, Any]:
+    """Train ``recipe`` on ``data_root`` and write the checkpoint ``output`` after every epoch.
+
+    ``epochs`` overrides ``recipe.train.epochs`` (the checkpoint records the value used);
+    ``max_steps`` stops each epoch after that many steps (for smoke tests). Returns the metrics
+    stored in the final checkpoint.
+    """
+    import torch
+
+    from snn_deploy.models.checkpoint import _build, read_raw_checkpoint, save_checkpoint
+    from snn_deploy.training.data import FrameSet, collate
+    from snn_deploy.training.loss import SpikeCloudLoss
+    from snn_deploy.training.recipe import load_recipe
+
+    log = log or (lambda msg: print(msg, file=sys.stderr))
+    recipe = load_recipe(recipe)
+    if epochs is not None:
+        recipe = load_recipe(
+            {**recipe.to_dict(), "train": {**recipe.to_dict()["train"], "epochs": int(epochs)}}
+        )
+    cfg = recipe.train
+    if device == "cuda":
+        if not torch.cuda.is_available():
+            raise UserError("--device cuda: no CUDA device is visible")
+        os.environ.setdefault("CUBLAS_WORKSPACE_CONFIG", ":4096:8")
+        torch.backends.cudnn.benchmark = False
+    elif device != "cpu":
+        raise UserError(f"device must be cpu or cuda, got {device!r}")
+    dist_info = _init_distributed(device)
+    torch_device = torch.device(device, dist_info.local_rank) if device == "cuda" else "cpu"
+    torch.use_deterministic_algorithms(True, warn_only=True)
+    output = Path(output)
+
+    train_set = FrameSet(
+        data_root, cfg.train_split, recipe, cfg.num_frames, augment=True, progress=progress
+    )
+    tcfg = target_config(recipe)
+
+    torch.manual_seed(cfg.seed)
+    model = _build(recipe)
+    model.train()
+    start_epoch, step = 0, 0
+    history: list[dict] = []
+    opt_state = None
+    if resume and output.exists():
+        _, raw = read_raw_checkpoint(output)
+        if _recipe_without_epochs(raw["recipe"]) != _recipe_without_epochs(recipe.to_dict()):
+            raise UserError(
+                f"{output}: --resume with a different recipe than the checkpoint's "
+                "(only train.epochs may change)"
+            )
+        model.load_state_dict(raw["state_dict"])
+        ts = raw.get("train_state") or {}
+        start_epoch, step = int(ts.get("epoch", 0)), int(ts.get("step", 0))
+        opt_state = ts.get("optimizer")
+        history = list(raw.get("metrics", {}).get("history", []))
+        log(f"resuming {output} after epoch {start_epoch}")
+    model.to(torch_device)
+    net = model
+    if dist_info.world_size > 1:
+        net = torch.nn.parallel.DistributedDataParallel(
+            model,
+            device_ids=[dist_info.local_rank] if device == "cuda" else None,
+            find_unused_parameters=recipe.model.neck == "none",
+        )
+    optimizer = torch.optim.AdamW(_param_groups(model, cfg.weight_decay), lr=cfg.lr)
+    if opt_state is not None:
+        optimizer.load_state_dict(opt_state)
+    loss_fn = SpikeCloudLoss(
+        cfg.loss_weights, cfg.lambda_reg, (tcfg.x_min, tcfg.y_min, tcfg.cell_x, tcfg.cell_y)
+    )
+    global_batch = cfg.batch_size * dist_info.world_size
+    steps_per_epoch = max(1, math.ceil(len(train_set) / global_batch))
+    if max_steps is not None:
+        steps_per_epoch = min(steps_per_epoch, max_steps)
+    total_steps = cfg.epochs * steps_per_epoch
+    metrics: dict[str, Any] = {}
+
+    for epoch in range(start_epoch, cfg.epochs):
+        order = np.random.default_rng([cfg.seed, epoch, 1]).permutation(len(train_set))
+        order = np.resize(order, steps_per_epoch * global_batch)  # wrap: every step full
+        bar = range(steps_per_epoch)
+        if progress and dist_info.is_main:
+            from tqdm import tqdm
+
+            bar = tqdm(bar, desc=f"epoch {epoch + 1}/{cfg.epochs}", unit="step", file=sys.stderr)
+        sums: dict[str, float] = {}
+        for s in bar:
+            lo = s * global_batch + dist_info.rank * cfg.batch_size
+            idx = order[lo : lo + cfg.batch_size]
+            x, targets = collate(
+                [train_set.sample(int(i), epoch) for i in idx], tcfg, device=torch_device
+            )
+            for group in optimizer.param_groups:
+                group["lr"] = lr_at(step, total_steps, cfg)
+            outputs, spikes = net(x, return_spikes=True)
+            loss, parts = loss_fn(outputs, targets, spikes)
+            if not torch.isfinite(loss):
+                raise RuntimeError(f"loss became {float(loss)} at epoch {epoch + 1}, step {s}")
+            optimizer.zero_grad(set_to_none=True)
+            loss.backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            optimizer.step()
+            step += 1
+            parts["total"] = float(loss.detach())
+            for k, v in parts.items():
+                sums[k] = sums.get(k, 0.0) + v
+            if hasattr(bar, "set_postfix"):
+                bar.set_postfix(loss=f"{parts['total']:.3f}", hm=f"{parts['cls']:.3f}")
+        if hasattr(bar, "close"):
+            bar.close()
+        history.append(
+            {"epoch": epoch + 1, **{k: round(v / steps_per_epoch, 6) for k, v in sums.items()}}
+        )
+        metrics = {"epochs": epoch + 1, "steps": step, "history": history}
+        final = epoch + 1 == cfg.epochs
+        if final and evaluate_at_end and dist_info.is_main:
+            metrics.update(_validate(model, data_root, recipe, torch_device, progress, log))
+        if dist_info.is_main:
+            train_state = {"epoch": epoch + 1, "step": step, "optimizer": optimizer.state_dict()}
+            save_checkpoint(output, model, recipe, metrics, train_state)
+            log(f"epoch {epoch + 1}/{cfg.epochs}: loss {history[-1]['total']:.4f} -> {output}")
+        if dist_info.world_size > 1:
+            import torch.distributed as dist
+
+            dist.barrier()
+    if start_epoch >= cfg.epochs:
+        log(f"{output} already holds {start_epoch} epochs; nothing to train")
+        _, raw = read_raw_checkpoint(output)
+        metrics = dict(raw.get("metrics", {}))
+    return metrics
+
+
+def _validate(model, data_root, recipe, device, progress, log) -> dict[str, Any]:
+    """AP on the recipe's validation split, for the checkpoint's metrics (skipped if absent)."""
+    from snn_deploy.evaluation.run import evaluate_model
+    from snn_deploy.training.data import FrameSet
+
+    split_file = Path(data_root) / "ImageSets" / f"{recipe.train.val_split}.txt"
+    if not split_file.exists():
+        log(f"no {split_file}: skipping validation")
+        return {}
+    frames = FrameSet(data_root, recipe.train.val_split, recipe, progress=progress)
+    ap = evaluate_model(model, frames, device=str(device))
+    return {"val_split": recipe.train.val_split, "val_frames": len(frames), "val_ap": ap}

@@ -1,0 +1,229 @@
+"""``verify_deployment``: the same SpikeCloud frames through Lava and the emulator, compared.
+
+Per frame (the deployment's own recipe and schedule, ``snn_deploy.runtime.spec.StreamSpec``)::
+
+    SpikeCloud = encode_points(points, recipe.encoding, scanline)
+    graded input (x, y, c, T) = quantise(payload) on the schedule's steps (T = scanlines + flush)
+    Lava:     netx.hdf5.Network(backbone.net, input_shape, input_message_bits, reset_interval,
+              reset_offset) on Loihi2SimCfg(fixed_pt), RingBuffer input      -> u, v, s
+    emulator: Emulator.from_netx(same keywords).run(T, graded)               -> u, v, s
+    compare every layer's s, u, v at every step; the taps' spike sums over their windows;
+    host.onnx(spike sums) -> decoded boxes, for both
+
+Any difference is a mismatch; the report keeps counts per layer and in total, and the first
+divergence (layer, step, neuron).
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from snn_deploy.emulator.network import Trace
+from snn_deploy.errors import UserError
+from snn_deploy.verify.compare import Divergence, compare_traces
+
+
+@dataclass
+class FrameReport:
+    """One frame's comparison (counts of differing elements)."""
+
+    frame: str
+    num_steps: int
+    layer_mismatches: list[dict[str, int]]
+    layer_spikes: list[dict[str, int]]
+    spike_sum_mismatches: list[int]
+    box_mismatches: int
+    detections: dict[str, int]
+    first: Divergence | None
+    lava_s: float
+    emulator_s: float
+
+    @property
+    def total(self) -> int:
+        return (
+            sum(sum(m.values()) for m in self.layer_mismatches)
+            + sum(self.spike_sum_mismatches)
+            + self.box_mismatches
+        )
+
+    def as_dict(self) -> dict:
+        return {
+            "frame": self.frame,
+            "num_steps": self.num_steps,
+            "layers": [
+                {"layer": i, "mismatches": m, **s}
+                for i, (m, s) in enumerate(zip(self.layer_mismatches, self.layer_spikes))
+            ],
+            "spike_sum_mismatches": self.spike_sum_mismatches,
+            "box_mismatches": self.box_mismatches,
+            "detections": self.detections,
+            "total_mismatches": self.total,
+            "first_divergence": None if self.first is None else self.first.as_dict(),
+            "lava_seconds": round(self.lava_s, 3),
+            "emulator_seconds": round(self.emulator_s, 3),
+        }
+
+
+@dataclass
+class VerifyReport:
+    deploy: str
+    data: str
+    variables: tuple[str, ...]
+    frames: list[FrameReport] = field(default_factory=list)
+
+    @property
+    def total(self) -> int:
+        return sum(f.total for f in self.frames)
+
+    @property
+    def first(self) -> tuple[str, Divergence] | None:
+        for f in self.frames:
+            if f.first is not None:
+                return f.frame, f.first
+        return None
+
+    def per_layer(self) -> dict[str, int]:
+        totals: dict[str, int] = {}
+        for f in self.frames:
+            for i, m in enumerate(f.layer_mismatches):
+                totals[str(i)] = totals.get(str(i), 0) + sum(m.values())
+        return totals
+
+    def as_dict(self) -> dict:
+        first = self.first
+        return {
+            "deploy": self.deploy,
+            "data": self.data,
+            "compared": list(self.variables) + ["spike_sums", "boxes"],
+            "mismatches": self.per_layer(),
+            "spike_sum_mismatches": sum(sum(f.spike_sum_mismatches) for f in self.frames),
+            "box_mismatches": sum(f.box_mismatches for f in self.frames),
+            "total_mismatches": self.total,
+            "first_divergence": None
+            if first is None
+            else {"frame": first[0], **first[1].as_dict()},
+            "frames": [f.as_dict() for f in self.frames],
+        }
+
+
+def tap_sums(trace: Trace, spec) -> list[np.ndarray]:
+    """Spike sums of every tap over its window of the schedule (Lava's (x, y, c) order)."""
+    sums = []
+    for tap in spec.taps:
+        a, b = tap.window
+        s = trace.layers[tap.layer].s
+        sums.append(np.asarray(s[..., a:b], np.int64).sum(axis=-1))
+    return sums
+
+
+def _box_mismatches(ref: list, cand: list) -> int:
+    count = abs(len(ref) - len(cand))
+    for d1, d2 in zip(ref, cand):
+        same = d1.cls == d2.cls and d1.score == d2.score and np.array_equal(d1.box, d2.box)
+        count += 0 if same else 1
+    return count
+
+
+def graded_frame(spec, cloud) -> np.ndarray:
+    """A SpikeCloud -> the deployment's integer input spikes (x, y, c, T) on its schedule."""
+    payloads = spec.frame_payloads(cloud)
+    x, y, c = spec.input_shape
+    graded = np.zeros((x, y, c, len(payloads)), dtype=np.int64)
+    for t, p in enumerate(payloads):
+        if p is not None:
+            graded[..., t] = spec.quantise(p)
+    return graded
+
+
+def verify_deployment(
+    deploy_dir,
+    data,
+    frames: int | None = 1,
+    split: str = "all",
+    device: str = "cpu",
+    mode: str = "dense",
+    variables: tuple[str, ...] = ("u", "v", "s"),
+    progress: bool = True,
+) -> VerifyReport:
+    """Verify ``frames`` frames of ``data`` (see the module docstring)."""
+    from tqdm import tqdm
+
+    from snn_deploy.data.kitti import KittiDataset
+    from snn_deploy.deploy import load_deployment
+    from snn_deploy.emulator import Emulator
+    from snn_deploy.encoding.config import EncodingConfig
+    from snn_deploy.encoding.spikecloud import encode_points
+    from snn_deploy.models.decode import DecodeConfig, decode_head_outputs
+    from snn_deploy.runtime.run import select_frames
+    from snn_deploy.runtime.spec import StreamSpec
+    from snn_deploy.runtime.stream import HostNetwork
+    from snn_deploy.verify.lava_run import run_netx
+
+    if "s" not in variables:
+        raise UserError("verify compares spikes at least: variables must include 's'")
+    deployment = load_deployment(deploy_dir)
+    spec = StreamSpec.from_deployment(deployment)
+    kwargs = deployment.netx_network_kwargs(reset=True)
+    netx_path = kwargs.pop("net_config")
+    ds = KittiDataset(data, split=split)
+    ids = select_frames(ds, frames)
+    try:
+        encoding = EncodingConfig.model_validate(spec.recipe["encoding"])
+        decode_config = DecodeConfig.from_recipe(spec.recipe)
+    except (KeyError, ValueError) as exc:
+        raise UserError(f"{deployment.path}/manifest.json: recipe: {exc}") from None
+    host = HostNetwork(spec.host_path)
+    emulator = Emulator.from_netx(netx_path, device=device, mode=mode, **kwargs)
+    report = VerifyReport(str(deploy_dir), str(data), tuple(variables))
+    bar = tqdm(ids, desc="verify", unit="frame", file=sys.stderr, disable=not progress)
+    for fid in bar:
+        frame = ds.load(fid)
+        cloud = encode_points(frame.points, encoding, frame.scanline)
+        graded = graded_frame(spec, cloud)
+        num_steps = graded.shape[-1]
+        bar.set_postfix_str(f"{fid}: lava")
+        t0 = time.perf_counter()
+        lava = run_netx(netx_path, num_steps, input_spikes=graded, record=variables, **kwargs)
+        t1 = time.perf_counter()
+        bar.set_postfix_str(f"{fid}: emulator")
+        emu = emulator.run(num_steps, input_spikes=graded, record=variables)
+        t2 = time.perf_counter()
+        comp = compare_traces(lava.trace, emu, variables)
+        sums_lava, sums_emu = tap_sums(lava.trace, spec), tap_sums(emu, spec)
+        sum_mismatch = [int(np.count_nonzero(a != b)) for a, b in zip(sums_lava, sums_emu)]
+        dets = {}
+        for name, sums in (("lava", sums_lava), ("emulator", sums_emu)):
+            head = host([s.transpose(2, 0, 1) for s in sums])  # (x, y, c) -> host (C, X, Y)
+            dets[name] = decode_head_outputs(head, decode_config)[0]
+        report.frames.append(
+            FrameReport(
+                frame=fid,
+                num_steps=num_steps,
+                layer_mismatches=[c.mismatches for c in comp.layers],
+                layer_spikes=[
+                    {"spikes_lava": c.spikes_reference, "spikes_emulator": c.spikes_candidate}
+                    for c in comp.layers
+                ],
+                spike_sum_mismatches=sum_mismatch,
+                box_mismatches=_box_mismatches(dets["lava"], dets["emulator"]),
+                detections={k: len(v) for k, v in dets.items()},
+                first=comp.first,
+                lava_s=t1 - t0,
+                emulator_s=t2 - t1,
+            )
+        )
+    return report
+
+
+def describe_failure(report: VerifyReport) -> str:
+    """The one-line reason of a failed verification (first divergence first)."""
+    first = report.first
+    where = ""
+    if first is not None:
+        where = f"; first divergence in frame {first[0]}: {first[1].describe()}"
+    return f"{report.total} mismatch(es) between Lava and the emulator{where}"
+

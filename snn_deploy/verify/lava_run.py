@@ -1,0 +1,158 @@
+"""Run a netx file on Lava's CPU backend (``Loihi2SimCfg(select_tag="fixed_pt")``) and record it.
+
+This is the reference the emulator is verified against, and the runtime's "lava" backend.
+``netx.hdf5.Network`` is built with the caller's keywords; input spikes come from an
+``io.source.RingBuffer`` (its column ``(t - 1) % T`` at step ``t``) connected to ``Network.inp``;
+an input layer is driven by replacing its neuron's ``bias_mant``. Every layer's ``s_out`` goes to
+an ``io.sink.RingBuffer``; ``u`` and ``v`` are read after every step by one ``Monitor`` probe per
+variable (a RefPort read in Lava's post-management phase, i.e. the state after the step).
+
+The runtime is always stopped: on success, on any exception and on KeyboardInterrupt (Lava's
+processes would otherwise outlive the caller).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import multiprocessing
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from snn_deploy.emulator.network import RECORDABLE, LayerTrace, Trace
+from snn_deploy.errors import UserError
+
+
+@dataclass
+class LavaRun:
+    """A recorded Lava run: ``trace.layers[i]`` has ``u``, ``v`` (int64) and ``s`` (int8) as
+    (*lava_shape, T) arrays; ``build_seconds`` is network construction + Lava compilation +
+    start-up of the processes, ``run_seconds`` the stepping, ``read_seconds`` the read-out."""
+
+    trace: Trace
+    build_seconds: float
+    run_seconds: float
+    read_seconds: float
+
+
+def _lava_imports():
+    """Import what a netx run needs.
+
+    Lava's multiprocessing module calls ``multiprocessing.set_start_method("fork")`` when it is
+    first imported, which raises once anything (a tqdm bar's lock, for one) has fixed the start
+    method; on that first import the call is made with ``force=True`` instead."""
+    lava_mp = "lava.magma.runtime.message_infrastructure.multiprocessing"
+    original = multiprocessing.set_start_method
+    if lava_mp not in sys.modules and multiprocessing.get_start_method(allow_none=True):
+        multiprocessing.set_start_method = lambda method, force=False: original(method, True)
+    try:
+        # netx prints a banner about an optional dataset toolbox while importing
+        with contextlib.redirect_stdout(io.StringIO()):
+            from lava.lib.dl import netx
+        from lava.magma.core.run_conditions import RunSteps
+        from lava.magma.core.run_configs import Loihi2SimCfg
+        from lava.proc import io as lava_io
+        from lava.proc.monitor.process import Monitor
+    finally:
+        multiprocessing.set_start_method = original
+    return netx, RunSteps, Loihi2SimCfg, lava_io, Monitor
+
+
+def run_netx(
+    path: str | Path,
+    num_steps: int,
+    input_spikes: np.ndarray | None = None,
+    input_bias: np.ndarray | None = None,
+    input_shape: tuple[int, ...] | None = None,
+    reset_interval: int | None = None,
+    reset_offset: int = 0,
+    input_message_bits: int = 0,
+    record=RECORDABLE,
+) -> LavaRun:
+    """Run ``path`` for ``num_steps`` steps on Lava's fixed-point CPU models.
+
+    ``input_spikes``: Lava input shape + (T,) integers (one frame; Lava has no batch axis);
+    ``input_bias``: the input layer's ``bias_mant`` in Lava order. Keywords as
+    ``netx.hdf5.Network``. ``record``: any of "u", "v", "s" (u and v cost one Monitor process
+    per layer and variable).
+    """
+    unknown = set(record) - set(RECORDABLE)
+    if unknown:
+        raise UserError(f"record: unknown variables {sorted(unknown)}; use {RECORDABLE}")
+    if num_steps < 1:
+        raise UserError(f"num_steps must be >= 1, got {num_steps}")
+    netx, RunSteps, Loihi2SimCfg, lava_io, Monitor = _lava_imports()
+    t0 = time.perf_counter()
+    try:
+        net = netx.hdf5.Network(
+            net_config=str(path),
+            input_shape=input_shape,
+            reset_interval=reset_interval,
+            reset_offset=reset_offset,
+            input_message_bits=input_message_bits,
+        )
+    except (KeyError, ValueError, RuntimeError, NotImplementedError, OSError) as exc:
+        raise UserError(f"{path}: netx cannot build this network: {exc}") from exc
+    layers = list(net.layers)
+    if input_spikes is not None:
+        data = np.asarray(input_spikes)
+        want = tuple(net.inp.shape)
+        if data.shape[:-1] != want:
+            raise UserError(f"input spikes of shape {data.shape}, Lava expects {want} + (T,)")
+        source = lava_io.source.RingBuffer(data=data.astype(np.int32))
+        source.s_out.connect(net.inp)
+    if input_bias is not None:
+        if not hasattr(layers[0], "transform"):
+            raise UserError(f"{path}: input_bias needs a netx input layer")
+        layers[0].neuron.bias_mant.init = np.asarray(input_bias).astype(int)
+    sinks, monitors = [], []
+    for layer in layers:
+        if "s" in record:
+            sink = lava_io.sink.RingBuffer(shape=layer.out.shape, buffer=num_steps)
+            layer.out.connect(sink.a_in)
+            sinks.append(sink)
+        probes = {}
+        for name in ("u", "v"):
+            if name in record:
+                monitor = Monitor()
+                monitor.probe(getattr(layer.neuron, name), num_steps)
+                probes[name] = monitor
+        monitors.append(probes)
+
+    before = {p.pid for p in multiprocessing.active_children()}
+    try:
+        t1 = time.perf_counter()
+        net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # compile + start
+        t2 = time.perf_counter()
+        net.run(condition=RunSteps(num_steps=num_steps))
+        t3 = time.perf_counter()
+        trace = Trace(num_steps=num_steps)
+        for i, layer in enumerate(layers):
+            rec = LayerTrace()
+            if sinks:
+                rec.s = sinks[i].data.get().astype(np.int8)
+            for name, monitor in monitors[i].items():
+                data = monitor.get_data()[layer.neuron.name][getattr(layer.neuron, name).name]
+                # Monitor keeps (T, *shape) floats (exact below 2**53); Lava's Vars are ints
+                setattr(rec, name, np.moveaxis(np.asarray(data), 0, -1).astype(np.int64))
+            trace.layers.append(rec)
+        t4 = time.perf_counter()
+    finally:
+        # also on errors and KeyboardInterrupt: never leave Lava's processes behind
+        stop_runtime(net, before)
+    return LavaRun(trace, build_seconds=t2 - t0, run_seconds=t3 - t2, read_seconds=t4 - t3)
+
+
+def stop_runtime(net, children_before: set[int]) -> None:
+    """Stop ``net``'s Lava runtime, then end any child process it started that is still alive
+    (by pid: only the children that appeared since ``children_before``)."""
+    with contextlib.suppress(Exception):
+        net.stop()
+    for child in multiprocessing.active_children():
+        if child.pid not in children_before:
+            child.terminate()
+            child.join(timeout=5)

@@ -1,0 +1,142 @@
+"""Scan time line and per-target estimates against hand-computed numbers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from snn_deploy.cost.coremap import CoreMap, CoreSlice
+from snn_deploy.cost.counts import ActivityCounter
+from snn_deploy.cost.estimate import (
+    estimate_host_full_scan,
+    estimate_host_streaming,
+    estimate_neuromorphic,
+)
+from snn_deploy.cost.netx_layers import LayerGeometry
+from snn_deploy.cost.schedule import Schedule, full_scan_pipeline, streaming_pipeline
+from snn_deploy.errors import UserError
+from snn_deploy.targets import load_target
+
+
+def test_streaming_pipeline_hides_updates_inside_the_scan():
+    p = streaming_pipeline([0.002, 0.002, 0.002], final_s=0.005, scanline_period_s=0.01)
+    assert p.start_s == pytest.approx((0.01, 0.02, 0.03))
+    assert p.finish_s == pytest.approx((0.012, 0.022, 0.032))
+    assert p.t_bbtot_s == pytest.approx(0.037)
+    assert p.t_bb_s == pytest.approx(0.011)
+    assert p.scan_time_s == pytest.approx(0.03)
+    assert p.missed_slots == ()
+
+
+def test_a_slow_update_misses_its_slot_and_delays_the_next():
+    p = streaming_pipeline([0.025, 0.001], final_s=0.0, scanline_period_s=0.01)
+    assert p.finish_s == pytest.approx((0.035, 0.036))
+    # update 1 is quick but starts late (35 ms), so it too ends after its slot (30 ms)
+    assert p.missed_slots == (0, 1)
+    assert p.t_bbtot_s == pytest.approx(0.036)
+
+
+def test_full_scan_waits_for_the_whole_scan():
+    p = full_scan_pipeline(20, 0.0424, 0.005)
+    assert p.t_bbtot_s == pytest.approx(0.1424)
+    assert p.t_bb_s == pytest.approx(0.0424)
+
+
+def test_schedule_groups_steps_into_scanline_updates():
+    s = Schedule(num_scanlines=2, steps_per_scanline=2, flush_steps=1, scanline_period_s=0.01)
+    assert s.num_steps == 5
+    assert s.update_times([1, 2, 3, 4, 5]) == ([3.0, 7.0], 5.0)
+    with pytest.raises(ValueError):
+        s.update_times([1, 2])
+
+
+@pytest.fixture
+def toy_neuro_target(tmp_path):
+    """loihi2.yaml with round per-op costs, so the estimate can be computed by hand."""
+    src = load_target("loihi2").path.read_text()
+    repl = {
+        "time_synop_ns: {value: 0.66": "time_synop_ns: {value: 1000.0",
+        "time_neuron_update_ns: {value: 4.0": "time_neuron_update_ns: {value: 10.0",
+        "time_barrier_us: {value: 10.0": "time_barrier_us: {value: 5.0",
+        "energy_synop_pj: {value: 23.6": "energy_synop_pj: {value: 1.0",
+        "energy_neuron_update_pj: {value: 52.0": "energy_neuron_update_pj: {value: 2.0",
+    }
+    for a, b in repl.items():
+        assert a in src
+        src = src.replace(a, b)
+    path = tmp_path / "toy.yaml"
+    path.write_text(src)
+    return load_target(path)
+
+
+def test_neuromorphic_estimate_by_hand(toy_neuro_target):
+    g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
+    counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),)))
+    for pos in [(1, 1), (0, 0), None]:  # scanline 0, scanline 1, flush step
+        x = np.zeros((4, 4, 1))
+        if pos:
+            x[pos] = 1
+        counter.observe(x, [np.zeros(g.out_shape)])
+    sched = Schedule(2, 1, 1, scanline_period_s=0.001)
+    r = estimate_neuromorphic(counter.result(), toy_neuro_target, sched)
+    # step times: 18 synops x 1 us, 8 x 1 us, then the 5 us barrier (32 neurons x 10 ns < 5 us)
+    assert r.t_bb_s == pytest.approx(31e-6)
+    assert r.t_bbtot_s == pytest.approx(0.002 + 8e-6 + 5e-6)
+    # 26 synops x 1 pJ + 32 neurons x 3 steps x 2 pJ; no messages leave a single layer
+    assert r.e_dyn_j == pytest.approx(26e-12 + 192e-12)
+    assert r.edp_js == pytest.approx(r.e_dyn_j * r.t_bbtot_s)
+    assert r.synops == 26
+    assert r.time_basis == "modelled"
+    assert r.layers[0].synops == 26 and r.layers[0].neuron_updates == 96
+
+
+def test_neuromorphic_estimate_rejects_a_schedule_of_another_length(toy_neuro_target):
+    g = LayerGeometry(0, "in", "input", (2, 2, 1), (2, 2, 1))
+    counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 2), (0, 1)),),)))
+    counter.observe(np.zeros((2, 2, 1)), [np.zeros((2, 2, 1))])
+    with pytest.raises(UserError, match="1 steps per frame"):
+        estimate_neuromorphic(counter.result(), toy_neuro_target, Schedule(3, 1, 0, 0.01))
+
+
+@pytest.fixture
+def toy_gpu(tmp_path):
+    path = tmp_path / "gpu.yaml"
+    path.write_text(
+        "name: toygpu\nkind: gpu\nsources: {s: 'made up'}\n"
+        "compute:\n  time_basis: {value: modelled}\n  peak_flops: {value: 1.0e9, source: s}\n"
+        "  efficiency: {value: 0.5}\n  kernel_overhead_us: {value: 5000.0}\n"
+        "power:\n  dynamic_w: {value: 2.0, source: s}\n"
+    )
+    return load_target(path)
+
+
+def test_host_streaming_and_full_scan_by_hand(toy_gpu):
+    sched = Schedule(2, 1, 3, scanline_period_s=0.01)  # flush steps do not exist on a host
+    # per update: max(4 ms, 5 ms overhead) + max(12 ms, 5 ms) = 17 ms
+    r = estimate_host_streaming([1e6, 3e6], toy_gpu, sched)
+    assert r.t_bb_s == pytest.approx(0.034)
+    assert r.t_bbtot_s == pytest.approx(0.044)  # 10 -> 27 ms, then 27 -> 44 ms
+    assert r.missed_slots == (0, 1)  # 17 ms updates in 10 ms slots
+    assert r.e_dyn_j == pytest.approx(2.0 * 0.034)
+    m = estimate_host_streaming([1e6, 3e6], toy_gpu, sched, measured_update_s=0.001)
+    assert m.time_basis == "measured" and m.t_bbtot_s == pytest.approx(0.021)
+    d = estimate_host_full_scan([1e6, 3e6], toy_gpu, sched)
+    assert d.t_bbtot_s == pytest.approx(0.02 + 0.017)
+    assert d.e_dyn_j == pytest.approx(2.0 * 0.017)
+
+
+def test_host_target_missing_field_is_named(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("name: x\nkind: gpu\ncompute:\n  time_basis: {value: modelled}\n")
+    with pytest.raises(UserError, match="compute.peak_flops"):
+        load_target(path)
+
+
+def test_shipped_host_targets_load_with_sources():
+    for name in ("agx-orin-15w", "rtx2080", "cpu"):
+        t = load_target(name)
+        hc = t.host_cost
+        assert hc.peak_flops > 0 and hc.dynamic_w > 0
+        for section in ("compute", "power"):
+            for key, fig in t.figures[section].items():
+                assert key == "time_basis" or fig.source in t.sources, f"{name}.{key}"

@@ -1,0 +1,179 @@
+"""Tiny netx HDF5 networks for the emulator and verify tests.
+
+``write_netx`` writes the layout lava-dl's slayer ``export_hdf5`` writes (and netx reads):
+``layer/<i>/type`` (1,) S10, ``shape`` (f, y, x) or (n,), conv ``weight`` (out, in, ky, kx) float32,
+``stride`` / ``padding`` / ``dilation`` in (y, x), ``groups``, ``bias``, ``neuron/{type, iDecay,
+vDecay, vThMant, refDelay, gradedSpike}``. ``random_layers`` draws small random networks with
+integer parameters that include the saturating ends of every range.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+
+
+def neuron(i_decay=4096, v_decay=1024, vth=25, message_bits=None) -> dict:
+    n = {"type": "CUBA", "iDecay": i_decay, "vDecay": v_decay, "vThMant": vth, "refDelay": 1}
+    if message_bits is not None:
+        n["messageBits"] = message_bits
+    return n
+
+
+def input_layer(shape_xyf, neuron_cfg=None) -> dict:
+    return {"type": "input", "shape": shape_xyf, "neuron": neuron_cfg or neuron()}
+
+
+def conv_layer(weight, shape_xyf, stride=(1, 1), padding=(0, 0), dilation=(1, 1), groups=1,
+               bias=None, neuron_cfg=None) -> dict:  # fmt: skip
+    """``weight`` (out, in/groups, ky, kx) as stored; ``stride``/``padding``/``dilation`` (x, y)."""
+    return {
+        "type": "conv",
+        "weight": np.asarray(weight),
+        "shape": shape_xyf,
+        "stride": stride,
+        "padding": padding,
+        "dilation": dilation,
+        "groups": groups,
+        "bias": bias,
+        "neuron": neuron_cfg or neuron(),
+    }
+
+
+def dense_layer(weight, bias=None, neuron_cfg=None, flatten=False) -> dict:
+    return {
+        "type": "dense",
+        "weight": np.asarray(weight),
+        "bias": bias,
+        "neuron": neuron_cfg,
+        "flatten": flatten,
+    }
+
+
+def write_netx(path, layers: list[dict]) -> None:
+    """Write ``layers`` (dicts from the helpers above) as a netx HDF5 file."""
+    with h5py.File(path, "w") as f:
+        root = f.create_group("layer")
+        i = 0
+        for layer in layers:
+            if layer["type"] == "dense" and layer.get("flatten"):
+                g = root.create_group(str(i))
+                g.create_dataset("type", (1,), "S10", [b"flatten"])
+                i += 1
+            g = root.create_group(str(i))
+            i += 1
+            g.create_dataset("type", (1,), "S10", [layer["type"].encode("ascii")])
+            if layer["type"] == "input":
+                x, y, c = layer["shape"] if len(layer["shape"]) == 3 else (0, 0, 0)
+                shape = [c, y, x] if len(layer["shape"]) == 3 else list(layer["shape"])
+                g.create_dataset("shape", data=np.array(shape, np.int64))
+            elif layer["type"] == "conv":
+                x, y, c = layer["shape"]
+                g.create_dataset("shape", data=np.array([c, y, x], np.int64))
+                w = layer["weight"]
+                g.create_dataset("weight", data=w.astype(np.float32))
+                g.create_dataset("inChannels", data=np.int64(w.shape[1] * layer["groups"]))
+                g.create_dataset("outChannels", data=np.int64(w.shape[0]))
+                g.create_dataset("kernelSize", data=np.array(w.shape[2:4], np.int64))
+                for key in ("stride", "padding", "dilation"):
+                    g.create_dataset(key, data=np.array(layer[key][::-1], np.int64))
+                g.create_dataset("groups", data=np.int64(layer["groups"]))
+            else:
+                w = layer["weight"]
+                g.create_dataset("shape", data=np.array([w.shape[0]], np.int64))
+                g.create_dataset("inFeatures", data=np.int64(w.shape[1]))
+                g.create_dataset("outFeatures", data=np.int64(w.shape[0]))
+                g.create_dataset("weight", data=w.astype(np.float32))
+            if layer.get("bias") is not None:
+                g.create_dataset("bias", data=np.asarray(layer["bias"], np.float32))
+            if layer.get("neuron") is not None:
+                for key, value in layer["neuron"].items():
+                    if key == "type":
+                        g.create_dataset("neuron/type", data=np.bytes_(value))
+                    else:
+                        g.create_dataset(f"neuron/{key}", data=np.int64(value))
+                g.create_dataset("neuron/gradedSpike", data=False)
+
+
+def _extreme(rng, lo, hi, size=None, p_edge=0.2):
+    """Uniform integers in [lo, hi] with a share ``p_edge`` pushed to the two ends."""
+    values = rng.integers(lo, hi + 1, size=size)
+    edge = rng.random(size) < p_edge
+    ends = np.where(rng.random(size) < 0.5, lo, hi)
+    return np.where(edge, ends, values)
+
+
+def random_neuron(rng, channels: int | None = None, message_bits=None) -> dict:
+    n = neuron(
+        i_decay=int(rng.choice([0, 4096, int(rng.integers(0, 4097))])),
+        v_decay=int(rng.choice([0, 4096, int(rng.integers(0, 4097))])),
+        vth=int(_extreme(rng, 0, 2**17 - 1) if rng.random() < 0.3 else rng.integers(0, 400)),
+        message_bits=message_bits,
+    )
+    return n
+
+
+def random_layers(rng, graded_bits: int = 0, first: str = "conv", depth: int = 3):
+    """A random small network and its input: returns (layers, input_shape (x, y, f) or (n,),
+    uses_input_layer). ``first``: 'conv', 'dense' or 'input' (a bias-driven input layer)."""
+    layers = []
+    if first == "dense":
+        shape = (int(rng.integers(3, 12)),)
+    else:
+        shape = (int(rng.integers(3, 8)), int(rng.integers(3, 8)), int(rng.integers(1, 4)))
+    input_shape = shape
+    if first == "input":
+        layers.append(input_layer(shape, random_neuron(rng)))
+    for li in range(depth):
+        wmax = 255 if rng.random() < 0.5 else int(rng.integers(1, 64))
+        to_dense = len(shape) == 1 or (li == depth - 1 and rng.random() < 0.5)
+        if not to_dense:
+            x, y, c = shape
+            groups = int(rng.choice([g for g in (1, 2, 3) if c % g == 0]))
+            out = groups * int(rng.integers(1, 3))
+            k = (int(rng.integers(1, min(3, x) + 1)), int(rng.integers(1, min(3, y) + 1)))
+            stride = (int(rng.integers(1, 3)), int(rng.integers(1, 3)))
+            padding = (int(rng.integers(0, 2)), int(rng.integers(0, 2)))
+            dilation = (1, 1) if rng.random() < 0.7 else (int(rng.integers(1, 3)), 1)
+            sizes = []
+            for n, kk, s, p, d in zip((x, y), k, stride, padding, dilation):
+                sizes.append((n + 2 * p - d * (kk - 1) - 1) // s + 1)
+            if min(sizes) < 1:
+                stride, padding, dilation, k = (1, 1), (1, 1), (1, 1), (1, 1)
+                sizes = [x + 2, y + 2]
+            weight = _extreme(rng, -wmax - 1, wmax, size=(out, c // groups, k[1], k[0]))
+            new_shape = (sizes[0], sizes[1], out)
+            bias = _extreme(rng, -(2**15), 2**15 - 1, size=out) if rng.random() < 0.5 else None
+            if bias is not None and rng.random() < 0.5:
+                bias = bias // 256
+            layers.append(
+                conv_layer(weight, new_shape, stride, padding, dilation, groups, bias,
+                           random_neuron(rng))  # fmt: skip
+            )
+            shape = new_shape
+        else:
+            n_in = int(np.prod(shape))
+            n_out = int(rng.integers(1, 8))
+            weight = _extreme(rng, -wmax - 1, wmax, size=(n_out, n_in))
+            if rng.random() < 0.3:
+                weight = weight * 2
+            if rng.random() < 0.2:
+                weight = -np.abs(weight)
+            if not np.any(weight):
+                weight[0, 0] = 1
+            bias = _extreme(rng, -500, 500, size=n_out) if rng.random() < 0.5 else None
+            neuron_cfg = random_neuron(rng) if rng.random() < 0.8 else None
+            layers.append(dense_layer(weight, bias, neuron_cfg, flatten=len(shape) > 1))
+            shape = (n_out,)
+    return layers, input_shape
+
+
+def random_input(rng, input_shape, num_steps: int, graded_bits: int = 0) -> np.ndarray:
+    """Input spikes (*input_shape, T): binary at a random rate, or graded payloads up to
+    ``2**graded_bits`` (including negative and saturating values) when ``graded_bits`` > 0."""
+    rate = rng.uniform(0.05, 0.9)
+    active = rng.random((*input_shape, num_steps)) < rate
+    if graded_bits == 0:
+        return active.astype(np.int64)
+    payload = _extreme(rng, -(2 ** (graded_bits - 1)), 2**graded_bits - 1, size=active.shape)
+    return np.where(active, payload, 0)
