@@ -90,8 +90,8 @@ def feature_slices() -> dict[str, slice]:
 class FeatureConfig:
     """Neighbourhood radii (m) and neighbour caps of the per-point descriptors."""
 
-    voxel_size: float = 0.02
-    max_voxels: int = 2048
+    voxel_size: float = 0.03
+    max_voxels: int = 1024
     local_radius: float = 0.1
     local_max_nn: int = 30
     fpfh_radius: float = 0.05

@@ -63,7 +63,7 @@ class FrameSegments:
 
     ``features`` (K, 75) and ``clouds`` (K, P, 4) describe segments 0..K-1; ``instance`` (K,) is
     each segment's ground-truth person (-1 none); ``counted`` (M,) marks the person boxes in the
-    support; ``stage_ms`` the time of each stage on this frame.
+    support; ``stage_ms`` / ``stage_cpu_ms`` the wall-clock / CPU time of each stage on this frame.
     """
 
     frame_id: str
@@ -72,6 +72,7 @@ class FrameSegments:
     instance: np.ndarray
     counted: np.ndarray
     stage_ms: dict[str, float]
+    stage_cpu_ms: dict[str, float]
     num_points: int
     num_ground: int
 
@@ -89,6 +90,21 @@ class FrameSegments:
         return self.instance >= 0
 
 
+class _StageTimer:
+    """Wall-clock (``perf_counter``) and CPU (``process_time``, all threads) ms of a block."""
+
+    def __init__(self, wall: dict[str, float], cpu: dict[str, float], name: str) -> None:
+        self.wall, self.cpu, self.name = wall, cpu, name
+
+    def __enter__(self) -> _StageTimer:
+        self.t0, self.c0 = time.perf_counter(), time.process_time()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.wall[self.name] = 1e3 * (time.perf_counter() - self.t0)
+        self.cpu[self.name] = 1e3 * (time.process_time() - self.c0)
+
+
 def process_points(
     points: np.ndarray,
     person_boxes: np.ndarray,
@@ -103,31 +119,25 @@ def process_points(
     points = np.asarray(points, dtype=np.float64).reshape(-1, 4)
     boxes = np.asarray(person_boxes, dtype=np.float64).reshape(-1, 7)
     ms: dict[str, float] = {}
+    cpu_ms: dict[str, float] = {}
 
-    t0 = time.perf_counter()
-    ground, height = remove_ground(points[:, :3], config.ground)
-    ms["ground_removal"] = 1e3 * (time.perf_counter() - t0)
-    keep = np.flatnonzero(~ground)
-
-    t0 = time.perf_counter()
-    labels = segment(points[keep, :3], config.segmentation)
-    ms["segmentation"] = 1e3 * (time.perf_counter() - t0)
-    num_segments = int(labels.max()) + 1 if labels.size else 0
-
-    obj = points[keep]
-    t0 = time.perf_counter()
-    features = frame_features(obj, height[keep], labels, num_segments, config.features)
-    ms["features"] = 1e3 * (time.perf_counter() - t0)
-
-    t0 = time.perf_counter()
-    num_pts = config.pointnet.num_points
-    clouds = np.zeros((num_segments, num_pts, 4), dtype=np.float32)
-    order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(num_segments + 1))
-    for k in range(num_segments):
-        idx = order[bounds[k] : bounds[k + 1]]
-        clouds[k] = canonical_points(obj[idx, :3], obj[idx, 3], height[keep][idx], num_pts, seed + k)
-    ms["pointnet_input"] = 1e3 * (time.perf_counter() - t0)
+    with _StageTimer(ms, cpu_ms, "ground_removal"):
+        ground, height = remove_ground(points[:, :3], config.ground)
+        keep = np.flatnonzero(~ground)
+    with _StageTimer(ms, cpu_ms, "segmentation"):
+        labels = segment(points[keep, :3], config.segmentation)
+        num_segments = int(labels.max()) + 1 if labels.size else 0
+    obj, obj_height = points[keep], height[keep]
+    with _StageTimer(ms, cpu_ms, "features"):
+        features = frame_features(obj, obj_height, labels, num_segments, config.features)
+    with _StageTimer(ms, cpu_ms, "pointnet_input"):
+        num_pts = config.pointnet.num_points
+        clouds = np.zeros((num_segments, num_pts, 4), dtype=np.float32)
+        order = np.argsort(labels, kind="stable")
+        bounds = np.searchsorted(labels[order], np.arange(num_segments + 1))
+        for k in range(num_segments):
+            idx = order[bounds[k] : bounds[k + 1]]
+            clouds[k] = canonical_points(obj[idx, :3], obj[idx, 3], obj_height[idx], num_pts, seed + k)
 
     # Ground truth (not timed: it is not part of inference).
     point_instance = instance_of_points(points[:, :3], boxes)
@@ -141,6 +151,7 @@ def process_points(
         instance=instance,
         counted=counted,
         stage_ms=ms,
+        stage_cpu_ms=cpu_ms,
         num_points=len(points),
         num_ground=int(ground.sum()),
     )
@@ -268,39 +279,44 @@ def run_experiment(
         for name in models:
             x = np.concatenate([_inputs(name, frames[i]) for i in train])
             model = _model(name, config, seed + run)
-            t0 = time.perf_counter()
-            with warnings.catch_warnings():
+            fit_wall, fit_cpu = {}, {}
+            with _StageTimer(fit_wall, fit_cpu, "fit"), warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # MLP convergence notices: max_iter is a config
                 model.fit(x, y)
-            train_s = time.perf_counter() - t0
             inst, seg = Counts(), Counts()
-            frame_ms, cls_ms_all = [], []
+            walls, cpus = [], []
             for i in test:
                 f = frames[i]
-                t0 = time.perf_counter()
-                pred = model.predict(_inputs(name, f)) if f.num_segments else np.zeros(0, int)
-                cls_ms = 1e3 * (time.perf_counter() - t0)
-                cls_ms_all.append(cls_ms)
-                frame_ms.append(_shared_ms(f, name) + cls_ms)
+                wall = {s: f.stage_ms[s] for s in _model_stages(name)}
+                cpu = {s: f.stage_cpu_ms[s] for s in _model_stages(name)}
+                with _StageTimer(wall, cpu, "classification"):
+                    pred = model.predict(_inputs(name, f)) if f.num_segments else np.zeros(0, int)
+                walls.append(wall)
+                cpus.append(cpu)
                 inst += instance_counts(pred == 1, f.instance, f.counted)
                 seg += segment_counts(pred == 1, f.is_person)
+            stages = {k: float(np.mean([w[k] for w in walls])) for k in walls[0]}
+            stages_cpu = {k: float(np.mean([c[k] for c in cpus])) for k in cpus[0]}
             per_run[name].append(
                 {
                     **inst.scores(),
                     "segment": seg.scores(),
-                    "ms_per_frame": float(np.mean(frame_ms)),
-                    "classify_ms": float(np.mean(cls_ms_all)),
-                    "train_s": train_s,
+                    "ms_per_frame": sum(stages.values()),
+                    "cpu_ms_per_frame": sum(stages_cpu.values()),
+                    "stages_ms": stages,
+                    "stages_cpu_ms": stages_cpu,
+                    "train_s": fit_wall["fit"] / 1e3,
+                    "train_cpu_s": fit_cpu["fit"] / 1e3,
                     "train_segments": int(y.size),
+                    "test_frames": [frames[i].frame_id for i in test],
                 }
             )
     return _report(frames, per_run, runs, seed, config)
 
 
-def _shared_ms(frame: FrameSegments, name: str) -> float:
-    stage = "pointnet_input" if name == "pointnet" else "features"
-    ms = frame.stage_ms
-    return ms["ground_removal"] + ms["segmentation"] + ms[stage]
+def _model_stages(name: str) -> tuple[str, ...]:
+    """The shared stages a model's inference runs before its classification."""
+    return ("ground_removal", "segmentation", "pointnet_input" if name == "pointnet" else "features")
 
 
 def _mean(rows: list[dict], key: str) -> float:
@@ -312,13 +328,18 @@ def _report(frames, per_run, runs, seed, config) -> dict:
     for name, rows in per_run.items():
         models[name] = {
             "ms_per_frame": _mean(rows, "ms_per_frame"),
+            "cpu_ms_per_frame": _mean(rows, "cpu_ms_per_frame"),
             "precision": _mean(rows, "precision"),
             "recall": _mean(rows, "recall"),
             "f1": _mean(rows, "f1"),
             "f1_std": float(np.std([r["f1"] for r in rows])),
             "support": _mean(rows, "support"),
             "train_s": _mean(rows, "train_s"),
-            "classify_ms": _mean(rows, "classify_ms"),
+            "train_cpu_s": _mean(rows, "train_cpu_s"),
+            "stages_ms": {k: float(np.mean([r["stages_ms"][k] for r in rows])) for k in rows[0]["stages_ms"]},
+            "stages_cpu_ms": {
+                k: float(np.mean([r["stages_cpu_ms"][k] for r in rows])) for k in rows[0]["stages_cpu_ms"]
+            },
             "segment": {
                 k: float(np.mean([r["segment"][k] for r in rows]))
                 for k in ("precision", "recall", "f1", "support")
@@ -328,6 +349,7 @@ def _report(frames, per_run, runs, seed, config) -> dict:
     return {
         "models": models,
         "stages_ms": {s: float(np.mean([f.stage_ms[s] for f in frames])) for s in STAGES},
+        "stages_cpu_ms": {s: float(np.mean([f.stage_cpu_ms[s] for f in frames])) for s in STAGES},
         "num_frames": len(frames),
         "runs": runs,
         "seed": seed,
@@ -361,7 +383,10 @@ def format_table(report: dict, dataset: str = "data") -> str:
         "stages (ms/frame): "
         + ", ".join(f"{k.replace('_', ' ')} {v:.1f}" for k, v in st.items())
         + "; classification: "
-        + ", ".join(f"{_MODEL_TITLES[n]} {m['classify_ms']:.1f}" for n, m in report["models"].items())
+        + ", ".join(
+            f"{_MODEL_TITLES[n]} {m['stages_ms']['classification']:.1f}"
+            for n, m in report["models"].items()
+        )
     )
     lines.append(
         f"{report['num_frames']} frames, {report['points_per_frame']:.0f} points, "
@@ -373,41 +398,51 @@ def format_table(report: dict, dataset: str = "data") -> str:
 
 @dataclass(frozen=True)
 class CpuFrameCost:
-    """Per-frame CPU latency of the classical pipeline, for the energy/latency tables.
+    """Per-frame CPU cost of the classical pipeline, for the energy/latency tables.
 
-    ``stages_ms`` splits ``ms_per_frame`` into its stages; a CPU drawing P W for t ms spends
-    P * t mJ (``energy_mj``).
+    ``ms_per_frame`` is the wall-clock latency of one frame, ``cpu_ms_per_frame`` the CPU time
+    it consumed (``time.process_time``: all threads of the process). On an idle machine and one
+    thread the two agree; on a shared machine the wall time also counts waiting for other
+    processes, so the CPU time is the better basis for energy. ``stages_ms`` /
+    ``stages_cpu_ms`` split them into ground removal, segmentation, features (PointNet:
+    point resampling) and classification.
     """
 
     model: str
     ms_per_frame: float
+    cpu_ms_per_frame: float
     stages_ms: dict[str, float]
+    stages_cpu_ms: dict[str, float]
     num_frames: int
 
     def __post_init__(self) -> None:
-        if self.model not in MODELS or self.ms_per_frame < 0 or self.num_frames < 1:
-            raise ValueError(f"bad CpuFrameCost({self.model!r}, {self.ms_per_frame}, {self.num_frames})")
+        if self.model not in MODELS:
+            raise ValueError(f"CpuFrameCost.model must be one of {MODELS}, got {self.model!r}")
+        if self.ms_per_frame < 0 or self.cpu_ms_per_frame < 0 or self.num_frames < 1:
+            raise ValueError("CpuFrameCost needs non-negative times and num_frames >= 1")
 
-    def energy_mj(self, watts: float) -> float:
-        """Energy per frame in mJ at an average CPU power of ``watts``."""
-        return watts * self.ms_per_frame
+    def energy_mj(self, watts: float, basis: str = "cpu") -> float:
+        """Energy per frame (mJ) at an average power of ``watts``: P [W] * t [ms] = mJ, with t
+        the CPU time (``basis="cpu"``) or the wall-clock latency (``"wall"``)."""
+        if basis not in ("cpu", "wall"):
+            raise ValueError(f"basis must be 'cpu' or 'wall', got {basis!r}")
+        return watts * (self.cpu_ms_per_frame if basis == "cpu" else self.ms_per_frame)
 
 
 def cpu_cost_from_report(report: dict, model: str = "rfc") -> CpuFrameCost:
     """The ``CpuFrameCost`` of one model of a finished report (``run_experiment`` or its JSON)."""
     try:
         m = report["models"][model]
-        stages = {
-            "ground_removal": report["stages_ms"]["ground_removal"],
-            "segmentation": report["stages_ms"]["segmentation"],
-            "pointnet_input" if model == "pointnet" else "features": report["stages_ms"][
-                "pointnet_input" if model == "pointnet" else "features"
-            ],
-            "classification": m["classify_ms"],
-        }
-        return CpuFrameCost(model, float(m["ms_per_frame"]), stages, int(report["num_frames"]))
-    except (KeyError, TypeError) as exc:
-        raise UserError(f"people-rfc report lacks model {model!r} or field {exc}") from exc
+        return CpuFrameCost(
+            model,
+            float(m["ms_per_frame"]),
+            float(m["cpu_ms_per_frame"]),
+            {k: float(v) for k, v in m["stages_ms"].items()},
+            {k: float(v) for k, v in m["stages_cpu_ms"].items()},
+            int(report["num_frames"]),
+        )
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise UserError(f"people-rfc report lacks model {model!r} or its field {exc}") from exc
 
 
 def per_frame_cpu_ms(

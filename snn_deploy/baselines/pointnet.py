@@ -20,11 +20,11 @@ import numpy as np
 class PointNetConfig:
     """Size and training schedule of the small PointNet."""
 
-    num_points: int = 128
+    num_points: int = 64
     widths: tuple[int, ...] = (32, 64, 128)
     head: int = 64
-    epochs: int = 30
-    batch_size: int = 32
+    epochs: int = 20
+    batch_size: int = 64
     lr: float = 3e-3
 
     def __post_init__(self) -> None:

@@ -145,7 +145,7 @@ class LayerGeometry:
         if self.kind != "conv":
             raise ValueError("received() is for conv layers")
         xo, yo = self.out_shape[0], self.out_shape[1]
-        out = np.zeros((xo, yo), dtype=np.int64)
+        out = np.zeros((xo, yo), dtype=np.result_type(in_count_xy.dtype, np.int64))
         xi, yi = self.in_shape[0], self.in_shape[1]
         for kx in range(self.kernel[0]):
             ix = np.arange(xo) * self.stride[0] - self.padding[0] + kx * self.dilation[0]

@@ -125,8 +125,7 @@ def deployment_report(
 
     geometry = read_netx_layers(spec.netx_path, spec.input_shape, spec.input_message_bits)
     core_map = CoreMap.from_partition(spec.core_map, geometry)
-    emu = Emulator.from_netx(spec.netx_path, input_shape=spec.input_shape,
-                             input_message_bits=spec.input_message_bits)  # fmt: skip
+    emu = Emulator.from_netx(spec.netx_path, **spec.netx_kwargs)
 
     from snn_deploy.encoding.spikecloud import encode_points
 

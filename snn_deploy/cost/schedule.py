@@ -29,7 +29,7 @@ class Schedule:
     """How many steps a scan takes on the backbone.
 
     ``num_scanlines`` K updates of ``steps_per_scanline`` steps each, then ``flush_steps`` final
-    steps; ``scanline_period_s`` dt between scanlines.
+    steps; ``scanline_period_s`` dt between scanlines (0: inputs back to back, no sensor).
     """
 
     num_scanlines: int
@@ -40,8 +40,8 @@ class Schedule:
     def __post_init__(self) -> None:
         if self.num_scanlines < 1 or self.steps_per_scanline < 1 or self.flush_steps < 0:
             raise ValueError(f"invalid schedule {self}")
-        if not self.scanline_period_s > 0:
-            raise ValueError(f"scanline period must be positive, got {self.scanline_period_s}")
+        if not self.scanline_period_s >= 0:
+            raise ValueError(f"scanline period must be >= 0, got {self.scanline_period_s}")
 
     @property
     def num_steps(self) -> int:

@@ -5,13 +5,16 @@ Internal layout: a 3-D layer of Lava shape (x, y, f) is held as a logical (B, f,
 channels-last memory, so its Lava view ``permute(0, 2, 3, 1)`` is contiguous; a 1-D layer as
 (B, n). Conv weights are transposed to (out, in, kx, ky) to correlate over (x, y) directly.
 
-Two exact evaluations, chosen per step from interval bounds (never from data values alone):
+Three exact evaluations, chosen per step from interval bounds (never from data values alone):
 
 - fast: the synapse result is ``64 * a_in`` in float32 (the activation shift folded into the
   weights; exact because every partial sum is an integer below 2**24), and the neuron runs in
   float64 (exact: every value is an integer below 2**36). It is used when the bounds prove that
   none of Lava's wraps can fire: the conv sum stays within 2**17 (so neither its 24-bit wrap nor
   ``u``'s wrap at 2**23 happens) and ``|u| < 2**23`` holds by induction over the decay.
+- wrapping: ``a_in`` as an exact float (float64 where sums pass 2**24), the conv's 24-bit wrap
+  and ``u``'s single wrap at 2**23 applied in float64, while the bounds prove that no int32
+  arithmetic of Lava's overflows (``|u| < 2**31 - 2**23 - 2**22``).
 - reference: :func:`snn_deploy.emulator.synapse.conv_synapse` / ``dense_synapse`` and
   :func:`snn_deploy.emulator.cuba.cuba_step`, int64 with every wrap, for the rest.
 
@@ -39,22 +42,37 @@ from snn_deploy.emulator.synapse import (
 
 FAST_A_LIMIT = 1 << 17  # |a_in| below this: 64 * a_in stays inside u's 24 bits
 U_LIMIT = float(cuba.UV_MAX)  # |u| < 2**23: Lava's single wrap of u cannot fire
+# |u| below this: v_dec + u + bias (|v| < 2**23, |bias| <= 2**21) cannot overflow int32
+U_WRAP_LIMIT = float(2**31 - 2**23 - 2**22)
+INT32_LIMIT = float(2**31)
 MODES = ("dense", "sparse")
 
 
 @dataclass
 class SynapseOutput:
-    """A synapse's output for one step: ``value`` is ``64 * a_in`` as float when ``scaled``, else
-    the int64 ``a_in`` Lava sends; ``bound`` >= max |a_in|."""
+    """A synapse's output for one step, ``a_in`` of the next, in one of three forms (``kind``):
+    "scaled" ``64 * a_in`` as an exact float, "float" ``a_in`` as an exact float, "int" ``a_in``
+    as int64. ``bound`` >= max |a_in|."""
 
     value: torch.Tensor
-    scaled: bool
+    kind: str
     bound: float
 
     def a_in(self) -> torch.Tensor:
-        if self.scaled:
+        if self.kind == "scaled":
             return torch.div(self.value.double(), 64).round().long()
+        if self.kind == "float":
+            return self.value.double().round().long()
         return self.value
+
+    def scaled_value(self) -> torch.Tensor:
+        """``64 * a_in`` as a float64 tensor (exact: |a_in| < 2**31)."""
+        return self.value if self.kind == "scaled" else self.value.double() * 64
+
+
+def wrap24_float(x: torch.Tensor) -> torch.Tensor:
+    """Signed 24-bit wrap of exact integer floats (what Lava's Conv does to its int32 sums)."""
+    return x - torch.floor((x + cuba.UV_MAX) / 2**24) * 2**24
 
 
 def to_internal(array: np.ndarray, lava_shape: tuple[int, ...]) -> np.ndarray:
@@ -146,12 +164,25 @@ class Neurons:
             self.u_bound = 0.0
         a_bound = 0.0 if syn is None else syn.bound
         u_bound = self.u_bound * self.keep_u_max + 64.0 * a_bound
-        if (syn is None or syn.scaled) and u_bound < U_LIMIT:
+        if syn is None or (syn.kind == "scaled" and u_bound < U_LIMIT):
             s = self._fast(syn)
+            self.u_bound = u_bound
+        elif syn.kind != "int" and u_bound < U_WRAP_LIMIT:
+            s = self._wrapping(syn, wrap_u=u_bound >= U_LIMIT)
             self.u_bound = u_bound
         else:
             s = self._reference(syn)
             self.u_bound = float(self.u.abs().max()) if self.u.numel() else 0.0
+        return s
+
+    def _voltage(self) -> torch.Tensor:
+        v = self.v if self.keep_v_is_one else torch.mul(self.v, self.keep_v).trunc_()
+        v = v + self.u
+        if not self.bias_zero:
+            v += self.bias_eff
+        v.clamp_(-cuba.V_LIMIT, cuba.V_LIMIT)
+        s = v > self.threshold
+        self.v = v.masked_fill_(s, 0.0)
         return s
 
     def _fast(self, syn: SynapseOutput | None) -> torch.Tensor:
@@ -162,14 +193,17 @@ class Neurons:
             if syn is not None:
                 u += syn.value
             self.u = u
-        v = self.v if self.keep_v_is_one else torch.mul(self.v, self.keep_v).trunc_()
-        v = v + self.u
-        if not self.bias_zero:
-            v += self.bias_eff
-        v.clamp_(-cuba.V_LIMIT, cuba.V_LIMIT)
-        s = v > self.threshold
-        self.v = v.masked_fill_(s, 0.0)
-        return s
+        return self._voltage()
+
+    def _wrapping(self, syn: SynapseOutput, wrap_u: bool) -> torch.Tensor:
+        x = syn.scaled_value()
+        if not self.u_forgets:
+            x = torch.mul(self.u, self.keep_u).trunc_() + x
+        if wrap_u:  # Lava: -2**24 above 2**23, then +2**24 at or below -2**23
+            x = torch.where(x > cuba.UV_MAX, x - 2 * cuba.UV_MAX, x)
+            x = torch.where(x <= -cuba.UV_MAX, x + 2 * cuba.UV_MAX, x)
+        self.u = x
+        return self._voltage()
 
     def _reference(self, syn: SynapseOutput | None) -> torch.Tensor:
         a_in = torch.zeros_like(self.v, dtype=torch.int64) if syn is None else syn.a_in()
@@ -203,22 +237,32 @@ class ConvSynapse:
         )
         self.out_shape = (spec.shape[2], spec.shape[0], spec.shape[1])
         self._sparse = None
+        self._weights: dict[torch.dtype, torch.Tensor] = {}
 
     def __call__(self, x: torch.Tensor, x_max: float, mode: str) -> SynapseOutput:
         bound = self.unit_bound * x_max
         if bound < FAST_A_LIMIT:
             if mode == "sparse":
-                return SynapseOutput(self.sparse().scaled(x), True, bound)
+                return SynapseOutput(self.sparse().scaled(x), "scaled", bound)
             with no_tf32():
                 value = F.conv2d(x.float(), self.weight64_f32, **self.args)
-            return SynapseOutput(value, True, bound)
+            return SynapseOutput(value, "scaled", bound)
         dtype = exact_float_dtype(bound)
         if mode == "sparse":
             acc = self.sparse().exact(x, dtype)
         else:
             with no_tf32():
-                acc = F.conv2d(x.to(dtype), self.weight.to(dtype), **self.args)
-        return SynapseOutput(conv_output(acc), False, min(bound, float(cuba.UV_MAX)))
+                acc = F.conv2d(x.to(dtype), self._weight(dtype), **self.args)
+        if bound < INT32_LIMIT:  # Lava's int32 cast is exact; its 24-bit wrap, in float
+            wrapped = acc if bound < cuba.UV_MAX else wrap24_float(acc.double())
+            return SynapseOutput(wrapped, "float", min(bound, float(cuba.UV_MAX)))
+        return SynapseOutput(conv_output(acc), "int", float(cuba.UV_MAX))
+
+    def _weight(self, dtype: torch.dtype) -> torch.Tensor:
+        if dtype not in self._weights:
+            w = self.weight.to(dtype)
+            self._weights[dtype] = w.contiguous(memory_format=torch.channels_last)
+        return self._weights[dtype]
 
     def sparse(self):
         if self._sparse is None:
@@ -247,6 +291,7 @@ class DenseSynapse:
         self.shift = -self.weight_exp
         self.weight_f32 = (w * (64 if self.shift == 0 else 1)).float().to(device)
         self.weight_t_f32 = self.weight_f32.T.contiguous()
+        self._weights: dict[torch.dtype, torch.Tensor] = {}
 
     def flat(self, x: torch.Tensor) -> torch.Tensor:
         return x.permute(0, 2, 3, 1).reshape(x.shape[0], -1) if x.dim() == 4 else x
@@ -254,21 +299,26 @@ class DenseSynapse:
     def __call__(self, x: torch.Tensor, x_max: float, mode: str) -> SynapseOutput:
         x = self.flat(x)
         bound = self.unit_bound * x_max
-        a_bound = bound / 2.0**self.shift + 1 if self.shift >= 0 else bound * 2.0**-self.shift
-        if self.shift >= 0 and bound * 64 < FLOAT32_EXACT and a_bound < FAST_A_LIMIT:
-            acc = self._accumulate(x, self.weight_t_f32 if mode == "sparse" else None, mode)
-            if self.shift > 0:  # floor(acc / 2**k) is Lava's arithmetic right shift
-                acc = torch.floor(acc * 2.0**-self.shift) * 64
-            return SynapseOutput(acc, True, a_bound)
+        k = self.shift
+        a_bound = bound / 2.0**k + 1 if k >= 0 else bound * 2.0**-k
+        if k >= 0 and bound * 64 < FLOAT32_EXACT and a_bound < FAST_A_LIMIT:
+            acc = self._accumulate(x, self.weight_t_f32, mode)
+            if k > 0:  # floor(acc / 2**k) is Lava's arithmetic right shift
+                acc = torch.floor(acc * 2.0**-k) * 64
+            return SynapseOutput(acc, "scaled", a_bound)
         dtype = exact_float_dtype(bound)
-        acc = self._accumulate(x.to(dtype), self.weight.to(dtype).T.contiguous(), mode)
-        return SynapseOutput(
-            dense_output(acc, self.weight_exp, self.graded), False, min(a_bound, 2.0**31)
-        )
+        acc = self._accumulate(x.to(dtype), self._weight_t(dtype), mode)
+        if bound < INT32_LIMIT and a_bound < INT32_LIMIT:  # no int32 wrap anywhere
+            a = torch.floor(acc.double() * 2.0**-k) if k > 0 else acc * 2.0**-k
+            return SynapseOutput(a, "float", a_bound)
+        return SynapseOutput(dense_output(acc, self.weight_exp, self.graded), "int", INT32_LIMIT)
 
-    def _accumulate(self, x: torch.Tensor, weight_t: torch.Tensor | None, mode: str):
-        if weight_t is None:
-            weight_t = self.weight_t_f32
+    def _weight_t(self, dtype: torch.dtype) -> torch.Tensor:
+        if dtype not in self._weights:
+            self._weights[dtype] = self.weight.to(dtype).T.contiguous()
+        return self._weights[dtype]
+
+    def _accumulate(self, x: torch.Tensor, weight_t: torch.Tensor, mode: str) -> torch.Tensor:
         if mode == "sparse":
             from snn_deploy.emulator.sparse import sparse_dense
 

@@ -62,12 +62,15 @@ class _Layer:
     def __init__(self, spec: LayerSpec, device: torch.device):
         self.spec = spec
         self.neurons = Neurons(spec.neuron, spec.shape, device)
-        if spec.kind == "conv":
-            self.synapse = ConvSynapse(spec, device)
-        elif spec.kind == "dense":
-            self.synapse = DenseSynapse(spec, device)
-        else:
-            self.synapse = None
+        try:
+            if spec.kind == "conv":
+                self.synapse = ConvSynapse(spec, device)
+            elif spec.kind == "dense":
+                self.synapse = DenseSynapse(spec, device)
+            else:
+                self.synapse = None
+        except ValueError as exc:
+            raise UserError(f"layer {spec.index} ({spec.kind}): {exc}") from exc
         self.buffer: SynapseOutput | None = None
 
 
@@ -195,7 +198,7 @@ class Emulator:
     def _zero_buffer(self, layer: _Layer, n: int) -> SynapseOutput:
         shape = (n, *layer.neurons.internal_shape)
         value = torch.zeros(shape, dtype=torch.float32, device=self.device)
-        return SynapseOutput(value, True, 0.0)
+        return SynapseOutput(value, "scaled", 0.0)
 
     def _prepare_input(self, input_t, n: int) -> tuple[torch.Tensor | None, float]:
         first = self.specs[0]

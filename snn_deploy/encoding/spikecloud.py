@@ -158,9 +158,9 @@ class SpikeCloud:
 def _sort_keys(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``(sorted keys, stable argsort)`` of non-negative int64 keys.
 
-    The sort dominates encoding. torch's stable CPU sort of int32 keys is a radix sort, about 4x
-    faster than numpy's comparison sort here (1.3 vs 6 ms for 63k keys on one core, see
-    ``scripts/bench_encode.py``); numpy 16-bit radix passes are the fallback without torch.
+    The sort dominates encoding. torch's stable CPU sort of int32 keys measured about 4x faster
+    than numpy's sort here (1.3 vs 6 ms for 63k keys on one core); numpy's 16-bit radix passes
+    are the fallback without torch.
     """
     fits32 = key.size == 0 or int(key.max()) < 1 << 31
     try:

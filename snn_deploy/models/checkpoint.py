@@ -178,21 +178,23 @@ def save_checkpoint(
 def read_raw_checkpoint(path_or_name: str | os.PathLike) -> tuple[Path, dict]:
     """The checkpoint dict, with its envelope (format, keys) checked; no model is built."""
     import pickle
-    import zipfile
 
     path = resolve_checkpoint_path(path_or_name)
     try:
         raw = torch.load(path, map_location="cpu", weights_only=True)
     except pickle.UnpicklingError as exc:
-        if "Unsupported global" in str(exc):
-            reason = str(exc).split("Unsupported global:")[-1].strip().splitlines()[0]
+        detail = str(exc).split("WeightsUnpickler error:")[-1].strip()
+        if detail.startswith(("Unsupported class", "Unsupported global")):
+            reason = detail.splitlines()[0]
             raise UserError(
                 f"{path}: refused to load: it holds pickled objects beyond tensors and "
                 f"primitives ({reason})"
             ) from exc
         raise UserError(f"{path}: not a checkpoint (unreadable pickle data)") from exc
-    except (RuntimeError, EOFError, zipfile.BadZipFile, ValueError, OSError) as exc:
-        raise UserError(f"{path}: not a checkpoint (torch.load failed: {exc})") from exc
+    except Exception as exc:  # any failure to parse a user's file means it is no checkpoint
+        raise UserError(
+            f"{path}: not a checkpoint (torch.load failed: {type(exc).__name__}: {exc})"
+        ) from exc
     if not isinstance(raw, dict):
         raise UserError(f"{path}: not a checkpoint (holds a {type(raw).__name__}, not a dict)")
     if "format" not in raw:

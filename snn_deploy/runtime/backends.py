@@ -45,9 +45,11 @@ class Backbone(abc.ABC):
     name: str = ""
     delay_per_layer: bool = True
 
-    def __init__(self, spec: StreamSpec, device: str) -> None:
+    def __init__(self, spec: StreamSpec, device: str, **options) -> None:
         self.spec = spec
         self.device = device
+        if options:
+            raise UserError(f"the {self.name} backend takes no option(s) {sorted(options)}")
 
     @abc.abstractmethod
     def reset(self) -> None:
@@ -99,8 +101,9 @@ def available_backends() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def get_backend(name: str, spec: StreamSpec, device: str = "cpu") -> Backbone:
-    """The backend ``name`` for the deployment ``spec`` on ``device`` (cpu / cuda)."""
+def get_backend(name: str, spec: StreamSpec, device: str = "cpu", **options) -> Backbone:
+    """The backend ``name`` for the deployment ``spec`` on ``device`` (cpu / cuda); ``options``
+    go to the backend (``checkpoint=`` for torch)."""
     if name not in _REGISTRY:
         raise UserError(f"unknown backend '{name}' (known: {', '.join(available_backends())})")
     if device not in DEVICES:
@@ -110,7 +113,7 @@ def get_backend(name: str, spec: StreamSpec, device: str = "cpu") -> Backbone:
 
         if not torch.cuda.is_available():
             raise UserError("--device cuda: no CUDA device is visible (torch.cuda.is_available())")
-    return _REGISTRY[name](spec, device)
+    return _REGISTRY[name](spec, device, **options)
 
 
 @register("emulator")
@@ -119,17 +122,12 @@ class EmulatorBackbone(Backbone):
 
     delay_per_layer = True
 
-    def __init__(self, spec: StreamSpec, device: str) -> None:
-        super().__init__(spec, device)
+    def __init__(self, spec: StreamSpec, device: str, **options) -> None:
+        super().__init__(spec, device, **options)
         from snn_deploy.emulator import Emulator
 
         self.emulator = Emulator.from_netx(
-            spec.netx_path,
-            input_shape=spec.input_shape,
-            input_message_bits=spec.input_message_bits,
-            reset_interval=spec.reset_interval,
-            device=device,
-            mode=spec.emulator_mode,
+            spec.netx_path, device=device, mode=spec.emulator_mode, **spec.netx_kwargs
         )
 
     def reset(self) -> None:
@@ -146,16 +144,16 @@ class TorchFloatBackbone(Backbone):
 
     delay_per_layer = False
 
-    def __init__(self, spec: StreamSpec, device: str) -> None:
+    def __init__(self, spec: StreamSpec, device: str, checkpoint: str | None = None) -> None:
         super().__init__(spec, device)
         import torch
 
         from snn_deploy.models.checkpoint import load_checkpoint
 
-        ckpt = load_checkpoint(spec.checkpoint_path())
-        backbone = getattr(ckpt.model, "backbone", None)
+        path = spec.checkpoint_path(checkpoint)
+        backbone = getattr(load_checkpoint(path).model, "backbone", None)
         if backbone is None or not hasattr(backbone, "step"):
-            raise UserError(f"{spec.checkpoint_path()}: the checkpoint has no streaming backbone")
+            raise UserError(f"{path}: the checkpoint has no streaming (spiking) backbone")
         if len(backbone.blocks) != len(spec.layer_shapes):
             raise UserError(
                 f"the checkpoint's backbone has {len(backbone.blocks)} blocks, the deployment "
@@ -196,8 +194,8 @@ class LavaBackbone(Backbone):
     delay_per_layer = True
     streams = False
 
-    def __init__(self, spec: StreamSpec, device: str) -> None:
-        super().__init__(spec, device)
+    def __init__(self, spec: StreamSpec, device: str, **options) -> None:
+        super().__init__(spec, device, **options)
         if device != "cpu":
             raise UserError("the lava backend is Lava's CPU simulation: use --device cpu")
 
@@ -219,10 +217,9 @@ class LavaBackbone(Backbone):
             self.spec.netx_path,
             num_steps=len(payloads),
             input_spikes=graded,
-            input_shape=self.spec.input_shape,
-            input_message_bits=self.spec.input_message_bits,
             record=("s",),
-        )  # one frame per run: Lava starts from rest, no reset_interval needed
+            **self.spec.netx_kwargs,
+        )
         out = [[layer.s[..., t] for layer in run.trace.layers] for t in range(len(payloads))]
         if on_step is not None:
             for t, spikes in enumerate(out):

@@ -2,7 +2,8 @@
 
     1. simulate a few frames of the MEMS LiDAR (KITTI layout)        -> OUT/data/
     2. compile the default checkpoint for Loihi 2                     -> OUT/deploy/
-    3. verify: Lava's fixed-point simulation == the emulator, bit for bit (one frame)
+    3. verify: Lava's fixed-point simulation == the emulator, bit for bit (one frame: spikes of
+       every layer and step, spike sums, boxes)
     4. run the split deployment (emulator backbone, host.onnx)        -> OUT/run/ (PNGs, KITTI results)
     5. the energy / latency table (Table VII style)                   -> OUT/energy.{md,json,png}
 
@@ -92,13 +93,15 @@ def run_demo(
     result.seconds["compile"] = time.perf_counter() - t
 
     t = stage(3, "verify", f"Lava fixed_pt simulation vs the emulator, {verify_frames} frame(s)")
-    report = verify_deployment(deploy, data, frames=verify_frames)
+    # Spikes of every layer at every step, the tap spike sums and the boxes; u and v are left to
+    # `snn-deploy verify` (their Lava monitors cost one process per layer and variable).
+    report = verify_deployment(deploy, data, frames=verify_frames, variables=("s",))
     result.verify_mismatches = report.total
     (out / "verify.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
     if report.total:
         raise UserError(f"demo: verification failed: {describe_failure(report)}")
-    _say(f"      0 mismatches in {report.frames[0].num_steps} steps x all layers (u, v, s), "
-         "spike sums and boxes")  # fmt: skip
+    _say(f"      0 mismatches: every layer's spikes at all {report.frames[0].num_steps} steps, "
+         "the tap spike sums and the decoded boxes")  # fmt: skip
     result.seconds["verify"] = time.perf_counter() - t
 
     t = stage(4, "run", f"stream {frames} frames through the split deployment -> {run_dir}")

@@ -114,6 +114,7 @@ def run_deployment(
     force: bool = False,
     progress: bool = True,
     dense_checkpoint: str | None = None,
+    checkpoint: str | None = None,
 ) -> RunSummary:
     """Stream ``frames`` frames of ``data`` through the deployment; see the module docstring."""
     from tqdm import tqdm
@@ -142,7 +143,8 @@ def run_deployment(
         summary = RunSummary(out_dir, backend, device, scanline_period_s=dt,
                              period_source=dt_source)  # fmt: skip
         reference = FullScanReference(spec.recipe, device, dense_checkpoint)
-        with get_backend(backend, spec, device) as bb:
+        options = {"checkpoint": checkpoint} if backend == "torch" else {}
+        with get_backend(backend, spec, device, **options) as bb:
             runtime = SplitRuntime(spec, bb, HostNetwork(spec.host_path), encoding,
                                    decode_config, dt, realtime=realtime)  # fmt: skip
             rows_first = None

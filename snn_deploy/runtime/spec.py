@@ -43,6 +43,7 @@ class StreamSpec:
     steps_per_scanline: int
     flush_steps: int
     reset_interval: int | None
+    reset_offset: int
     taps: tuple[TapSpec, ...]
     layer_shapes: tuple[tuple[int, ...], ...]
     recipe: dict
@@ -50,6 +51,18 @@ class StreamSpec:
     core_map: dict | None
     manifest: dict
     emulator_mode: str = "dense"
+
+    @property
+    def netx_kwargs(self) -> dict:
+        """``netx.hdf5.Network`` / ``Emulator.from_netx`` keywords that run one frame as the
+        compiler scheduled it (netx's reset_interval / reset_offset start each layer from rest
+        right before its first input of the frame)."""
+        return {
+            "input_shape": self.input_shape,
+            "input_message_bits": self.input_message_bits,
+            "reset_interval": self.reset_interval,
+            "reset_offset": self.reset_offset,
+        }
 
     @property
     def num_steps(self) -> int:
@@ -99,17 +112,29 @@ class StreamSpec:
                 out[..., t] = self.quantise(p)
         return out
 
-    def checkpoint_path(self) -> Path:
-        """The float checkpoint the deployment was compiled from (for the torch backend)."""
+    def checkpoint_path(self, override: str | None = None) -> Path:
+        """The float checkpoint the deployment was compiled from (for the torch backend):
+        ``override`` (a path, or ``default``) or the manifest's name; its sha256 must match."""
+        from snn_deploy.deploy import sha256_of
         from snn_deploy.models.checkpoint import resolve_checkpoint_path
 
-        name = self.checkpoint.get("name") if isinstance(self.checkpoint, dict) else None
+        recorded = self.checkpoint if isinstance(self.checkpoint, dict) else {}
+        name = override or recorded.get("name")
         if not name:
             raise UserError(f"{self.root}/manifest.json names no source checkpoint")
         try:
-            return resolve_checkpoint_path(name)
+            path = resolve_checkpoint_path(name)
         except UserError as exc:
-            raise UserError(f"the deployment's source checkpoint: {exc}") from None
+            raise UserError(
+                f"the deployment's source checkpoint: {exc} (give it with --checkpoint)"
+            ) from None
+        want = recorded.get("sha256")
+        if want and sha256_of(path) != want:
+            raise UserError(
+                f"{path}: not the checkpoint {self.root} was compiled from (sha256 differs from "
+                "the manifest's checkpoint.sha256)"
+            )
+        return path
 
     # -------------------------------------------------------------------------------------
     @classmethod
@@ -152,6 +177,7 @@ class StreamSpec:
             steps_per_scanline=int(sched.get("steps_per_scanline", 1)),
             flush_steps=int(need(sched, "flush_steps", "schedule")),
             reset_interval=sched.get("reset_interval"),
+            reset_offset=int(sched.get("reset_offset", 0)),
             taps=tuple(taps),
             layer_shapes=tuple(
                 tuple(int(v) for v in need(e, "out_shape", f"layers[{i}]"))

@@ -49,7 +49,7 @@ def decode_boxes(
     x = x_min + (i + reg_pred[..., 0]) * cell_x
     y = y_min + (j + reg_pred[..., 1]) * cell_y
     dims = reg_pred[..., 3:6].clamp(-5, 5).exp()
-    yaw = torch.atan2(reg_pred[..., 6], reg_pred[..., 7])
+    yaw = torch.atan2(reg_pred[..., 6], reg_pred[..., 7]).detach()  # atan2 grad NaN at (0,0)
     return torch.cat([x[..., None], y[..., None], reg_pred[..., 2:3], dims, yaw[..., None]], -1)
 
 

@@ -128,9 +128,6 @@ def train(
     """
     import torch
 
-    from snn_deploy.models.checkpoint import _build, read_raw_checkpoint, save_checkpoint
-    from snn_deploy.training.data import FrameSet, collate
-    from snn_deploy.training.loss import SpikeCloudLoss
     from snn_deploy.training.recipe import load_recipe
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
@@ -139,7 +136,6 @@ def train(
         recipe = load_recipe(
             {**recipe.to_dict(), "train": {**recipe.to_dict()["train"], "epochs": int(epochs)}}
         )
-    cfg = recipe.train
     if device == "cuda":
         if not torch.cuda.is_available():
             raise UserError("--device cuda: no CUDA device is visible")
@@ -148,9 +144,36 @@ def train(
     elif device != "cpu":
         raise UserError(f"device must be cpu or cuda, got {device!r}")
     dist_info = _init_distributed(device)
-    torch_device = torch.device(device, dist_info.local_rank) if device == "cuda" else "cpu"
+    deterministic = (
+        torch.are_deterministic_algorithms_enabled(),
+        torch.is_deterministic_algorithms_warn_only_enabled(),
+    )
     torch.use_deterministic_algorithms(True, warn_only=True)
-    output = Path(output)
+    try:
+        return _train(
+            recipe, data_root, Path(output), dist_info, device, resume, progress,
+            evaluate_at_end, max_steps, log,
+        )  # fmt: skip
+    finally:
+        torch.use_deterministic_algorithms(deterministic[0], warn_only=deterministic[1])
+        if dist_info.world_size > 1:
+            import torch.distributed as dist
+
+            if dist.is_initialized():
+                dist.destroy_process_group()
+
+
+def _train(
+    recipe, data_root, output, dist_info, device, resume, progress, evaluate_at_end, max_steps, log
+) -> dict[str, Any]:
+    import torch
+
+    from snn_deploy.models.checkpoint import _build, read_raw_checkpoint, save_checkpoint
+    from snn_deploy.training.data import FrameSet, collate
+    from snn_deploy.training.loss import SpikeCloudLoss
+
+    cfg = recipe.train
+    torch_device = torch.device(device, dist_info.local_rank) if device == "cuda" else "cpu"
 
     train_set = FrameSet(
         data_root, cfg.train_split, recipe, cfg.num_frames, augment=True, progress=progress

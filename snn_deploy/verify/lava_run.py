@@ -3,12 +3,12 @@
 This is the reference the emulator is verified against, and the runtime's "lava" backend.
 ``netx.hdf5.Network`` is built with the caller's keywords; input spikes come from an
 ``io.source.RingBuffer`` (its column ``(t - 1) % T`` at step ``t``) connected to ``Network.inp``;
-an input layer is driven by replacing its neuron's ``bias_mant``. Every layer's ``s_out`` goes to
-an ``io.sink.RingBuffer``; ``u`` and ``v`` are read after every step by one ``Monitor`` probe per
-variable (a RefPort read in Lava's post-management phase, i.e. the state after the step).
+an input layer is driven by replacing its neuron's ``bias_mant``. Every layer's ``s_out`` and its
+neuron's ``u`` and ``v`` (after each step) are written to files by the recorders of
+:mod:`snn_deploy.verify.recorders.process` (``Var.get()`` would move them one element per message).
 
-The runtime is always stopped: on success, on any exception and on KeyboardInterrupt (Lava's
-processes would otherwise outlive the caller).
+The runtime is always stopped: on success, on any exception and on KeyboardInterrupt, and any
+child process it leaves is ended by pid.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ import contextlib
 import io
 import multiprocessing
 import sys
+import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -56,10 +57,9 @@ def _lava_imports():
         from lava.magma.core.run_conditions import RunSteps
         from lava.magma.core.run_configs import Loihi2SimCfg
         from lava.proc import io as lava_io
-        from lava.proc.monitor.process import Monitor
     finally:
         multiprocessing.set_start_method = original
-    return netx, RunSteps, Loihi2SimCfg, lava_io, Monitor
+    return netx, RunSteps, Loihi2SimCfg, lava_io
 
 
 def run_netx(
@@ -77,15 +77,15 @@ def run_netx(
 
     ``input_spikes``: Lava input shape + (T,) integers (one frame; Lava has no batch axis);
     ``input_bias``: the input layer's ``bias_mant`` in Lava order. Keywords as
-    ``netx.hdf5.Network``. ``record``: any of "u", "v", "s" (u and v cost one Monitor process
-    per layer and variable).
+    ``netx.hdf5.Network``. ``record``: any of "u", "v", "s" (one recorder process per layer and
+    variable).
     """
     unknown = set(record) - set(RECORDABLE)
     if unknown:
         raise UserError(f"record: unknown variables {sorted(unknown)}; use {RECORDABLE}")
     if num_steps < 1:
         raise UserError(f"num_steps must be >= 1, got {num_steps}")
-    netx, RunSteps, Loihi2SimCfg, lava_io, Monitor = _lava_imports()
+    netx, RunSteps, Loihi2SimCfg, lava_io = _lava_imports()
     t0 = time.perf_counter()
     try:
         net = netx.hdf5.Network(
@@ -103,47 +103,56 @@ def run_netx(
         want = tuple(net.inp.shape)
         if data.shape[:-1] != want:
             raise UserError(f"input spikes of shape {data.shape}, Lava expects {want} + (T,)")
+        if data.size and (data.min() < -(2**31) or data.max() >= 2**31):
+            raise UserError("input spikes must fit int32, as Lava's ports carry them")
         source = lava_io.source.RingBuffer(data=data.astype(np.int32))
         source.s_out.connect(net.inp)
     if input_bias is not None:
         if not hasattr(layers[0], "transform"):
             raise UserError(f"{path}: input_bias needs a netx input layer")
         layers[0].neuron.bias_mant.init = np.asarray(input_bias).astype(int)
-    sinks, monitors = [], []
-    for layer in layers:
-        if "s" in record:
-            sink = lava_io.sink.RingBuffer(shape=layer.out.shape, buffer=num_steps)
-            layer.out.connect(sink.a_in)
-            sinks.append(sink)
-        probes = {}
-        for name in ("u", "v"):
-            if name in record:
-                monitor = Monitor()
-                monitor.probe(getattr(layer.neuron, name), num_steps)
-                probes[name] = monitor
-        monitors.append(probes)
 
-    before = {p.pid for p in multiprocessing.active_children()}
-    try:
-        t1 = time.perf_counter()
-        net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # compile + start
-        t2 = time.perf_counter()
-        net.run(condition=RunSteps(num_steps=num_steps))
-        t3 = time.perf_counter()
-        trace = Trace(num_steps=num_steps)
+    from snn_deploy.verify.recorders.process import (
+        SpikeRecorder,
+        StateRecorder,
+        create_record_file,
+    )
+
+    with tempfile.TemporaryDirectory(prefix="snn-deploy-lava-") as workdir:
+        files: list[dict[str, str]] = []
         for i, layer in enumerate(layers):
+            shape = tuple(layer.neuron.u.shape)
+            names = {}
+            for name in record:
+                names[name] = f"{workdir}/layer{i}_{name}.npy"
+                create_record_file(names[name], shape, num_steps)
+                if name == "s":
+                    recorder = SpikeRecorder(shape=tuple(layer.out.shape), num_steps=num_steps,
+                                             path=names[name])  # fmt: skip
+                    layer.out.connect(recorder.a_in)
+                else:
+                    recorder = StateRecorder(shape=shape, num_steps=num_steps, path=names[name])
+                    recorder.ref.connect_var(getattr(layer.neuron, name))
+            files.append(names)
+
+        before = {p.pid for p in multiprocessing.active_children()}
+        try:
+            t1 = time.perf_counter()
+            net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # compile + start
+            t2 = time.perf_counter()
+            net.run(condition=RunSteps(num_steps=num_steps))
+            t3 = time.perf_counter()
+        finally:
+            # also on errors and KeyboardInterrupt: never leave Lava's processes behind
+            stop_runtime(net, before)
+        trace = Trace(num_steps=num_steps)
+        for names in files:
             rec = LayerTrace()
-            if sinks:
-                rec.s = sinks[i].data.get().astype(np.int8)
-            for name, monitor in monitors[i].items():
-                data = monitor.get_data()[layer.neuron.name][getattr(layer.neuron, name).name]
-                # Monitor keeps (T, *shape) floats (exact below 2**53); Lava's Vars are ints
-                setattr(rec, name, np.moveaxis(np.asarray(data), 0, -1).astype(np.int64))
+            for name, fname in names.items():
+                data = np.moveaxis(np.load(fname), 0, -1)  # (T, *shape) -> (*shape, T)
+                setattr(rec, name, data.astype(np.int8 if name == "s" else np.int64))
             trace.layers.append(rec)
-        t4 = time.perf_counter()
-    finally:
-        # also on errors and KeyboardInterrupt: never leave Lava's processes behind
-        stop_runtime(net, before)
+    t4 = time.perf_counter()
     return LavaRun(trace, build_seconds=t2 - t0, run_seconds=t3 - t2, read_seconds=t4 - t3)
 
 

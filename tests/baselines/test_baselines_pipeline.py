@@ -82,13 +82,17 @@ def test_experiment_on_synthetic_tree_and_cpu_cost(tmp_path, scene_factory):
     for name, m in report["models"].items():
         assert {"precision", "recall", "f1", "support", "ms_per_frame", "train_s"} <= set(m)
         assert len(m["runs"]) == 2 and m["support"] > 0
-        assert m["ms_per_frame"] > m["classify_ms"] > 0
+        assert m["ms_per_frame"] > m["stages_ms"]["classification"] > 0
+        assert m["cpu_ms_per_frame"] > 0 and m["train_cpu_s"] > 0
     assert report["models"]["rfc"]["f1"] > 0.9  # separable toy scenes
     assert report["num_frames"] == 6
     assert "Inference (ms)" in format_table(report)
     cost = cpu_cost_from_report(report, "rfc")
-    assert abs(sum(cost.stages_ms.values()) - cost.ms_per_frame) < 0.2 * cost.ms_per_frame
-    assert cost.energy_mj(15.0) == 15.0 * cost.ms_per_frame
+    assert abs(sum(cost.stages_ms.values()) - cost.ms_per_frame) < 1e-9 * cost.ms_per_frame
+    assert abs(sum(cost.stages_cpu_ms.values()) - cost.cpu_ms_per_frame) < 1e-6
+    assert set(cost.stages_ms) == {"ground_removal", "segmentation", "features", "classification"}
+    assert cost.energy_mj(15.0) == 15.0 * cost.cpu_ms_per_frame
+    assert cost.energy_mj(15.0, basis="wall") == 15.0 * cost.ms_per_frame
     measured = per_frame_cpu_ms(root, "rfc", config=FAST)
     assert measured.model == "rfc" and measured.num_frames == 6 and measured.ms_per_frame > 0
     # Same input, same features: the cached stages are deterministic.

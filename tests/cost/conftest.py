@@ -21,17 +21,26 @@ def _neuron(group, vth: int = 80) -> None:
     n.create_dataset("gradedSpike", data=False)
 
 
-def write_netx(path, input_shape, convs, dense: int | None = None, seed: int = 0) -> None:
+def write_netx(
+    path, input_shape, convs, dense: int | None = None, seed: int = 0, input_layer: bool = False
+) -> None:
     """``convs``: list of (out_channels, kernel, stride, padding); shapes follow Lava's rule.
 
-    ``input_shape`` (x, y, c) is not stored (the caller passes it, as the compiler's manifest
-    does). Weights are random even integers.
+    ``input_shape`` (x, y, c) is stored only with ``input_layer`` (a bias-driven netx input
+    layer); otherwise the caller passes it, as the compiler's manifest does. Weights are random
+    even integers.
     """
     rng = np.random.default_rng(seed)
     x, y, c = input_shape
     with h5py.File(path, "w") as f:
         layers = f.create_group("layer")
         i = 0
+        if input_layer:
+            g = layers.create_group("0")
+            _text(g, "type", "input")
+            g.create_dataset("shape", data=np.array([c, y, x]))
+            _neuron(g, vth=40)
+            i = 1
         for out_c, k, s, p in convs:
             g = layers.create_group(str(i))
             _text(g, "type", "conv")
@@ -53,6 +62,12 @@ def write_netx(path, input_shape, convs, dense: int | None = None, seed: int = 0
             g.create_dataset("shape", data=np.array([dense]))
             g.create_dataset("weight", data=2 * rng.integers(-8, 8, (dense, x * y * c)))
             _neuron(g)
+
+
+@pytest.fixture
+def netx_writer():
+    """``write_netx`` as a fixture (test modules must not import conftest by name)."""
+    return write_netx
 
 
 @pytest.fixture

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import sys
 from collections import defaultdict
 
 import numpy as np
@@ -188,3 +189,12 @@ def test_float32_range_test_matches_float64(bound, offsets):
     assert np.array_equal(_in_range(v, (lo, hi)), want)
     want_hi = (v.astype(np.float64) >= bound - 1.0) & (v.astype(np.float64) < bound)
     assert np.array_equal(_in_range(v, (bound - 1.0, bound)), want_hi)
+
+
+def test_numpy_sort_fallback_gives_the_same_cloud(monkeypatch):
+    rng = np.random.default_rng(5)
+    pts = rng.uniform([-5, -45, -3.5, 0], [75, 45, 1.5, 1], (3000, 4)).astype(np.float32)
+    cfg = EncodingConfig(encoding="combined", mode="resonant")
+    with_torch = encode_points(pts, cfg)
+    monkeypatch.setitem(sys.modules, "torch", None)  # `import torch` now raises ImportError
+    assert encode_points(pts, cfg).same_events(with_torch)

@@ -1,5 +1,6 @@
 """Checkpoint format: round trip, determinism, weights_only, and every kind of bad file."""
 
+import argparse
 import math
 
 import pytest
@@ -87,11 +88,8 @@ def test_bare_state_dict_and_other_format(tmp_path, saved):
 
 
 def test_pickled_objects_refused(tmp_path):
-    class Evil:
-        pass
-
     path = tmp_path / "evil.pt"
-    torch.save({"format": FORMAT, "obj": Evil()}, path)
+    torch.save({"format": FORMAT, "obj": argparse.Namespace(x=1)}, path)
     with pytest.raises(UserError, match="pickled objects"):
         load_checkpoint(path)
 

@@ -62,3 +62,21 @@ def test_spike_fn_surrogate_is_atan_derivative():
 def test_plif_rejects_bad_settings(bad):
     with pytest.raises(ValueError):
         PLIF(**bad)
+
+
+def test_fused_bptt_gradient_equals_autograd_through_steps():
+    torch.manual_seed(4)
+    plif = PLIF(init_decay=0.4, threshold=0.8)
+    x = torch.randn(2, 9, 3, 5, requires_grad=True)
+    weight = torch.randn(2, 9, 3, 5)  # a loss that weighs every step differently
+    (plif(x) * weight).sum().backward()
+    fused_x, fused_a = x.grad.clone(), plif.decay_logit.grad.clone()
+    x.grad = None
+    plif.decay_logit.grad = None
+    state, out = None, []
+    for t in range(x.shape[1]):
+        s, state = plif.step(x[:, t], state)
+        out.append(s)
+    (torch.stack(out, 1) * weight).sum().backward()
+    assert torch.allclose(fused_x, x.grad, atol=1e-6)
+    assert torch.allclose(fused_a, plif.decay_logit.grad, rtol=1e-5, atol=1e-6)

@@ -17,14 +17,16 @@ import click
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 @click.option("--realtime", is_flag=True,
               help="Pace scanlines at the sensor's rate and report updates that miss their slot.")
+@click.option("--checkpoint", type=click.Path(dir_okay=False),
+              help="torch backend: the float checkpoint compiled into DEPLOY (default: its name).")
 @click.option("--dense-checkpoint", type=click.Path(dir_okay=False),
               help="Trained dense-reference checkpoint (else it is timed with untrained weights).")
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output directory (detections, PNGs, run.json).")  # fmt: skip
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty output directory.")
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON summary to stdout.")
-def command(deploy, data, frames, split, backend, device, realtime, dense_checkpoint, out_dir,
-            force, as_json) -> None:  # fmt: skip
+def command(deploy, data, frames, split, backend, device, realtime, checkpoint, dense_checkpoint,
+            out_dir, force, as_json) -> None:  # fmt: skip
     """Stream each frame of DATA scanline by scanline through the DEPLOY backbone, sum the tap
     spikes on the host, run host.onnx once per scan and decode boxes. Writes KITTI result files
     (OUT/data/NNNNNN.txt), a BEV PNG per frame and a latency pipeline PNG, and measures the
@@ -36,6 +38,7 @@ def command(deploy, data, frames, split, backend, device, realtime, dense_checkp
     s = run_deployment(
         deploy, data, out_dir, frames=frames, backend=backend, device=device, realtime=realtime,
         split=split, force=force, progress=not as_json, dense_checkpoint=dense_checkpoint,
+        checkpoint=checkpoint,
     )  # fmt: skip
     doc = s.as_dict()
     if as_json:

@@ -37,11 +37,15 @@ def command(
     training/{velodyne,label_2,calib,scanline}, ImageSets/{train,val,trainval}.txt and
     sensor.json. The same seed gives byte-identical files."""
     import dataclasses
+    from pathlib import Path
 
     from tqdm import tqdm
 
     from snn_deploy.data.simulator import ScannerConfig, simulate_dataset
+    from snn_deploy.data.simulator.dataset import check_request
     from snn_deploy.errors import UserError
+
+    check_request(Path(output), frames, scene, force)
 
     overrides = {
         "h_fov_deg": h_fov,

@@ -85,6 +85,18 @@ def split_ids(frame_ids: list[str]) -> dict[str, list[str]]:
     }
 
 
+def check_request(out: Path, frames: int, scene: str, force: bool) -> None:
+    """Refuse a bad request before any work: UserError naming the option or directory."""
+    if frames < 1:
+        raise UserError("--frames must be >= 1")
+    if scene not in SCENES:
+        raise UserError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a directory")
+    if out.is_dir() and any(out.iterdir()) and not force:
+        raise UserError(f"{out}: directory is not empty (use --force to replace it)")
+
+
 def simulate_dataset(
     out_dir: str | os.PathLike,
     frames: int,
@@ -102,14 +114,7 @@ def simulate_dataset(
     ``progress`` is an optional callable invoked once per finished frame.
     """
     out = Path(out_dir)
-    if frames < 1:
-        raise UserError("--frames must be >= 1")
-    if scene not in SCENES:
-        raise UserError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
-    if out.exists() and not out.is_dir():
-        raise UserError(f"{out}: exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise UserError(f"{out}: directory is not empty (use --force to replace it)")
+    check_request(out, frames, scene, force)
     scanner = scanner or ScannerConfig()
     calib = Calib.kitti_default()
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -1,0 +1,176 @@
+"""The emulator's own consistency (no Lava runtime): reading netx files, dense vs sparse vs the
+int64 reference path, streaming vs whole runs, batched vs single frames, and lava-dl's recorded
+PilotNet ground truth."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from unittest import mock
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from netx_fixtures import (
+    conv_layer,
+    dense_layer,
+    input_layer,
+    neuron,
+    random_input,
+    random_layers,
+    write_netx,
+)
+
+import snn_deploy.emulator.layers as layers_mod
+from snn_deploy.emulator import Emulator
+from snn_deploy.emulator.netx_reader import read_netx
+from snn_deploy.errors import UserError
+
+NETX_TESTS = Path(__file__).resolve().parents[2] / (
+    ".venv/lib/python3.10/site-packages/tests/lava/lib/dl/netx"
+)
+
+
+def _build(tmp_path, seed, first, bits):
+    rng = np.random.default_rng(seed)
+    layers, ishape = random_layers(rng, first=first, depth=3)
+    path = tmp_path / f"net_{seed}_{first}_{bits}.net"
+    write_netx(path, layers)
+    kw = dict(
+        input_shape=None if first == "input" else ishape,
+        reset_interval=int(rng.integers(1, 6)) if rng.random() < 0.5 else None,
+        reset_offset=int(rng.integers(0, 4)),
+        input_message_bits=bits,
+    )
+    if first == "input":
+        inputs = dict(input_bias=rng.integers(-(2**15), 2**15, ishape))
+    else:
+        inputs = dict(input_spikes=random_input(rng, ishape, 9, bits))
+    return path, kw, inputs
+
+
+def _same(a, b):
+    for la, lb in zip(a.layers, b.layers):
+        for k in ("u", "v", "s"):
+            assert np.array_equal(getattr(la, k), getattr(lb, k)), k
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    first_bits=st.sampled_from([("conv", 0), ("conv", 8), ("conv", 24), ("dense", 0),
+                                ("dense", 16), ("input", 0)]),  # fmt: skip
+)
+def test_dense_sparse_and_reference_paths_agree(tmp_path_factory, seed, first_bits):
+    first, bits = first_bits
+    path, kw, inputs = _build(tmp_path_factory.mktemp("n"), seed, first, bits)
+    dense = Emulator.from_netx(path, mode="dense", **kw).run(9, **inputs)
+    sparse = Emulator.from_netx(path, mode="sparse", **kw).run(9, **inputs)
+    _same(dense, sparse)
+    # force every layer through the int64 reference (cuba_step + conv/dense_synapse)
+    with (
+        mock.patch.object(layers_mod, "FAST_A_LIMIT", -1.0),
+        mock.patch.object(layers_mod, "U_LIMIT", -1.0),
+    ):
+        reference = Emulator.from_netx(path, **kw).run(9, **inputs)
+    _same(dense, reference)
+
+
+def test_streaming_and_batched_equal_single_runs(tmp_path):
+    path, kw, inputs = _build(tmp_path, 3, "conv", 8)
+    spikes = inputs["input_spikes"]
+    rng = np.random.default_rng(0)
+    batch = np.stack([spikes, np.roll(spikes, 1, axis=0), rng.permutation(spikes.ravel()).reshape(spikes.shape)])
+    emu = Emulator.from_netx(path, **kw)
+    batched = emu.run(9, input_spikes=batch)
+    for b in range(3):
+        single = emu.run(9, input_spikes=batch[b])
+        for lb, ls in zip(batched.layers, single.layers):
+            for k in ("u", "v", "s"):
+                assert np.array_equal(getattr(lb, k)[b], getattr(ls, k))
+    # streaming: reset_state + step keeps state between calls
+    emu.reset_state(batch=3)
+    for t in range(9):
+        out = emu.step(batch[..., t])
+        for i, s in enumerate(out):
+            assert np.array_equal(s.numpy().astype(np.int8), batched.layers[i].s[..., t])
+        u, v = emu.state(len(emu) - 1)
+        assert np.array_equal(u.numpy(), batched.layers[-1].u[..., t])
+        assert np.array_equal(v.numpy(), batched.layers[-1].v[..., t])
+
+
+def test_input_layer_takes_bias_not_spikes(tmp_path):
+    path = tmp_path / "inp.net"
+    w = np.full((2, 1, 1, 1), 40)
+    write_netx(path, [input_layer((3, 3, 1), neuron(vth=1)), conv_layer(w, (3, 3, 2))])
+    emu = Emulator.from_netx(path)
+    with pytest.raises(UserError, match="input_bias"):
+        emu.run(3, input_spikes=np.ones((3, 3, 1, 3)))
+    trace = emu.run(4, input_bias=np.full((3, 3, 1), 2))
+    # bias 2 << 6 = 128 > 64: the input layer fires every step; its spikes reach layer 1 a step
+    # later through the conv synapse's buffer
+    assert trace.layers[0].s.all()
+    assert trace.layers[1].u[..., 0].max() == 0 and (trace.layers[1].u[..., 1] == 40 * 64).all()
+
+
+def test_reads_lava_dl_files_like_netx():
+    specs = read_netx(NETX_TESTS / "gts/pilotnet_lif/network.net")
+    assert [s.kind for s in specs] == ["input"] + ["conv"] * 5 + ["dense"] * 4
+    assert specs[0].shape == (200, 66, 3) and specs[1].shape == (99, 32, 24)
+    assert specs[6].flatten_input and specs[6].input_shape == (20, 2, 64)
+    assert specs[1].neuron.du == 4095 and specs[1].neuron.dv == 1024 and specs[1].neuron.vth == 25
+    tiny = read_netx(NETX_TESTS / "tiny.net")
+    assert tiny[1].stride == (2, 2) and tiny[2].shape == (1, 1, 36)
+
+
+def test_pilotnet_matches_lava_dl_ground_truth():
+    """lava-dl's own recorded PilotNet-LIF run (netx test data; used with reset_interval 16 and
+    the image as input bias): u and s of every layer at every step. Its v is recorded before the
+    spike reset, so v is compared where no spike fired. fc-3's recording is of a different run
+    length and is left out."""
+    root = NETX_TESTS / "gts/pilotnet_lif"
+    emu = Emulator.from_netx(root / "network.net", reset_interval=16)
+    trace = emu.run(16, input_bias=np.load(root / "image.npy").astype(int))
+    names = ["input"] + [f"conv-{i}" for i in range(5)] + [f"fc-{i}" for i in range(3)]
+    for i, name in enumerate(names):
+        layer = trace.layers[i]
+        if name != "input":
+            gt_u = np.load(root / f"{name}-u.npy")[..., :16]
+            assert np.array_equal(layer.u, gt_u), name
+            gt_s = np.load(root / f"{name}.npy")[..., :16]
+            assert np.array_equal(layer.s, gt_s.astype(np.int8)), name
+            gt_v = np.load(root / f"{name}-v.npy")[..., :16]
+            quiet = layer.s == 0
+            assert np.array_equal(layer.v[quiet], gt_v[quiet]), name
+    assert trace.layers[0].s.any() and trace.layers[5].s.any()
+
+
+@pytest.mark.parametrize(
+    "layers, message",
+    [
+        ([dense_layer(np.zeros((2, 3)))], "all weights are zero"),
+        ([conv_layer(np.ones((2, 1, 3, 3)), (5, 5, 2))], "input_shape"),
+        ([{"type": "pool"}], "not supported"),
+    ],
+)
+def test_bad_networks_are_user_errors(tmp_path, layers, message):
+    path = tmp_path / "bad.net"
+    if layers[0]["type"] == "pool":
+        import h5py
+
+        with h5py.File(path, "w") as f:
+            f.create_dataset("layer/0/type", (1,), "S10", [b"pool"])
+    else:
+        write_netx(path, layers)
+    with pytest.raises((UserError, ValueError), match=message):
+        Emulator.from_netx(path)
+
+
+def test_runs_on_cuda_when_available(tmp_path):
+    if not torch.cuda.is_available():
+        pytest.skip("no CUDA device")
+    path, kw, inputs = _build(tmp_path, 5, "conv", 8)
+    cpu = Emulator.from_netx(path, **kw).run(9, **inputs)
+    for mode in ("dense", "sparse"):
+        _same(cpu, Emulator.from_netx(path, device="cuda", mode=mode, **kw).run(9, **inputs))

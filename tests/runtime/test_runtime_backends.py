@@ -1,0 +1,131 @@
+"""Backends by name, the streaming split runtime and its time line, on a tiny deployment."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from snn_deploy.errors import UserError
+
+
+@pytest.fixture(scope="module")
+def spec(tiny_deploy):
+    from snn_deploy.deploy import load_deployment
+    from snn_deploy.runtime.spec import StreamSpec
+
+    return StreamSpec.from_deployment(load_deployment(tiny_deploy))
+
+
+@pytest.fixture(scope="module")
+def frame_and_cloud(sim_data, spec):
+    from snn_deploy.data.kitti import KittiDataset
+    from snn_deploy.encoding.config import EncodingConfig
+    from snn_deploy.encoding.spikecloud import encode_points
+
+    frame = KittiDataset(sim_data, "all").load("000000")
+    enc = EncodingConfig.model_validate(spec.recipe["encoding"])
+    return frame, encode_points(frame.points, enc, frame.scanline)
+
+
+def make_runtime(spec, backbone, realtime=False, dt=0.01):
+    from snn_deploy.encoding.config import EncodingConfig
+    from snn_deploy.models.decode import DecodeConfig
+    from snn_deploy.runtime.stream import HostNetwork, SplitRuntime
+
+    return SplitRuntime(
+        spec, backbone, HostNetwork(spec.host_path),
+        EncodingConfig.model_validate(spec.recipe["encoding"]),
+        DecodeConfig.from_recipe(spec.recipe), dt, realtime=realtime,
+    )  # fmt: skip
+
+
+def test_registry_names_and_errors(spec):
+    from snn_deploy.runtime.backends import available_backends, get_backend
+
+    assert available_backends() == ["emulator", "lava", "torch"]
+    with pytest.raises(UserError, match="unknown backend 'loihi'"):
+        get_backend("loihi", spec)
+    with pytest.raises(UserError, match="unknown device"):
+        get_backend("emulator", spec, device="tpu")
+    with pytest.raises(UserError, match="takes no option"):
+        get_backend("emulator", spec, checkpoint="x.pt")
+
+
+def test_schedule_and_taps_from_the_manifest(spec):
+    assert spec.num_scanlines == 8 and spec.steps_per_scanline == 1
+    assert spec.flush_steps == 4  # four layers, one step of delay each
+    assert [t.layer for t in spec.taps] == [2, 3]
+    assert [t.window for t in spec.taps] == [(3, 11), (4, 12)]
+
+
+def test_streamed_tap_sums_equal_a_whole_emulator_run(spec, frame_and_cloud):
+    """The runtime's per-step accumulation == the emulator's whole-frame trace summed over the
+    manifest's windows (two independent paths through the same integers)."""
+    from snn_deploy.emulator import Emulator
+    from snn_deploy.runtime.backends import get_backend
+
+    frame, cloud = frame_and_cloud
+    with get_backend("emulator", spec) as bb:
+        fr = make_runtime(spec, bb).run_frame(frame, cloud)
+    emu = Emulator.from_netx(spec.netx_path, **spec.netx_kwargs)
+    trace = emu.run(spec.num_steps, input_spikes=spec.graded_input(cloud), record=("s",))
+    for tap, streamed in zip(spec.taps, fr.spike_sums):
+        a, b = tap.window
+        whole = trace.layers[tap.layer].s[..., a:b].astype(np.int64).sum(-1)
+        assert np.array_equal(streamed, whole.transpose(2, 0, 1))
+    assert sum(int(s.sum()) for s in fr.spike_sums) > 0, "the fixture should spike"
+    assert len(fr.update_s) == spec.num_scanlines and fr.final_s > 0
+    assert fr.t_tot_s == pytest.approx(fr.pipeline.t_bbtot_s + fr.head_s)
+    assert fr.pipeline.t_bbtot_s >= spec.num_scanlines * 0.01  # never before the scan ends
+
+
+def test_realtime_waits_for_each_scanline(spec, frame_and_cloud):
+    from snn_deploy.runtime.backends import get_backend
+
+    frame, cloud = frame_and_cloud
+    dt = 0.02
+    with get_backend("emulator", spec) as bb:
+        fr = make_runtime(spec, bb, realtime=True, dt=dt).run_frame(frame, cloud)
+    starts = np.array(fr.pipeline.start_s)
+    assert np.all(starts >= dt * np.arange(1, spec.num_scanlines + 1) - 1e-4)
+    late = [k for k, f in enumerate(fr.pipeline.finish_s) if f > (k + 2) * dt]
+    assert list(fr.missed_slots) == late
+
+
+def test_torch_backend_runs_the_float_checkpoint_without_delay(spec, frame_and_cloud, tiny_deploy):
+    from snn_deploy.runtime.backends import get_backend
+    from snn_deploy.runtime.stream import tap_windows
+
+    frame, cloud = frame_and_cloud
+    with pytest.raises(UserError, match="--checkpoint"):
+        get_backend("torch", spec)  # the manifest records only the file name
+    ckpt = tiny_deploy.parent / "tiny.pt"
+    with get_backend("torch", spec, checkpoint=str(ckpt)) as bb:
+        assert not bb.delay_per_layer
+        assert tap_windows(spec, bb) == [(0, 8), (0, 8)]
+        fr = make_runtime(spec, bb).run_frame(frame, cloud)
+    assert [s.shape for s in fr.spike_sums] == [t.torch_shape for t in spec.taps]
+
+
+def test_torch_backend_refuses_another_checkpoint(spec, tmp_path, tiny_recipe):
+    from snn_deploy.models.checkpoint import build_model, save_checkpoint
+    from snn_deploy.runtime.backends import get_backend
+
+    other = tmp_path / "other.pt"
+    save_checkpoint(other, build_model(tiny_recipe), tiny_recipe)  # untouched weights
+    with pytest.raises(UserError, match="not the checkpoint"):
+        get_backend("torch", spec, checkpoint=str(other))
+
+
+@pytest.mark.lava
+@pytest.mark.slow
+def test_lava_backend_gives_the_emulators_tap_sums(spec, frame_and_cloud):
+    from snn_deploy.runtime.backends import get_backend
+
+    frame, cloud = frame_and_cloud
+    sums = {}
+    for name in ("lava", "emulator"):
+        with get_backend(name, spec) as bb:
+            sums[name] = make_runtime(spec, bb).run_frame(frame, cloud).spike_sums
+    for a, b in zip(sums["lava"], sums["emulator"]):
+        assert np.array_equal(a, b)
