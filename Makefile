@@ -5,7 +5,7 @@ env:
 	@bash scripts/setup_env.sh
 
 demo: env
-	.venv/bin/snn-deploy doctor
+	.venv/bin/snn-deploy demo
 
 test: env
 	.venv/bin/ruff check snn_deploy tests scripts

@@ -87,13 +87,17 @@ def main() -> None:
 
     total = sum(times.values())
     shape = graph.input.shape
-    print(f"paper-size model: input (C, X, Y) = {shape}, T = {graph.input.num_steps}, "
-          f"{sum(l.num_neurons for l in graph.layers):,} neurons")
+    print(
+        f"paper-size model: input (C, X, Y) = {shape}, T = {graph.input.num_steps}, "
+        f"{sum(l.num_neurons for l in graph.layers):,} neurons"
+    )
     for name, s in times.items():
         print(f"  {name:<12} {s:8.2f} s")
     print(f"  {'total':<12} {total:8.2f} s   (goal <= {GOAL_S:.0f} s: ratio {total / GOAL_S:.2f})")
-    print(f"baseline (save + load the checkpoint): {baseline:.2f} s; total / baseline = "
-          f"{total / baseline:.1f}")
+    print(
+        f"baseline (save + load the checkpoint): {baseline:.2f} s; total / baseline = "
+        f"{total / baseline:.1f}"
+    )
     print(f"placement: {core_map.total_cores:,} cores on {core_map.chips_used} chips; {note}")
     print("files: " + ", ".join(f"{k} {v / 1e6:.1f} MB" for k, v in sorted(sizes.items())))
 

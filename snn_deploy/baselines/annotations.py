@@ -14,8 +14,10 @@ an object is therefore ``[x, y, z, l, w, h, yaw] = [position, scale, rotation.z]
 convention as ``Object3D.to_lidar_box``.
 
 KITTI labels carry yaw only, so an object with roll or pitch (``rotation.x`` or ``.y`` not 0)
-cannot be converted to KITTI and is refused. The class names map ``Person`` <-> ``Pedestrian``;
-other names pass through unchanged.
+cannot be converted to KITTI and is refused. The annotation format has no occlusion, truncation
+or 2-D box: converted to KITTI, occlusion is 0 and alpha, the 2-D box and the truncation are
+recomputed from the calibration; KITTI DontCare regions (2-D only) are dropped. The class names
+map ``Person`` <-> ``Pedestrian``; other names pass through unchanged.
 """
 
 from __future__ import annotations

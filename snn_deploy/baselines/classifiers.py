@@ -20,12 +20,14 @@ class ForestConfig:
 
     def __post_init__(self) -> None:
         if self.n_estimators < 1 or self.max_depth < 1 or self.min_samples_split < 2:
-            raise ValueError("ForestConfig needs n_estimators, max_depth >= 1, min_samples_split >= 2")
+            raise ValueError(
+                "ForestConfig needs n_estimators, max_depth >= 1, min_samples_split >= 2"
+            )
 
 
 @dataclass(frozen=True)
 class MlpConfig:
-    """Multi-layer perceptron on standardised features (the paper gives no sizes; these are ours)."""
+    """MLP on standardised features (the paper gives no sizes; these are ours)."""
 
     hidden: tuple[int, ...] = (64, 32)
     max_iter: int = 500

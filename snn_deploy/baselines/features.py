@@ -1,16 +1,22 @@
 """The 75-d feature vector of a segment: 15 descriptors of paper 001 ("Framework Architecture").
 
-Layout (``FEATURE_LAYOUT``; dims add up to 75):
+Voxels. The paper speaks of voxel-based descriptors; here every segment is first reduced to the
+centroids of a ``voxel_size`` (3 cm) grid, the edge doubled until at most ``max_voxels`` remain
+(that only coarsens walls and other large structures), and the neighbourhood descriptors are
+computed on those centroids. Statistics are then area-uniform instead of dominated by the
+close-range side of an object, and the cost per segment is bounded.
+
+Layout (``FEATURE_LAYOUT``; dims add up to 75). "Voxel" below means a centroid; ``h`` the height
+above the local ground (``ground``):
 
 ====  =======================  ====  =====================================================
  #    descriptor               dims  content
 ====  =======================  ====  =====================================================
- 1    curvature_hist           10    histogram of per-point curvature lambda_3/sum(lambda),
-                                     edges (1/3)(i/10)^2, fractions of the segment's points
- 2    local_density            4     mean, std of neighbours within ``density_radius``;
+ 1    curvature_hist           10    histogram of per-voxel curvature l3/(l1+l2+l3) of the
+                                     local covariance, edges (1/3)(i/10)^2, fractions
+ 2    local_density            4     mean, std of points per voxel per m^2 (count / edge^2);
                                      points per m^3 of the bounding box; log(points)
- 3    height_variance          8     var, mean, min, max, range, p10, p50, p90 of the height
-                                     above the local ground
+ 3    height_variance          8     var, mean, min, max, range, p10, p50, p90 of h
  4    reflectivity_gradient    8     mean, std of reflectivity; mean, std, median, p90, max of
                                      |grad r|; mean |d r / d z|
  5    linearity                1     (l1 - l2) / l1
@@ -23,28 +29,29 @@ Layout (``FEATURE_LAYOUT``; dims add up to 75):
  12   change_of_curvature      1     l3 / (l1 + l2 + l3)
  13   verticality              1     1 - |n_z|, n the eigenvector of l3
  14   footprint                3     length, width (x-y principal axes), range to the sensor
- 15   fpfh                     33    mean FPFH of the segment's points, each 11-bin block
-                                     normalised to sum 1
+ 15   fpfh                     33    mean FPFH of the voxels, each 11-bin block normalised
+                                     to sum 1
 ====  =======================  ====  =====================================================
 
-Curvature (surface variation) lies in [0, 1/3]; smooth surfaces sit below 0.01 even with
-sensor noise, so the 10 bins are quadratic in width (0.0033, 0.013, 0.03, ...) rather than
-uniform, which would put nearly every point of a person in the first bin.
+In 5-13, ``l1 >= l2 >= l3`` are the eigenvalues of the segment's 3x3 covariance (of its voxels),
+``e_i = l_i / sum``. Curvature lies in [0, 1/3]; smooth surfaces sit below 0.01 even with sensor
+noise, so the 10 bins widen quadratically (0.0033, 0.013, 0.03, ...) rather than uniformly,
+which would put nearly every voxel of a person in the first bin.
 
-``l1 >= l2 >= l3`` are the eigenvalues of the segment's 3x3 point covariance, ``e_i = l_i / sum``.
-
-Libraries and hand-written parts. Per-point covariances (hence curvature), normals and FPFH come
-from Open3D (``estimate_covariances``, ``estimate_normals``, ``compute_fpfh_feature``); neighbour
-counts from scipy's cKDTree. Written here, because no installed library provides them: the
+Libraries and hand-written parts. Local covariances (hence curvature), normals and FPFH come from
+Open3D (``estimate_covariances``, ``estimate_normals``, ``compute_fpfh_feature``); neighbours
+from scipy's cKDTree. Written here, because no installed library provides them: the
 segment-level eigenvalue descriptors (one ``eigh`` and the formulas above), the reflectivity
-gradient (per point the least-squares slope of r over its neighbours, a batched 3x3 solve) and the
-statistics that turn per-point values into fixed-length vectors.
+gradient (per voxel the least-squares slope of r over its k nearest neighbours, a batched 3x3
+solve), the voxel reduction (``voxels``) and the statistics that turn per-voxel values into
+fixed-length vectors.
 
 Radii. The paper's FPFH radius (0.05 m) and the 0.1 m neighbourhood for normals/curvature fit an
 OS1-128 at conference-hall range. Where a segment is sampled more coarsely (a farther target, a
-sparser sensor) such a ball holds one or two points and the descriptor is empty, so each radius is
-``max(paper radius, spacing_factor * median nearest-neighbour spacing of the segment)``
-(``adapt_radii``; off gives the fixed paper radii). docs/baseline.md gives the measured spacing.
+sparser sensor, the voxel grid) such a ball holds one or two neighbours and the descriptor is
+empty, so each radius is ``max(paper radius, spacing_factor * median nearest-neighbour spacing
+of the segment's voxels)`` (``adapt_radii``; off gives the fixed paper radii). docs/baseline.md
+gives the spacing measured on the simulated data.
 """
 
 from __future__ import annotations
@@ -220,7 +227,12 @@ def segment_features(
     fpfh = np.divide(fpfh, block, out=np.zeros_like(fpfh), where=block > 0).reshape(m, 33)
 
     extent = np.maximum(np.ptp(xyz, axis=0), 0.05)
-    density = [float(areal.mean()), float(areal.std()), n / float(np.prod(extent)), float(np.log(n))]
+    density = [
+        float(areal.mean()),
+        float(areal.std()),
+        n / float(np.prod(extent)),
+        float(np.log(n)),
+    ]
 
     p10, p50, p90 = np.percentile(vheight, [10, 50, 90])
     lo, hi = float(vheight.min()), float(vheight.max())
@@ -236,7 +248,15 @@ def segment_features(
     footprint = [float(span[1]), float(span[0]), float(np.linalg.norm(vxyz[:, :2].mean(axis=0)))]
 
     out = np.concatenate(
-        [curv_hist, density, heights, reflect, eigen_descriptors(vxyz), footprint, fpfh.mean(axis=0)]
+        [
+            curv_hist,
+            density,
+            heights,
+            reflect,
+            eigen_descriptors(vxyz),
+            footprint,
+            fpfh.mean(axis=0),
+        ]
     )
     assert out.shape == (NUM_FEATURES,)
     return out

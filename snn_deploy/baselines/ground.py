@@ -6,10 +6,12 @@ road camber), so "height" is measured above a *local ground reference*, not from
     z_ref(cell) = min( q-quantile of z in the cell,  min_c' z_q(c') + max_slope * |cell - c'| )
     h_i         = z_i - z_ref(cell of point i)
 
-on a ``cell_size`` grid in x, y. The quantile is the lowest points of each cell; the slope-limited
-lower envelope stops a cell that holds only a
-table top or a car roof from becoming "ground"; it is relaxed over the 8-neighbourhood (a
-chamfer approximation of the distance) out to ``envelope_reach``, empty cells relaying values.
+on a ``cell_size`` grid in x, y. The quantile stands for the lowest points of each cell; the
+slope-limited lower envelope keeps a cell that holds only a table top, a stage or a car roof from
+becoming "ground". It is relaxed over the 8-neighbourhood (a chamfer approximation of the
+distance) out to ``envelope_reach``, empty cells relaying values. On a flat floor this is the
+floor's z everywhere, so ``h`` is simply the height above the floor (about z + 1.7 m for the
+simulated sensor); the paper's "z < 0.2 m" reads as ``h < 0.2 m``.
 
 Region growing. Seeds are the points with ``h < seed_height``. A point joins the ground when it is
 within ``radius`` (3-D) of a ground point and its z differs from that point's by at most
@@ -51,7 +53,9 @@ class GroundConfig:
         if self.max_ground_height < self.seed_height:
             raise ValueError("GroundConfig.max_ground_height must be >= seed_height")
         if not 0.0 <= self.cell_quantile <= 1.0:
-            raise ValueError(f"GroundConfig.cell_quantile must be in [0, 1], got {self.cell_quantile}")
+            raise ValueError(
+                f"GroundConfig.cell_quantile must be in [0, 1], got {self.cell_quantile}"
+            )
 
 
 def local_ground_height(xyz: np.ndarray, config: GroundConfig = GroundConfig()) -> np.ndarray:
@@ -122,7 +126,9 @@ def grow_ground(
     return ground
 
 
-def remove_ground(xyz: np.ndarray, config: GroundConfig = GroundConfig()) -> tuple[np.ndarray, np.ndarray]:
+def remove_ground(
+    xyz: np.ndarray, config: GroundConfig = GroundConfig()
+) -> tuple[np.ndarray, np.ndarray]:
     """(ground mask, height above the local reference) of an (N, 3+) cloud."""
     xyz = np.asarray(xyz)[:, :3]
     height = local_ground_height(xyz, config)

@@ -8,7 +8,11 @@ neighbouring lines, the same table), so a segment-level split would leak them ac
 
 ``ms_per_frame`` of a model is its inference latency for one test frame: ground removal +
 segmentation + features (PointNet: point resampling instead) + classification of that frame's
-segments, averaged over the test frames of all runs. ``train_s`` is the fit time of one run.
+segments, averaged over the test frames of all runs; ``stages_ms`` splits it by stage and sums to
+it. ``cpu_ms_per_frame`` / ``stages_cpu_ms`` are the same in CPU time (``time.process_time``, all
+threads), which a machine shared with other work inflates far less. ``train_s`` is the fit time
+of one run. Precision, recall and F1 count people (``metrics``); ``segment`` has the
+classifier-only, per-segment figures.
 """
 
 from __future__ import annotations
@@ -137,7 +141,9 @@ def process_points(
         bounds = np.searchsorted(labels[order], np.arange(num_segments + 1))
         for k in range(num_segments):
             idx = order[bounds[k] : bounds[k + 1]]
-            clouds[k] = canonical_points(obj[idx, :3], obj[idx, 3], obj_height[idx], num_pts, seed + k)
+            clouds[k] = canonical_points(
+                obj[idx, :3], obj[idx, 3], obj_height[idx], num_pts, seed + k
+            )
 
     # Ground truth (not timed: it is not part of inference).
     point_instance = instance_of_points(points[:, :3], boxes)
@@ -172,7 +178,11 @@ def camera_view_mask(points: np.ndarray, calib) -> np.ndarray:
     width, height = calib.image_size
     with np.errstate(invalid="ignore"):
         return (
-            (depth > 0.1) & (uv[:, 0] >= 0) & (uv[:, 0] < width) & (uv[:, 1] >= 0) & (uv[:, 1] < height)
+            (depth > 0.1)
+            & (uv[:, 0] >= 0)
+            & (uv[:, 0] < width)
+            & (uv[:, 1] >= 0)
+            & (uv[:, 1] < height)
         )
 
 
@@ -316,7 +326,11 @@ def run_experiment(
 
 def _model_stages(name: str) -> tuple[str, ...]:
     """The shared stages a model's inference runs before its classification."""
-    return ("ground_removal", "segmentation", "pointnet_input" if name == "pointnet" else "features")
+    return (
+        "ground_removal",
+        "segmentation",
+        "pointnet_input" if name == "pointnet" else "features",
+    )
 
 
 def _mean(rows: list[dict], key: str) -> float:
@@ -336,9 +350,12 @@ def _report(frames, per_run, runs, seed, config) -> dict:
             "support": _mean(rows, "support"),
             "train_s": _mean(rows, "train_s"),
             "train_cpu_s": _mean(rows, "train_cpu_s"),
-            "stages_ms": {k: float(np.mean([r["stages_ms"][k] for r in rows])) for k in rows[0]["stages_ms"]},
+            "stages_ms": {
+                k: float(np.mean([r["stages_ms"][k] for r in rows])) for k in rows[0]["stages_ms"]
+            },
             "stages_cpu_ms": {
-                k: float(np.mean([r["stages_cpu_ms"][k] for r in rows])) for k in rows[0]["stages_cpu_ms"]
+                k: float(np.mean([r["stages_cpu_ms"][k] for r in rows]))
+                for k in rows[0]["stages_cpu_ms"]
             },
             "segment": {
                 k: float(np.mean([r["segment"][k] for r in rows]))
@@ -461,6 +478,10 @@ def per_frame_cpu_ms(
     Runs the shared stages on every frame, trains ``model`` on 80 % of the frames and times
     inference on the rest (``runs`` seeded splits); returns stage and total ms per frame.
     """
-    frames = load_frames(data, config, split=split, fov=fov, max_frames=max_frames, progress=progress)
-    report = run_experiment(frames, (model,), runs=runs, seed=seed, config=config, progress=progress)
+    frames = load_frames(
+        data, config, split=split, fov=fov, max_frames=max_frames, progress=progress
+    )
+    report = run_experiment(
+        frames, (model,), runs=runs, seed=seed, config=config, progress=progress
+    )
     return cpu_cost_from_report(report, model)

@@ -62,7 +62,9 @@ def _network(config: PointNetConfig):
                 layers += [nn.Conv1d(prev, w, 1), nn.BatchNorm1d(w), nn.ReLU()]
                 prev = w
             self.shared = nn.Sequential(*layers)
-            self.head = nn.Sequential(nn.Linear(prev, config.head), nn.ReLU(), nn.Linear(config.head, 2))
+            self.head = nn.Sequential(
+                nn.Linear(prev, config.head), nn.ReLU(), nn.Linear(config.head, 2)
+            )
 
         def forward(self, x):  # x: (B, P, 4)
             return self.head(self.shared(x.transpose(1, 2)).amax(dim=2))

@@ -33,7 +33,7 @@ class SegmentationConfig:
     method: str = "euclidean"
     eps: float = 0.25
     min_samples: int = 5
-    min_points: int = 15
+    min_points: int = 10
     voxel_size: float = 0.05
 
     def __post_init__(self) -> None:

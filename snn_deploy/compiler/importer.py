@@ -61,10 +61,13 @@ def _block_layer(i: int, block, in_shape: tuple[int, int, int]) -> ConvLayer:
         raise UserError(f"{name}: unknown layer(s) {kinds}; a block is conv -> bn -> plif")
     for key, cls in (("conv", nn.Conv2d), ("bn", nn.BatchNorm2d), ("plif", PLIF)):
         if key not in children:
-            raise UserError(f"{name}: missing '{key}' ({cls.__name__}); a block is conv -> bn -> plif")
+            raise UserError(
+                f"{name}: missing '{key}' ({cls.__name__}); a block is conv -> bn -> plif"
+            )
         if not isinstance(children[key], cls):
             raise UserError(
-                f"{name}.{key}: unknown layer {type(children[key]).__name__}, expected {cls.__name__}"
+                f"{name}.{key}: unknown layer {type(children[key]).__name__}, "
+                f"expected {cls.__name__}"
             )
     conv, bn, plif = block.conv, block.bn, block.plif
     if conv.padding_mode != "zeros" or isinstance(conv.padding, str):
@@ -103,7 +106,9 @@ def _block_layer(i: int, block, in_shape: tuple[int, int, int]) -> ConvLayer:
     stride = tuple(int(s) for s in conv.stride)
     padding = tuple(int(p) for p in conv.padding)
     kx, ky = weight.shape[2:]
-    out_xy = tuple((n + 2 * p - k) // s + 1 for n, p, k, s in zip(in_shape[1:], padding, (kx, ky), stride))
+    out_xy = tuple(
+        (n + 2 * p - k) // s + 1 for n, p, k, s in zip(in_shape[1:], padding, (kx, ky), stride)
+    )
     if min(out_xy) < 1:
         raise UserError(f"{name}.conv: the grid {in_shape[1:]} is too small for this block")
     try:
@@ -153,9 +158,13 @@ def import_model(model, recipe, source: dict | None = None) -> Graph:
         layer = _block_layer(i, block, shape)
         layers.append(layer)
         shape = layer.out_shape
-    taps = tuple(int(t) for t in getattr(backbone, "tap_indices", (len(layers) - 2, len(layers) - 1)))
+    taps = tuple(
+        int(t) for t in getattr(backbone, "tap_indices", (len(layers) - 2, len(layers) - 1))
+    )
     try:
-        return Graph(input=inp, layers=tuple(layers), taps=taps, stage="imported", source=source or {})
+        return Graph(
+            input=inp, layers=tuple(layers), taps=taps, stage="imported", source=source or {}
+        )
     except ValueError as exc:
         raise UserError(f"backbone: {exc}") from None
 

@@ -17,6 +17,7 @@ The equations of each neuron kind are in its docstring; the float reference of e
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -228,9 +229,9 @@ class ConvLayer:
     quant: QuantParams | None = None
 
     def __post_init__(self) -> None:
-        c_out, c_in_g, kx, ky = self.weight.shape if self.weight.ndim == 4 else (0, 0, 0, 0)
         if self.weight.ndim != 4:
             raise ValueError(f"layer {self.name}: weight must be 4-D, got {self.weight.shape}")
+        c_out, c_in_g, kx, ky = self.weight.shape
         if c_out != self.out_shape[0] or c_in_g * self.groups != self.in_shape[0]:
             raise ValueError(
                 f"layer {self.name}: weight {self.weight.shape} does not connect "
@@ -267,9 +268,7 @@ class ConvLayer:
         return int(np.prod(self.weight.shape[1:]))
 
     def replace(self, **changes) -> ConvLayer:
-        from dataclasses import replace
-
-        return replace(self, **changes)
+        return dataclasses.replace(self, **changes)
 
 
 @dataclass(frozen=True)
@@ -351,9 +350,7 @@ class Graph:
                 raise ValueError(f"layer {layer.name}: quantised weights must be even integers")
 
     def replace(self, **changes) -> Graph:
-        from dataclasses import replace
-
-        return replace(self, **changes)
+        return dataclasses.replace(self, **changes)
 
     @property
     def tap_layers(self) -> list[ConvLayer]:

@@ -99,7 +99,9 @@ def read_netx_layers(
             shape = _shape3(g["shape"][()])
             if kind == "input":
                 if "neuron" in g:
-                    layers.append(LayerGeometry(f"layer{key}", "input", shape, weight_bits=weight_bits))
+                    layers.append(
+                        LayerGeometry(f"layer{key}", "input", shape, weight_bits=weight_bits)
+                    )
                 prev = shape
             elif kind == "conv":
                 if "weight" not in g:
@@ -118,8 +120,16 @@ def read_netx_layers(
                     notes.append(f"layer {key}: input shape {prev} inferred (smallest that fits)")
                 layers.append(
                     LayerGeometry(
-                        f"layer{key}", "conv", shape, tuple(prev), kernel, stride, padding,
-                        dilation, groups_n, weight_bits,
+                        f"layer{key}",
+                        "conv",
+                        shape,
+                        tuple(prev),
+                        kernel,
+                        stride,
+                        padding,
+                        dilation,
+                        groups_n,
+                        weight_bits,
                     )
                 )
                 prev = shape

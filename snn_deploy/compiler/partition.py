@@ -33,7 +33,7 @@ than ``chip.max_chips`` chips hold, or a layer of which not even one neuron fits
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -69,7 +69,9 @@ class LayerGeometry:
         if self.kind != "input" and (self.in_shape is None or min(self.in_shape) < 1):
             raise ValueError(f"layer {self.name}: a {self.kind} layer needs its input shape")
         if self.kind == "conv" and self.in_shape[2] % self.groups:
-            raise ValueError(f"layer {self.name}: {self.in_shape[2]} channels, {self.groups} groups")
+            raise ValueError(
+                f"layer {self.name}: {self.in_shape[2]} channels, {self.groups} groups"
+            )
 
     @property
     def neurons(self) -> int:
@@ -193,7 +195,10 @@ def load_excess(load: CoreLoad, model: CoreModel) -> dict[str, tuple[int, int]]:
 def load_violations(load: CoreLoad, model: CoreModel) -> list[str]:
     """Human-readable ``load_excess``."""
     unit = {"memory": " B"}
-    return [f"{k} {v}{unit.get(k, '')} > {lim}{unit.get(k, '')}" for k, (v, lim) in load_excess(load, model).items()]
+    return [
+        f"{k} {v}{unit.get(k, '')} > {lim}{unit.get(k, '')}"
+        for k, (v, lim) in load_excess(load, model).items()
+    ]
 
 
 def _splits(n: int) -> list[int]:
@@ -230,7 +235,10 @@ def choose_tile(layer: LayerGeometry, model: CoreModel) -> tuple[int, int, int]:
                 best, best_key = tile, key
     if best is None:
         why = "; ".join(load_violations(tile_load(layer, (1, 1, 1), model), model))
-        raise UserError(f"layer {layer.name} ({layer.kind} {layer.shape}): one neuron does not fit a core ({why})")
+        raise UserError(
+            f"layer {layer.name} ({layer.kind} {layer.shape}): one neuron does not fit a core "
+            f"({why})"
+        )
     return best
 
 
@@ -295,7 +303,6 @@ class CoreMap:
     layers: tuple[LayerPlacement, ...]
     cores_per_chip: int
     mesh: tuple[int, int]
-    notes: tuple[str, ...] = field(default_factory=tuple)
 
     @property
     def total_cores(self) -> int:
@@ -415,8 +422,6 @@ def partition(layers: list[LayerGeometry], target) -> CoreMap:
                 positions=positions,
             )
         )
-    from dataclasses import replace
-
     for i in range(len(placements) - 1):
         hops, crossings = _hops(placements[i], placements[i + 1], layers[i + 1])
         placements[i] = replace(placements[i], mean_hops_out=hops, chip_crossings_out=crossings)

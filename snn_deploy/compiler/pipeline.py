@@ -134,8 +134,18 @@ def _install(tmp: Path, out_dir: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def emit_deployment(tmp: Path, graph, imported, core_map, target_name: str, metrics: dict,
-                    emit_nir: bool, host_module=None, activity=None, progress=None) -> dict:
+def emit_deployment(
+    tmp: Path,
+    graph,
+    imported,
+    core_map,
+    target_name: str,
+    metrics: dict,
+    emit_nir: bool,
+    host_module=None,
+    activity=None,
+    progress=None,
+) -> dict:
     """Write every DEPLOY file into ``tmp``; returns the manifest."""
     from snn_deploy.compiler.emit import manifest as man
     from snn_deploy.compiler.emit.netx import write_netx
@@ -175,7 +185,9 @@ def emit_deployment(tmp: Path, graph, imported, core_map, target_name: str, metr
     return manifest
 
 
-def compile_checkpoint(checkpoint: str, out_dir: str | Path, options: CompileOptions) -> CompileResult:
+def compile_checkpoint(
+    checkpoint: str, out_dir: str | Path, options: CompileOptions
+) -> CompileResult:
     """Compile ``checkpoint`` (a path or ``default``) into ``out_dir``; see the module docstring."""
     from snn_deploy.compiler.importer import import_checkpoint
     from snn_deploy.compiler.partition import partition
@@ -223,7 +235,9 @@ def compile_checkpoint(checkpoint: str, out_dir: str | Path, options: CompileOpt
                     options.finetune_epochs,
                 )
                 graph, host_module = result.graph, result.host
-                ap["finetuned"] = ft.evaluate_fixed(graph, host_module, imported.checkpoint.model, ctx)
+                ap["finetuned"] = ft.evaluate_fixed(
+                    graph, host_module, imported.checkpoint.model, ctx
+                )
                 metrics["finetune_history"] = result.history
             metrics["ap"] = {k: ap[k] for k in ("float", "quantised", "finetuned") if k in ap}
             metrics["ap_metric"] = ft.AP_METRIC
@@ -232,8 +246,16 @@ def compile_checkpoint(checkpoint: str, out_dir: str | Path, options: CompileOpt
         tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
         try:
             manifest = emit_deployment(
-                tmp, graph, imported, core_map, target.name, metrics, options.emit_nir,
-                host_module, activity, bar,
+                tmp,
+                graph,
+                imported,
+                core_map,
+                target.name,
+                metrics,
+                options.emit_nir,
+                host_module,
+                activity,
+                bar,
             )
             _install(tmp, out_dir)
         except BaseException:

@@ -61,9 +61,7 @@ def neuron_step(neuron, v: torch.Tensor | None, x: torch.Tensor):
     return s, v.masked_fill(s, 0.0)
 
 
-def float_forward(
-    graph: Graph, x: torch.Tensor, inputs: list[torch.Tensor] | None = None
-) -> Trace:
+def float_forward(graph: Graph, x: torch.Tensor, inputs: list[torch.Tensor] | None = None) -> Trace:
     """Float forward of an ``imported``/``fused``/``mapped`` graph on ``x`` [B, T, C, X, Y].
 
     ``inputs`` (optional, one ``[B, T, C, X, Y]`` per layer) replaces each layer's input spikes

@@ -72,7 +72,7 @@ class CoreMap:
         """Raise ``UserError`` unless each layer's boxes tile exactly its neurons."""
         if len(self.layers) != len(geometry):
             raise UserError(f"core map has {len(self.layers)} layers, the network {len(geometry)}")
-        for i, (g, cores) in enumerate(zip(geometry, self.layers)):
+        for g, cores in zip(geometry, self.layers):
             if not cores:
                 raise UserError(f"core map: layer {g.name} has no cores")
             shape = box_shape(g.out_shape)

@@ -10,7 +10,8 @@ emulator, Lava or any other source), ``ActivityCounter`` counts, per frame and s
 - ``out_spikes``; ``host_spikes`` for tap layers (their spikes leave the chip for the host);
 - ``messages``: one spike message per (spike, destination core that holds a neuron it feeds);
 - ``hops``: mesh hops of those messages (``coremap.hops_between``); ``chip_crossings``: messages
-  whose destination is on another chip.
+  whose destination is on another chip, also split by the chip that sends them
+  (``chip_crossings_out``, for the chip-to-chip link time).
 
 Every neuron is updated every step (Loihi services all compartments each time step), so neuron
 updates are ``neurons x steps``. Ops are counted at the step the spike is sent; Lava's one-step
@@ -43,6 +44,7 @@ class LayerCounts:
     messages: np.ndarray
     hops: np.ndarray
     chip_crossings: np.ndarray
+    chip_crossings_out: np.ndarray  # (frames, steps, chips): by sending chip
 
     @property
     def cores(self) -> int:
@@ -99,6 +101,7 @@ class _Routing:
     messages: np.ndarray  # broadcastable to the layer's output shape
     hops: np.ndarray
     crossings: np.ndarray
+    src_chip: np.ndarray  # chip of each source neuron
 
 
 @dataclass
@@ -111,6 +114,7 @@ class _Frame:
     messages: list = field(default_factory=list)
     hops: list = field(default_factory=list)
     crossings: list = field(default_factory=list)
+    crossings_out: list = field(default_factory=list)
 
 
 class ActivityCounter:
@@ -132,6 +136,7 @@ class ActivityCounter:
             for cores in core_map.layers
         ]
         self._fanout = [g.fanout_map() for g in self.layers]
+        self.num_chips = 1 + max(c.chip for cores in core_map.layers for c in cores)
         self._routing = [self._route(i) for i in range(len(self.layers))]
         self._frames: list[list[_Frame]] = []
         self._current: list[_Frame] | None = None
@@ -148,12 +153,14 @@ class ActivityCounter:
         owner = self.core_map.owner(i, out_shape).reshape(out_shape)
         dist = np.array([[hops_between(a, b) for b in dst_cores] for a in src_cores], np.int64)
         cross = np.array([[a.chip != b.chip for b in dst_cores] for a in src_cores], np.int64)
+        src_chip = np.array([c.chip for c in src_cores], np.int64)[owner]
         if nxt.kind != "conv":
             # dense (or 1:1 input) layers: every destination core takes every spike
             return _Routing(
                 messages=np.full(out_shape, len(dst_cores), np.int64),
                 hops=dist.sum(axis=1)[owner],
                 crossings=cross.sum(axis=1)[owner],
+                src_chip=src_chip,
             )
         xo, yo, _ = nxt.out_shape
         messages = np.zeros(out_shape[:2], np.int64)
@@ -166,7 +173,7 @@ class ActivityCounter:
             messages += feeds
             hops += feeds[:, :, None] * dist[owner, d]
             crossings += feeds[:, :, None] * cross[owner, d]
-        return _Routing(messages[:, :, None], hops, crossings)
+        return _Routing(messages[:, :, None], hops, crossings, src_chip)
 
     # -- stepping ------------------------------------------------------------------------
     def begin_frame(self) -> None:
@@ -210,12 +217,17 @@ class ActivityCounter:
             core = [int(active_in[b[0] : b[1], b[2] : b[3], b[4] : b[5]].sum()) for b in boxes]
         n_out = int(active_out.sum())
         route = self._routing[i]
+        out_by_chip = np.zeros(self.num_chips, np.int64)
         if route is None or n_out == 0:
             messages = hops = crossings = 0
         else:
             messages = int((active_out * route.messages).sum())
             hops = int(route.hops[active_out].sum())
-            crossings = int(route.crossings[active_out].sum())
+            crossing = route.crossings[active_out]
+            crossings = int(crossing.sum())
+            if crossings:
+                out_by_chip = np.bincount(route.src_chip[active_out], weights=crossing,
+                                          minlength=self.num_chips).astype(np.int64)  # fmt: skip
         fr.in_events.append(n_events)
         fr.synops.append(synops)
         fr.synops_core.append(np.asarray(core, dtype=np.int64))
@@ -224,6 +236,7 @@ class ActivityCounter:
         fr.messages.append(messages)
         fr.hops.append(hops)
         fr.crossings.append(crossings)
+        fr.crossings_out.append(out_by_chip)
 
     @staticmethod
     def _conv_core_synops(g, active_in, count_xy, boxes) -> np.ndarray:
@@ -274,6 +287,7 @@ class ActivityCounter:
                     messages=stack("messages"),
                     hops=stack("hops"),
                     chip_crossings=stack("crossings"),
+                    chip_crossings_out=np.array([np.stack(f.crossings_out) for f in per], np.int64),
                 )
             )
         return RunCounts(out, frames=len(self._frames), steps=steps.pop(), taps=self.taps)

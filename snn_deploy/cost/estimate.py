@@ -3,7 +3,8 @@
 Neuromorphic (Loihi 2), per time step, as Intel's own Loihi 2 profiling scripts do::
 
     t_core = max(synops_core * t_synop, neurons_core * t_update)
-    t_step = max(t_barrier, max over all cores of t_core, chip-link messages / link rate)
+    t_link = max over chips of (messages the chip sends to other chips) / link rate
+    t_step = max(t_barrier, max over all cores of t_core, t_link)
 
 and per frame ``E_dyn = SynOps*E_synop + neuron_updates*E_update + messages*E_spike_in_tile +
 hops*E_hop`` (dynamic energy only: no static or idle power, as in the paper's Table VII). Hop
@@ -70,6 +71,7 @@ class TargetResult:
     sources: dict[str, str]
     notes: list[str] = field(default_factory=list)
     pipeline: Pipeline | None = None
+    macs: float = 0.0  # multiply-accumulates per frame: graded synaptic ops, or dense host MACs
     layers: list[LayerCost] = field(default_factory=list)
     energy_parts_j: dict[str, float] = field(default_factory=dict)
 
@@ -91,27 +93,39 @@ def _sources(target: Target, dotted: Sequence[str]) -> dict[str, str]:
     return out
 
 
-def neuromorphic_step_times(counts: RunCounts, target: Target) -> np.ndarray:
-    """(frames, steps) step times in seconds: the slowest core, at least the barrier."""
+def neuromorphic_step_parts(counts: RunCounts, target: Target) -> dict[str, np.ndarray]:
+    """(frames, steps) per step: the barrier, the slowest core's work and the busiest chip
+    link, in seconds; the step time is their maximum."""
     cost = target.neuro_cost
     t_syn, t_upd = cost.time_synop_ns * 1e-9, cost.time_neuron_update_ns * 1e-9
-    step = np.full((counts.frames, counts.steps), cost.time_barrier_us * 1e-6)
+    core = np.zeros((counts.frames, counts.steps))
     for lc in counts.layers:
-        core = np.maximum(lc.synops_core * t_syn, lc.neurons_core[None, None, :] * t_upd)
-        step = np.maximum(step, core.max(axis=2))
-    link = _chip_link_time(counts, target)
-    return np.maximum(step, link)
+        work = np.maximum(lc.synops_core * t_syn, lc.neurons_core[None, None, :] * t_upd)
+        core = np.maximum(core, work.max(axis=2))
+    barrier = np.full(core.shape, cost.time_barrier_us * 1e-6)
+    return {"barrier": barrier, "cores": core, "chip links": _chip_link_time(counts, target)}
+
+
+def neuromorphic_step_times(counts: RunCounts, target: Target) -> np.ndarray:
+    """(frames, steps) step times in seconds: the slowest core, at least the barrier."""
+    parts = neuromorphic_step_parts(counts, target)
+    return np.maximum.reduce(list(parts.values()))
 
 
 def _chip_link_time(counts: RunCounts, target: Target) -> np.ndarray:
-    total = np.zeros((counts.frames, counts.steps))
+    """(frames, steps): the busiest chip's outgoing chip-to-chip messages over the link rate
+    (each chip sends over its own links; graded or binary spike rate by the layer's output)."""
+    total = None
     for lc in counts.layers:
         if not lc.chip_crossings.any():
             continue
         key = "graded" if lc.geometry.out_message_bits > 0 else "binary"
         rate = float(target.value(f"cost.chip_link_{key}_spikes_per_s"))
-        total += lc.chip_crossings / rate
-    return total
+        t = lc.chip_crossings_out / rate
+        total = t if total is None else total + t
+    if total is None:
+        return np.zeros((counts.frames, counts.steps))
+    return total.max(axis=2)
 
 
 def estimate_neuromorphic(
@@ -125,7 +139,11 @@ def estimate_neuromorphic(
             f"the run has {counts.steps} steps per frame, the schedule {schedule.num_steps}"
         )
     cost = target.neuro_cost
-    steps = neuromorphic_step_times(counts, target)
+    step_parts = neuromorphic_step_parts(counts, target)
+    steps = np.maximum.reduce(list(step_parts.values()))
+    stacked = np.stack(list(step_parts.values()))
+    bound = np.bincount(stacked.argmax(axis=0).ravel(), minlength=len(step_parts))
+    bound_note = ", ".join(f"{name} {n}" for name, n in zip(step_parts, bound.tolist()) if n)
     pipes = [streaming_pipeline(*schedule.update_times(row), schedule.scanline_period_s)
              for row in steps]  # fmt: skip
     t_syn, t_upd = cost.time_synop_ns * 1e-9, cost.time_neuron_update_ns * 1e-9
@@ -185,10 +203,11 @@ def estimate_neuromorphic(
         notes=[
             "counts from the run's own spikes; time and energy per operation from "
             f"{target.path.name}",
-            f"{sum(lc.cores for lc in counts.layers)} cores; step time = slowest core, "
-            "at least the barrier",
+            f"{sum(lc.cores for lc in counts.layers)} cores; step time = max(barrier, slowest "
+            f"core, busiest chip link); steps bound by: {bound_note}",
         ],
         pipeline=pipes[0] if len(pipes) == 1 else _mean_pipeline(pipes),
+        macs=float(sum(lc.macs for lc in counts.layers)) / f,
         layers=layers,
         energy_parts_j=parts,
     )
@@ -257,6 +276,7 @@ def estimate_host_streaming(
         sources=_sources(target, _host_figures(target)),
         notes=notes,
         pipeline=pipe,
+        macs=float(sum(dense_macs)) * schedule.num_scanlines,
     )
 
 
@@ -290,4 +310,5 @@ def estimate_host_full_scan(
         sources=_sources(target, _host_figures(target)),
         notes=notes,
         pipeline=pipe,
+        macs=float(sum(dense_macs)),
     )

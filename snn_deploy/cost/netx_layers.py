@@ -39,8 +39,8 @@ class LayerGeometry:
     op is an accumulate; > 0 = graded spikes, so it is a multiply-accumulate).
 
     Output neuron ``(i, j, c')`` of a conv layer receives input ``(x, y, c)`` when
-    ``x = i*sx - px + kx*dx`` and ``y = j*sy - py + ky*dy`` for some kernel tap and ``c`` lies in the
-    group of ``c'``; its fan-in is ``kx*ky*C/groups`` and its dense MACs per step are
+    ``x = i*sx - px + kx*dx`` and ``y = j*sy - py + ky*dy`` for some kernel tap and ``c`` lies in
+    the group of ``c'``; its fan-in is ``kx*ky*C/groups`` and its dense MACs per step are
     ``X'*Y'*C' * kx*ky*C/groups``.
     """
 

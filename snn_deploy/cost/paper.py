@@ -29,10 +29,18 @@ import numpy as np
 # SpikeClouds Table VII (reduced range X 0-10 m, Y -5..5 m), per frame.
 PAPER_TABLE_VII = {
     "SCNet@loihi2": {"T_Bb_ms": 16.5, "T_BbTot_ms": 103.3, "E_dyn_mJ": 2.3, "EDP_mJs": 0.27},
-    "SCNet@agx-orin-15w": {"T_Bb_ms": 88.9, "T_BbTot_ms": 104.4, "E_dyn_mJ": 103.6,
-                           "EDP_mJs": 10.8},  # fmt: skip
-    "PillarNetS@agx-orin-15w": {"T_Bb_ms": 42.4, "T_BbTot_ms": 142.4, "E_dyn_mJ": 61.7,
-                                "EDP_mJs": 8.79},  # fmt: skip
+    "SCNet@agx-orin-15w": {
+        "T_Bb_ms": 88.9,
+        "T_BbTot_ms": 104.4,
+        "E_dyn_mJ": 103.6,
+        "EDP_mJs": 10.8,
+    },  # fmt: skip
+    "PillarNetS@agx-orin-15w": {
+        "T_Bb_ms": 42.4,
+        "T_BbTot_ms": 142.4,
+        "E_dyn_mJ": 61.7,
+        "EDP_mJs": 8.79,
+    },  # fmt: skip
 }
 # Table VI activation sparsity per lambda_reg.
 PAPER_SPARSITY = {"0": 0.852, "0.5": 0.985, "5": 0.998}
@@ -56,8 +64,17 @@ def edge_geometry(recipe_path: str | Path):
     for i, (ch, s) in enumerate(zip(model.block_channels, block_strides(model.num_blocks))):
         xo, yo = strided_size(x, s), strided_size(y, s)
         layers.append(
-            LayerGeometry(i, f"block{i}", "conv", (x, y, c), (xo, yo, ch), (3, 3), (s, s), (1, 1),
-                          in_message_bits=8 if i == 0 else 0)  # fmt: skip
+            LayerGeometry(
+                i,
+                f"block{i}",
+                "conv",
+                (x, y, c),
+                (xo, yo, ch),
+                (3, 3),
+                (s, s),
+                (1, 1),
+                in_message_bits=8 if i == 0 else 0,
+            )  # fmt: skip
         )
         x, y, c = xo, yo, ch
     return recipe, enc, layers
@@ -92,7 +109,9 @@ def comparable_counts(
         rates = _rate_maps(layers, density, sparsity, spatial)
         counter.begin_frame()
         for t in range(num_steps):
-            inp = dense[t].transpose(1, 2, 0) if t < dense.shape[0] else np.zeros(layers[0].in_shape)
+            inp = (
+                dense[t].transpose(1, 2, 0) if t < dense.shape[0] else np.zeros(layers[0].in_shape)
+            )
             outs = []
             for g, r in zip(layers, rates):
                 outs.append(rng.random(g.out_shape, dtype=np.float32) < r[:, :, None])
@@ -117,6 +136,13 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     with tempfile.TemporaryDirectory() as tmp:
         board = _board_for(layers, loihi, Path(tmp))
         core_map = CoreMap.place(layers, board)
+        # Sensitivity: the same chip with only the neuron limit binding (no axon or memory
+        # limit), i.e. the fewest cores the neuron count allows.
+        loose = _target_copy(board, Path(tmp), "loihi2-neurons-only",
+                             {"max_fan_in_axons": 10**9, "max_fan_out_axons": 10**9,
+                              "memory_bytes": 10**9})  # fmt: skip
+        loose = _board_for(layers, loose, Path(tmp))
+        loose_map = CoreMap.place(layers, loose)
         if data is None:
             data = str(Path(tmp) / "sim")
             simulate_dataset(data, frames, seed=seed)
@@ -130,7 +156,9 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     schedule = Schedule(k, 1, flush, KITTI_SCAN_PERIOD_S / k)
     out = {
         "chips": int(board.value("chip.max_chips")),
-        "chips_note": "" if board is loihi else (
+        "chips_note": ""
+        if board is loihi
+        else (
             f"the partitioner needs more than loihi2.yaml's {loihi.value('chip.max_chips')} "
             "chips for this network; placed on a board of as many chips as it needs"
         ),
@@ -144,17 +172,38 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     }
     orin_row = estimate_host_streaming([g.dense_macs for g in layers], orin, schedule)
     out["rows"]["SCNet@agx-orin-15w"] = _row(orin_row)
-    for spatial in ("clustered", "uniform"):
+    out["cores_neuron_limit_only"] = loose_map.num_cores
+    variants = [("partitioner", core_map, board, spatial) for spatial in ("clustered", "uniform")]
+    variants.append(("neuron limit only", loose_map, loose, "clustered"))
+    for placement, cmap, target, spatial in variants:
         for lam, sparsity in PAPER_SPARSITY.items():
-            counts = comparable_counts(layers, core_map, clouds, sparsity, schedule.num_steps,
+            counts = comparable_counts(layers, cmap, clouds, sparsity, schedule.num_steps,
                                        spatial)  # fmt: skip
-            r = estimate_neuromorphic(counts, board, schedule)
+            r = estimate_neuromorphic(counts, target, schedule)
             row = _row(r)
             row["sparsity"] = counts.spiking_sparsity
             row["energy_parts_mJ"] = {k2: v * 1e3 for k2, v in r.energy_parts_j.items()}
-            name = f"SCNet@loihi2 ({spatial}, sparsity {sparsity}, lambda_reg {lam})"
+            row["notes"] = r.notes
+            name = (f"SCNet@loihi2 ({placement}: {cmap.num_cores} cores; {spatial}, sparsity "
+                    f"{sparsity} = lambda_reg {lam})")  # fmt: skip
             out["rows"][name] = row
     return out
+
+
+def _target_copy(target, tmp: Path, name: str, values: dict[str, float]):
+    """A copy of ``target``'s file with some figures replaced (``{"max_chips": 16}``)."""
+    import re
+
+    from snn_deploy.targets import load_target
+
+    text = target.path.read_text()
+    for key, value in values.items():
+        text, n = re.subn(rf"(\n  {key}: \{{value: )[^,}}]+", rf"\g<1>{value}", text)
+        if n != 1:
+            raise RuntimeError(f"cannot find figure '{key}' in {target.path}")
+    path = tmp / f"{name}.yaml"
+    path.write_text(text)
+    return load_target(path)
 
 
 def _board_for(layers, target, tmp: Path):
@@ -163,7 +212,6 @@ def _board_for(layers, target, tmp: Path):
 
     from snn_deploy.compiler import partition as part
     from snn_deploy.cost.coremap import box_shape
-    from snn_deploy.targets import load_target
 
     model = part.CoreModel.from_target(target)
     cores = 0
@@ -175,13 +223,7 @@ def _board_for(layers, target, tmp: Path):
     chips = math.ceil(cores / model.usable_cores_per_chip)
     if chips <= model.max_chips:
         return target
-    text = target.path.read_text()
-    old = f"max_chips: {{value: {model.max_chips},"
-    if old not in text:
-        raise RuntimeError(f"cannot find '{old}' in {target.path}")
-    path = tmp / "loihi2-board.yaml"
-    path.write_text(text.replace(old, f"max_chips: {{value: {chips},"))
-    return load_target(path)
+    return _target_copy(target, tmp, f"{target.name}-{chips}chips", {"max_chips": chips})
 
 
 def _row(r) -> dict:
@@ -196,9 +238,10 @@ def _row(r) -> dict:
 
 def render(result: dict) -> str:
     lines = [
-        f"edge grid {result['grid']}, layers {result['layers']}, {result['cores']} Loihi 2 "
-        f"cores on {result['chips']} chips {result['chips_note']}, {result['scanlines']} scanlines, {result['input_events_per_frame']:.0f} input "
-        "events per frame",
+        f"edge grid {result['grid']}, layers {result['layers']}; {result['cores']} Loihi 2 cores "
+        f"on {result['chips']} chips ({result['chips_note'] or 'the target board'}); "
+        f"{result['scanlines']} scanlines; {result['input_events_per_frame']:.0f} input events "
+        "per frame",
         "",
         "| row | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | SynOps | E parts mJ (synops / "
         "neuron upd. / messages / hops) | factor vs paper (T_Bb / T_BbTot / E_dyn / EDP) |",
@@ -221,6 +264,10 @@ def render(result: dict) -> str:
             f"| paper: {name} | {p['T_Bb_ms']} | {p['T_BbTot_ms']} | {p['E_dyn_mJ']} "
             f"| {p['EDP_mJs']} | | | |"
         )
+    lines.append("")
+    for name, row in result["rows"].items():
+        for note in row.get("notes", [])[1:]:
+            lines.append(f"- {name}: {note}")
     return "\n".join(lines) + "\n"
 
 

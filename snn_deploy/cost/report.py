@@ -41,8 +41,8 @@ DEFAULT_TARGETS = ("loihi2", "agx-orin-15w", "rtx2080", "cpu")
 
 def load_targets(names: Sequence[str]) -> list[Target]:
     targets = [load_target(n) for n in names]
-    for t in targets:
-        t.neuro_cost if t.kind == "neuromorphic" else t.host_cost  # typed views validate
+    for t in targets:  # the typed views check every figure now, before any work
+        _ = t.neuro_cost if t.kind == "neuromorphic" else t.host_cost
     return targets
 
 
@@ -125,7 +125,7 @@ def deployment_report(
 
     geometry = read_netx_layers(spec.netx_path, spec.input_shape, spec.input_message_bits)
     core_map = CoreMap.from_partition(spec.core_map, geometry)
-    emu = Emulator.from_netx(spec.netx_path, **spec.netx_kwargs)
+    emu = Emulator.from_netx(spec.netx_path, mode=spec.emulator_mode, **spec.netx_kwargs)
 
     from snn_deploy.encoding.spikecloud import encode_points
 
@@ -238,9 +238,11 @@ def _baseline_rows(ds, ids, targets) -> list[TargetResult]:
             time_basis=MEASURED,
             energy_basis="modelled",
             sources=_sources(target, ["power.dynamic_w"]),
-            notes=["ground removal + segmentation + 75-d features per frame, measured; the "
-                   "forest's predict is excluded (it needs a trained model)",
-                   "a full-scan pipeline: T_BbTot counts from the end of the scan"],
+            notes=[
+                "ground removal + segmentation + 75-d features per frame, measured; the "
+                "forest's predict is excluded (it needs a trained model)",
+                "a full-scan pipeline: T_BbTot counts from the end of the scan",
+            ],
         )  # fmt: skip
     ]
 
@@ -317,6 +319,8 @@ def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerG
         if "input shape" not in str(exc):
             raise
         if arr.ndim < 2:
-            raise UserError(f"input spikes need a trailing time axis, got shape {arr.shape}")
+            raise UserError(
+                f"input spikes need a trailing time axis, got shape {arr.shape}"
+            ) from None
         geometry = read_netx_layers(net, tuple(arr.shape[:-1]), input_message_bits)
     return geometry

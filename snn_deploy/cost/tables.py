@@ -32,7 +32,11 @@ def row_json(r: TargetResult) -> dict:
         "T_BbTot": _fig(r.t_bbtot_s * 1e3, "ms", r.time_basis),
         "E_dyn": _fig(r.e_dyn_j * 1e3, "mJ", r.energy_basis),
         "EDP": _fig(r.edp_js * 1e3, "mJs", r.energy_basis),
-        "SynOps": _fig(r.synops, "ops/frame", "measured" if r.kind == "neuromorphic" else "n/a"),
+        # SynOps: the backbone's synaptic ops in this run (what a neuromorphic chip executes);
+        # MACs: what the row's hardware multiplies (graded inputs on Loihi, everything densely
+        # on a GPU/CPU).
+        "SynOps": _fig(r.synops, "ops/frame", "measured" if r.synops else "n/a"),
+        "MACs": _fig(r.macs, "MAC/frame", "measured"),
         "missed_slots": list(r.missed_slots),
         "sources": dict(r.sources),
         "notes": list(r.notes),
@@ -99,10 +103,13 @@ def render_markdown(report: dict) -> str:
         "",
         f"{net.get('frames', '?')} frame(s), {net.get('num_scanlines', '?')} scanlines of "
         f"{net.get('scanline_period_ms', float('nan')):.3g} ms; per frame. "
-        "meas. = measured in this run; model = modelled from counts / MACs and the target file.",
+        "meas. = measured in this run; model = modelled from counts / MACs and the target file. "
+        "SynOps: the backbone's synaptic ops counted in the run; MACs: what that hardware "
+        "multiplies (graded input on Loihi 2, every layer densely on a GPU/CPU).",
         "",
-        "| Backbone | Hardware | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | SynOps | missed slots |",
-        "|---|---|---|---|---|---|---|---|",
+        "| Backbone | Hardware | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | SynOps | MACs "
+        "| missed slots |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in _all_rows(report):
         syn = f"{r['SynOps']['value']:.3g}" if r["SynOps"]["value"] else "-"
@@ -110,7 +117,8 @@ def render_markdown(report: dict) -> str:
             f"| {r['backbone']} | {r['target']} | {r['T_Bb']['value']:.3f} ({_b(r['T_Bb'])}) "
             f"| {r['T_BbTot']['value']:.2f} ({_b(r['T_BbTot'])}) "
             f"| {r['E_dyn']['value']:.4g} ({_b(r['E_dyn'])}) "
-            f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {len(r['missed_slots'])} |"
+            f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
+            f"| {len(r['missed_slots'])} |"
         )
     if report["layers"]:
         lines += [
@@ -157,7 +165,7 @@ def render_markdown(report: dict) -> str:
 
 CSV_FIELDS = (
     "section", "backbone", "target", "T_Bb_ms", "T_Bb_basis", "T_BbTot_ms", "E_dyn_mJ",
-    "E_dyn_basis", "EDP_mJs", "SynOps", "missed_slots",
+    "E_dyn_basis", "EDP_mJs", "SynOps", "MACs", "missed_slots",
 )  # fmt: skip
 
 
@@ -174,7 +182,7 @@ def render_csv(report: dict) -> str:
                     r["T_Bb"]["basis"], f"{r['T_BbTot']['value']:.6g}",
                     f"{r['E_dyn']['value']:.6g}", r["E_dyn"]["basis"],
                     f"{r['EDP']['value']:.6g}", f"{r['SynOps']['value']:.6g}",
-                    len(r["missed_slots"]),
+                    f"{r['MACs']['value']:.6g}", len(r["missed_slots"]),
                 ]
             )  # fmt: skip
     return buf.getvalue()

@@ -73,7 +73,7 @@ class Backbone(abc.ABC):
             out.append(spikes)
         return out
 
-    def close(self) -> None:
+    def close(self) -> None:  # noqa: B027 - optional hook, most backends hold nothing
         """Release what the backend holds (processes, GPU memory)."""
 
     def __enter__(self) -> Backbone:

@@ -4,7 +4,7 @@
     2. compile the default checkpoint for Loihi 2                     -> OUT/deploy/
     3. verify: Lava's fixed-point simulation == the emulator, bit for bit (one frame: spikes of
        every layer and step, spike sums, boxes)
-    4. run the split deployment (emulator backbone, host.onnx)        -> OUT/run/ (PNGs, KITTI results)
+    4. run the split deployment (emulator backbone, host.onnx)        -> OUT/run/ (PNGs, results)
     5. the energy / latency table (Table VII style)                   -> OUT/energy.{md,json,png}
 
 Each stage calls the library function behind its command. ``OUT`` (default ``demo-out``) is

@@ -48,11 +48,12 @@ def plot_bev(
     for box in truth:
         c = box_corners_lidar(box)[[0, 1, 2, 3, 0]]
         ax.plot(-c[:, 1], c[:, 0], color="tab:green", lw=1.5)
-    for det in predicted:
+    for rank, det in enumerate(predicted):  # best score first
         c = box_corners_lidar(det.box)[[0, 1, 2, 3, 0]]
         ax.plot(-c[:, 1], c[:, 0], color="tab:red", lw=1.2)
-        ax.text(-det.box[1], det.box[0], f"{det.cls[:3]} {det.score:.2f}", color="tab:red",
-                fontsize=6)  # fmt: skip
+        if rank < 12:  # label the best few; more would only overlap
+            ax.text(-det.box[1], det.box[0], f"{det.cls[:3]} {det.score:.2f}", color="tab:red",
+                    fontsize=6)  # fmt: skip
     ax.plot([], [], color="tab:green", label=f"ground truth ({len(truth)})")
     ax.plot([], [], color="tab:red", label=f"predicted ({len(predicted)})")
     ax.set_xlim(-y_range[1], -y_range[0])

@@ -183,6 +183,7 @@ def run_deployment(
                         "T_Tot_ms": fr.t_tot_s * 1e3,
                         "missed_slots": list(fr.missed_slots),
                         "realtime": fr.realtime,
+                        "timed_per_step": fr.timed_per_step,
                         "dense_backbone_ms": dense.backbone_s * 1e3,
                         "dense_neck_head_ms": dense.head_s * 1e3,
                         "dense_T_Tot_ms": dense_ttot * 1e3,
@@ -207,9 +208,9 @@ def run_deployment(
         summary.dense_t_tot_s = float(np.mean([f["dense_T_Tot_ms"] for f in summary.frames])) / 1e3
         plot_latency_pipeline(
             tmp / "latency_pipeline.png", rows_first,
-            title=f"end-to-end latency, frame {ids[0]}: measured on this machine, scan of "
-            f"{spec.num_scanlines} x {dt * 1e3:.2f} ms ({dt_source}); T_Tot ratio "
-            f"streaming / full scan = {summary.ratio:.3f}",
+            title=f"end-to-end latency, frame {ids[0]}, measured on this machine; scan of "
+            f"{spec.num_scanlines} x {dt * 1e3:.2f} ms ({dt_source})\nT_Tot streaming / "
+            f"dense full scan = {summary.ratio:.3f} (mean over {len(ids)} frame(s))",
         )  # fmt: skip
         (tmp / "run.json").write_text(json.dumps(summary.as_dict(), indent=2) + "\n")
         install_out_dir(tmp, out_dir)

@@ -1,9 +1,11 @@
 """What the runtime needs from a deployment, read once from its validated manifest.
 
 ``StreamSpec.from_deployment`` takes what ``snn_deploy.deploy.load_deployment`` returns (files
-present, hashes checked; see ``snn_deploy.compiler.emit.manifest`` and ``compiler.schedule``) and pulls out the input (shape in netx (x, y, c) order, graded-spike
-width, payload quantisation), the scan schedule (steps per scanline, flush steps, tap windows)
-and the taps. ``frame_payloads`` lays a SpikeCloud out on the schedule's time steps.
+present, hashes checked; the keys are ``snn_deploy.compiler.emit.manifest``'s and the schedule is
+``snn_deploy.compiler.schedule``'s) and pulls out the input (shape in netx (x, y, c) order,
+graded-spike width, payload quantisation), the scan schedule (steps per scanline, flush steps, tap
+windows, netx reset) and the taps. ``frame_payloads`` lays a SpikeCloud out on the schedule's
+time steps; ``graded_input`` gives the first layer's integer input for a whole frame.
 """
 
 from __future__ import annotations
@@ -50,7 +52,7 @@ class StreamSpec:
     checkpoint: dict
     core_map: dict | None
     manifest: dict
-    emulator_mode: str = "dense"
+    emulator_mode: str = "sparse"  # SpikeCloud activity is sparse: the event-driven mode is faster
 
     @property
     def netx_kwargs(self) -> dict:

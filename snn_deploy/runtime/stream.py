@@ -1,4 +1,4 @@
-"""The split runtime: scanlines stream through the backbone, spike sums go to the host once per scan.
+"""The split runtime: scanlines stream through the backbone, spike sums go to the host per scan.
 
 Per frame::
 
@@ -71,6 +71,7 @@ class FrameRun:
     encode_s: float
     pipeline: Pipeline
     realtime: bool = False
+    timed_per_step: bool = True  # False: a whole-frame backend's time spread evenly over steps
 
     @property
     def t_tot_s(self) -> float:
@@ -167,13 +168,13 @@ class SplitRuntime:
             for k in range(k_lines):
                 start_wall[k] = scan_start + total * k * spl / len(payloads)
             start_wall["final"] = scan_start + total * k_lines * spl / len(payloads)
-        update_s = [
-            float(step_end[(k + 1) * spl - 1] - start_wall[k]) for k in range(k_lines)
-        ]
+        update_s = [float(step_end[(k + 1) * spl - 1] - start_wall[k]) for k in range(k_lines)]
         final_s = float(step_end[-1] - start_wall["final"]) if self.spec.flush_steps else 0.0
 
         h0 = time.perf_counter()
-        head = self.host([s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)])
+        head = self.host(
+            [s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)]
+        )
         detections = decode_head_outputs(head, self.decode_config)[0]
         head_s = time.perf_counter() - h0
 
@@ -188,13 +189,16 @@ class SplitRuntime:
         return FrameRun(
             frame_id=frame.frame_id,
             detections=detections,
-            spike_sums=[s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)],
+            spike_sums=[
+                s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)
+            ],
             update_s=update_s,
             final_s=final_s,
             head_s=head_s,
             encode_s=encode_s,
             pipeline=pipe,
             realtime=self.realtime,
+            timed_per_step=self.backbone.streams,
         )
 
 

@@ -4,7 +4,10 @@ IoU regression term ``iou_reg * L_iou_reg``, as PillarNet's loss).
 - ``L_cls``: CenterNet's penalty-reduced focal loss on the sigmoid heatmap (alpha 2, beta 4),
   normalised by the number of objects.
 - ``L_bbox``: L1 between the head outputs at each object's centre cell and its targets
-  (offset, z, log l/w/h, sin/cos yaw), summed over the 8 values, averaged over objects.
+  (offset, z, log l/w/h, sin/cos yaw), summed over the 8 values, averaged over objects. The yaw
+  term is the smaller of the L1 to (sin, cos) and to (-sin, -cos): a box is the same box turned
+  by pi, and a nearly symmetric object (a car seen as points) does not show its front, so
+  regressing one direction would average the two into a random angle.
 - ``L_iou``: the IoU branch, binary cross-entropy of its logit against the rotated 3D IoU
   (shapely, no gradient) between the decoded box and the object.
 - ``L_iou_reg``: ``1 - IoU`` of the decoded box with the object, differentiable, computed in the
@@ -94,9 +97,13 @@ class SpikeCloudLoss(torch.nn.Module):
         reg_pred = torch.cat(
             [gather_cells(outputs[n], index) for n in ("offset", "z", "dims", "rot")], dim=2
         )
-        m = mask.unsqueeze(-1).to(reg_pred.dtype)
         num = mask.sum().clamp(min=1).to(reg_pred.dtype)
-        l_bbox = (F.l1_loss(reg_pred, targets["reg"], reduction="none") * m).sum() / num
+        l1 = F.l1_loss(reg_pred, targets["reg"], reduction="none")
+        # yaw and yaw + pi give the same box: take the closer of (sin, cos) and its negation
+        rot_flipped = F.l1_loss(reg_pred[..., 6:8], -targets["reg"][..., 6:8], reduction="none")
+        rot = torch.minimum(l1[..., 6:8].sum(-1), rot_flipped.sum(-1))
+        per_object = l1[..., :6].sum(-1) + rot
+        l_bbox = (per_object * mask.to(reg_pred.dtype)).sum() / num
         zero = heat.new_zeros(())
         l_iou = l_iou_reg = zero
         if bool(mask.any()):

@@ -83,11 +83,25 @@ def make_scene(
         x, y = free_spot(1.8)
         z0 = ground_z(x, y)
         if i % 2 == 0:  # table: a slab 0.75 m high on a thin leg
-            hits.append(_ray_box(d, np.array([x - 0.6, y - 0.4, z0 + 0.72]), np.array([x + 0.6, y + 0.4, z0 + 0.76])))
-            hits.append(_ray_box(d, np.array([x - 0.05, y - 0.05, z0]), np.array([x + 0.05, y + 0.05, z0 + 0.72])))
+            hits.append(
+                _ray_box(
+                    d,
+                    np.array([x - 0.6, y - 0.4, z0 + 0.72]),
+                    np.array([x + 0.6, y + 0.4, z0 + 0.76]),
+                )
+            )
+            hits.append(
+                _ray_box(
+                    d, np.array([x - 0.05, y - 0.05, z0]), np.array([x + 0.05, y + 0.05, z0 + 0.72])
+                )
+            )
             refl += [0.7, 0.7]
         else:  # pillar / cabinet
-            hits.append(_ray_box(d, np.array([x - 0.3, y - 0.3, z0]), np.array([x + 0.3, y + 0.3, z0 + 2.2])))
+            hits.append(
+                _ray_box(
+                    d, np.array([x - 0.3, y - 0.3, z0]), np.array([x + 0.3, y + 0.3, z0 + 2.2])
+                )
+            )
             refl.append(0.8)
     t = np.stack(hits, axis=1)
     which = t.argmin(axis=1)

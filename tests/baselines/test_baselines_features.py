@@ -11,8 +11,17 @@ from snn_deploy.baselines.features import (
     segment_features,
 )
 
-EIGEN = ["linearity", "planarity", "scattering", "omnivariance", "anisotropy", "eigentropy",
-         "eigen_sum", "change_of_curvature", "verticality"]
+EIGEN = [
+    "linearity",
+    "planarity",
+    "scattering",
+    "omnivariance",
+    "anisotropy",
+    "eigentropy",
+    "eigen_sum",
+    "change_of_curvature",
+    "verticality",
+]
 
 
 def test_layout_is_fifteen_descriptors_in_75_contiguous_dims():
@@ -32,8 +41,10 @@ def test_eigen_descriptors_of_line_plane_and_blob():
     gx, gy = np.meshgrid(np.linspace(-1, 1, 25), np.linspace(-1, 1, 25))
     plane = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
     blob = rng.normal(size=(5000, 3))
-    d = {name: dict(zip(EIGEN, eigen_descriptors(x))) for name, x in
-         [("line", line), ("plane", plane), ("blob", blob)]}
+    d = {
+        name: dict(zip(EIGEN, eigen_descriptors(x)))
+        for name, x in [("line", line), ("plane", plane), ("blob", blob)]
+    }
     assert d["line"]["linearity"] > 0.99 and d["line"]["eigentropy"] < 0.05
     assert d["plane"]["planarity"] > 0.9 and d["plane"]["verticality"] < 0.01  # horizontal
     assert d["blob"]["scattering"] > 0.85 and d["blob"]["eigentropy"] > 1.0

@@ -4,7 +4,12 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from snn_deploy.baselines.ground import GroundConfig, grow_ground, local_ground_height, remove_ground
+from snn_deploy.baselines.ground import (
+    GroundConfig,
+    grow_ground,
+    local_ground_height,
+    remove_ground,
+)
 
 
 def _naive_region_growing(xyz, height, cfg):

@@ -79,7 +79,7 @@ def test_experiment_on_synthetic_tree_and_cpu_cost(tmp_path, scene_factory):
     frames = load_frames(root, FAST, progress=False)
     assert len(frames) == 6
     report = run_experiment(frames, ("rfc", "mlp", "pointnet"), runs=2, config=FAST, progress=False)
-    for name, m in report["models"].items():
+    for m in report["models"].values():
         assert {"precision", "recall", "f1", "support", "ms_per_frame", "train_s"} <= set(m)
         assert len(m["runs"]) == 2 and m["support"] > 0
         assert m["ms_per_frame"] > m["stages_ms"]["classification"] > 0
@@ -103,7 +103,9 @@ def test_experiment_on_synthetic_tree_and_cpu_cost(tmp_path, scene_factory):
 def test_single_class_training_split_is_a_user_error(scene_factory):
     pts, _ = scene_factory(seed=1, num_people=3, num_tables=3, **SMALL)
     frames = [process_points(pts, np.zeros((0, 7)), FAST, frame_id=f"f{i}") for i in range(3)]
-    with pytest.raises(UserError, match=r"run 0: the training split \(frames .*\) has only non-person"):
+    with pytest.raises(
+        UserError, match=r"run 0: the training split \(frames .*\) has only non-person"
+    ):
         run_experiment(frames, ("rfc",), runs=1, config=FAST, progress=False)
 
 

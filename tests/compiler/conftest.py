@@ -3,6 +3,10 @@ with trained-looking BatchNorm statistics, saved as a real checkpoint."""
 
 from __future__ import annotations
 
+# Lava's message infrastructure calls multiprocessing.set_start_method("fork") when first
+# imported, which fails once anything (a tqdm bar's lock) has fixed the start method: import it
+# before any test draws a progress bar.
+import lava.magma.runtime.message_infrastructure.multiprocessing  # noqa: F401
 import pytest
 import torch
 
@@ -68,8 +72,8 @@ def compile_graph(model=None, stage: str = "quantised", target: str = "loihi2"):
     from snn_deploy.training.recipe import load_recipe
 
     g = import_model(model or make_tiny_model(), load_recipe(TINY_RECIPE))
-    for name, step in (("fused", fuse_bn), ("mapped", map_neurons)):
-        if g.stage == stage:
+    for done, step in (("imported", fuse_bn), ("fused", map_neurons)):
+        if stage == done:
             return g
         g = step(g)
     return g if stage == "mapped" else quantise(g, load_target(target))

@@ -19,13 +19,28 @@ def run(capsys, *args):
 
 def test_compile_json_summary(tiny_checkpoint, tmp_path, capsys):
     code, out, _ = run(
-        capsys, "compile", str(tiny_checkpoint), "--target", "loihi2", "-o", str(tmp_path / "d"),
-        "--json", "--quiet",
+        capsys,
+        "compile",
+        str(tiny_checkpoint),
+        "--target",
+        "loihi2",
+        "-o",
+        str(tmp_path / "d"),
+        "--json",
+        "--quiet",
     )
     assert code == 0
     summary = json.loads(out)
-    assert summary["layers"] == 5 and summary["cores"] >= 5 and summary["input_shape"] == [16, 12, 1]
-    assert set(summary["timings_s"]) >= {"import", "fuse_bn", "map_neurons", "quantise", "partition"}
+    assert (
+        summary["layers"] == 5 and summary["cores"] >= 5 and summary["input_shape"] == [16, 12, 1]
+    )
+    assert set(summary["timings_s"]) >= {
+        "import",
+        "fuse_bn",
+        "map_neurons",
+        "quantise",
+        "partition",
+    }
     code, _, err = run(capsys, "compile", str(tiny_checkpoint), "-o", str(tmp_path / "d"))
     assert code == 1 and "exists; use --force" in err
 
@@ -139,7 +154,9 @@ def test_partition_of_a_lava_dl_slayer_export(tmp_path, capsys):
             slayer.block.cuba.Conv(params, 24, 36, 3, padding=0, stride=2, weight_norm=False),
             slayer.block.cuba.Conv(params, 36, 48, 3, padding=0, stride=2, weight_norm=False),
             # (H, W) order in slayer: stride 2 along y, padding 1 along y
-            slayer.block.cuba.Conv(params, 48, 64, 3, padding=(1, 0), stride=(2, 1), weight_norm=False),
+            slayer.block.cuba.Conv(
+                params, 48, 64, 3, padding=(1, 0), stride=(2, 1), weight_norm=False
+            ),
             slayer.block.cuba.Conv(params, 64, 64, 3, padding=0, stride=1, weight_norm=False),
             slayer.block.cuba.Flatten(),
             slayer.block.cuba.Dense(params, 64 * 2 * 20, 100, weight_norm=False),
@@ -162,6 +179,13 @@ def test_partition_of_a_lava_dl_slayer_export(tmp_path, capsys):
     assert code == 0
     j = json.loads(out)
     shapes = [l["shape"] for l in j["layers"]]
-    assert shapes[:6] == [[200, 66, 3], [99, 32, 24], [49, 15, 36], [24, 7, 48], [22, 4, 64], [20, 2, 64]]
+    assert shapes[:6] == [
+        [200, 66, 3],
+        [99, 32, 24],
+        [49, 15, 36],
+        [24, 7, 48],
+        [22, 4, 64],
+        [20, 2, 64],
+    ]
     assert [l["fan_in"] for l in j["layers"][6:]] == [2560, 100, 50, 10]
     assert abs(j["total_cores"] - 74) <= 0.25 * 74

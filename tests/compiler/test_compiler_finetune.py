@@ -60,8 +60,13 @@ def test_to_graph_follows_the_trained_weights():
 FT_RECIPE = {
     **TINY_RECIPE,
     "encoding": {
-        "grid": {"x_range": [0.0, 20.0], "y_range": [-10.0, 10.0], "z_range": [-3.0, 1.0],
-                 "dx": 0.5, "dy": 0.5},
+        "grid": {
+            "x_range": [0.0, 20.0],
+            "y_range": [-10.0, 10.0],
+            "z_range": [-3.0, 1.0],
+            "dx": 0.5,
+            "dy": 0.5,
+        },
         "encoding": "density",
         "dz": 0.5,
     },
@@ -77,14 +82,38 @@ def test_compile_with_data_finetunes_and_reports_ap(tmp_path):
 
     data = tmp_path / "sim"
     subprocess.run(
-        [sys.executable, "-m", "snn_deploy.cli.main", "simulate", "-o", str(data), "--frames", "3",
-         "--seed", "7"], check=True, capture_output=True,
+        [
+            sys.executable,
+            "-m",
+            "snn_deploy.cli.main",
+            "simulate",
+            "-o",
+            str(data),
+            "--frames",
+            "3",
+            "--seed",
+            "7",
+        ],
+        check=True,
+        capture_output=True,
     )
     ckpt = save_checkpoint(tmp_path / "ft.pt", make_tiny_model(recipe=FT_RECIPE), FT_RECIPE)
     out = tmp_path / "d"
     with pytest.raises(SystemExit) as exc:
-        main(["compile", str(ckpt), "-o", str(out), "--data", str(data), "--finetune-epochs", "1",
-              "--quiet", "--json"])
+        main(
+            [
+                "compile",
+                str(ckpt),
+                "-o",
+                str(out),
+                "--data",
+                str(data),
+                "--finetune-epochs",
+                "1",
+                "--quiet",
+                "--json",
+            ]
+        )
         raise SystemExit(0)
     assert exc.value.code == 0
     man = json.loads((out / "manifest.json").read_text())

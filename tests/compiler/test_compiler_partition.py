@@ -78,7 +78,11 @@ def test_dense_layer_is_memory_bound():
 
 def test_placement_is_a_snake_over_the_mesh_then_the_next_chip():
     assert [mesh_position(i, MODEL) for i in (0, 15, 16, 31, 32)] == [
-        (0, 0, 0), (0, 0, 15), (0, 1, 15), (0, 1, 0), (0, 2, 0)
+        (0, 0, 0),
+        (0, 0, 15),
+        (0, 1, 15),
+        (0, 1, 0),
+        (0, 2, 0),
     ]
     assert mesh_position(MODEL.usable_cores_per_chip, MODEL) == (1, 0, 0)
 

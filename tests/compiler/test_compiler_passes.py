@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import compile_graph, make_tiny_model, random_density
+from conftest import compile_graph, random_density
 
 from snn_deploy.compiler.ir import DECAY_UNITY, ConvLayer, FixedCubaNeuron, PLIFNeuron
 from snn_deploy.compiler.passes.fuse_bn import fuse_bn
@@ -56,7 +56,9 @@ def _with_decays(graph, decays):
 
 def test_mapping_is_exact_for_representable_decays(x):
     # decays a = 1 - k / 4096 are exactly Loihi's: the mapped CUBA neuron is the PLIF
-    fused = _with_decays(compile_graph(stage="fused"), [1 - k / 4096 for k in (3000, 2048, 1000, 517, 41)])
+    fused = _with_decays(
+        compile_graph(stage="fused"), [1 - k / 4096 for k in (3000, 2048, 1000, 517, 41)]
+    )
     mapped = map_neurons(fused)
     assert [l.neuron.dv for l in mapped.layers] == [3000, 2048, 1000, 517, 41]
     assert all(l.neuron.du == 4095 for l in mapped.layers)
@@ -188,7 +190,11 @@ def test_strict_threshold_in_the_integer_network():
         quant=quantise_layer(base.replace(weight=w), TARGET, 8, 255).quant,
     )
     inp = compile_graph(stage="quantised").input.__class__(
-        shape=(1, 4, 4), num_steps=1, encoding="density", payload_scale=(1.0,), payload_clip=255,
+        shape=(1, 4, 4),
+        num_steps=1,
+        encoding="density",
+        payload_scale=(1.0,),
+        payload_clip=255,
         message_bits=8,
     )
     from snn_deploy.compiler.ir import Graph

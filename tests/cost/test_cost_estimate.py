@@ -140,3 +140,33 @@ def test_shipped_host_targets_load_with_sources():
         for section in ("compute", "power"):
             for key, fig in t.figures[section].items():
                 assert key == "time_basis" or fig.source in t.sources, f"{name}.{key}"
+
+
+def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target, tmp_path):
+    src = toy_neuro_target.path.read_text().replace(
+        "chip_link_binary_spikes_per_s: {value: 100000000",
+        "chip_link_binary_spikes_per_s: {value: 100000",
+    )
+    path = tmp_path / "slowlink.yaml"
+    path.write_text(src)
+    target = load_target(path)
+    a = LayerGeometry(0, "in", "input", (4, 4, 1), (4, 4, 1))
+    b = LayerGeometry(1, "fc", "dense", (16,), (2,))
+    cmap = CoreMap(
+        (
+            (CoreSlice(0, 0, (0, 0), (0, 2), (0, 4), (0, 1)),
+             CoreSlice(1, 1, (0, 0), (2, 4), (0, 4), (0, 1))),
+            (CoreSlice(2, 2, (0, 0), (0, 1), (0, 1), (0, 2)),),
+        )
+    )  # fmt: skip
+    counter = ActivityCounter([a, b], cmap)
+    s = np.zeros((4, 4, 1))
+    s[:2] = 1  # 8 spikes from chip 0
+    s[2, 0] = 1  # 1 from chip 1
+    counter.observe(s, [s, np.zeros(2)])
+    counts = counter.result()
+    assert counts.layers[0].chip_crossings_out[0, 0].tolist() == [8, 1, 0]
+    r = estimate_neuromorphic(counts, target, Schedule(1, 1, 0, 0.001))
+    # chip 0 sends 8 messages over a 100 k/s link: 80 us, more than the barrier (5 us) and the
+    # 18 synops x 1 us on the dense layer's core
+    assert r.t_bb_s == pytest.approx(80e-6)

@@ -107,7 +107,7 @@ def random_neuron(rng, channels: int | None = None, message_bits=None) -> dict:
     n = neuron(
         i_decay=int(rng.choice([0, 4096, int(rng.integers(0, 4097))])),
         v_decay=int(rng.choice([0, 4096, int(rng.integers(0, 4097))])),
-        vth=int(_extreme(rng, 0, 2**17 - 1) if rng.random() < 0.3 else rng.integers(0, 400)),
+        vth=int(rng.choice([2**17 - 1, rng.integers(0, 50), rng.integers(0, 400)], p=[0.1, 0.45, 0.45])),
         message_bits=message_bits,
     )
     return n

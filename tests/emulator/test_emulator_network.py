@@ -56,7 +56,7 @@ def _same(a, b):
             assert np.array_equal(getattr(la, k), getattr(lb, k)), k
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
     first_bits=st.sampled_from([("conv", 0), ("conv", 8), ("conv", 24), ("dense", 0),
@@ -68,13 +68,14 @@ def test_dense_sparse_and_reference_paths_agree(tmp_path_factory, seed, first_bi
     dense = Emulator.from_netx(path, mode="dense", **kw).run(9, **inputs)
     sparse = Emulator.from_netx(path, mode="sparse", **kw).run(9, **inputs)
     _same(dense, sparse)
-    # force every layer through the int64 reference (cuba_step + conv/dense_synapse)
-    with (
-        mock.patch.object(layers_mod, "FAST_A_LIMIT", -1.0),
-        mock.patch.object(layers_mod, "U_LIMIT", -1.0),
-    ):
-        reference = Emulator.from_netx(path, **kw).run(9, **inputs)
-    _same(dense, reference)
+    # force the float path with explicit wraps, then the int64 reference (cuba_step and
+    # conv/dense_synapse), through every layer
+    wrapping = {"FAST_A_LIMIT": -1.0, "U_LIMIT": -1.0}
+    reference = {**wrapping, "U_WRAP_LIMIT": -1.0, "INT32_LIMIT": -1.0}
+    for limits in (wrapping, reference):
+        with mock.patch.multiple(layers_mod, **limits):
+            for mode in ("dense", "sparse"):
+                _same(dense, Emulator.from_netx(path, mode=mode, **kw).run(9, **inputs))
 
 
 def test_streaming_and_batched_equal_single_runs(tmp_path):

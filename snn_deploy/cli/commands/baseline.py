@@ -84,3 +84,56 @@ def people_rfc(
         click.echo(text)
     else:
         click.echo(format_table(report, dataset=os.path.basename(os.path.normpath(data))))
+
+
+@command.command("convert-labels")
+@click.argument("src", type=click.Path(file_okay=False, exists=True))
+@click.argument("dst", type=click.Path(file_okay=False))
+@click.option(
+    "--to",
+    "target",
+    type=click.Choice(["paper", "kitti"]),
+    required=True,
+    help="paper: KITTI tree SRC -> one annotation JSON per frame in DST; kitti: JSON files in "
+    "SRC -> DST/training/label_2 (DST must hold each frame's calib).",
+)
+def convert_labels(src: str, dst: str, target: str) -> None:
+    """Convert labels between KITTI label_2 and paper 001's annotation format (its Table 1)."""
+    from pathlib import Path
+
+    from snn_deploy.baselines.annotations import (
+        annotations_to_kitti,
+        kitti_to_annotations,
+        read_annotation_file,
+        write_annotation_file,
+    )
+    from snn_deploy.data.calib import read_calib
+    from snn_deploy.data.kitti import KittiDataset
+    from snn_deploy.data.labels import parse_label_file, write_label_file
+    from snn_deploy.errors import UserError
+
+    src_path, dst_path = Path(src), Path(dst)
+    if target == "paper":
+        dataset = KittiDataset(src_path, split="all")
+        for fid in dataset.frame_ids:
+            calib_path, label_path = dataset.calib_path(fid), dataset.label_path(fid)
+            if not label_path.exists() or not calib_path.exists():
+                raise UserError(f"{src_path}: frame {fid} lacks {label_path.name} or its calib")
+            anns = kitti_to_annotations(parse_label_file(label_path), read_calib(calib_path))
+            write_annotation_file(dst_path / f"{fid}.json", anns)
+        click.echo(f"wrote {len(dataset.frame_ids)} annotation files to {dst_path}")
+        return
+    files = sorted(src_path.glob("*.json"))
+    if not files:
+        raise UserError(f"{src_path}: no *.json annotation files")
+    for path in files:
+        calib_path = dst_path / "training" / "calib" / f"{path.stem}.txt"
+        if not calib_path.exists():
+            raise UserError(
+                f"{calib_path}: frame {path.stem} needs a calib file to place its boxes"
+            )
+        objects = annotations_to_kitti(
+            read_annotation_file(path), read_calib(calib_path), str(path)
+        )
+        write_label_file(dst_path / "training" / "label_2" / f"{path.stem}.txt", objects)
+    click.echo(f"wrote {len(files)} label files to {dst_path / 'training' / 'label_2'}")

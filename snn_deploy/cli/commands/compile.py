@@ -12,7 +12,9 @@ import click
     "-o", "--output", "out_dir", required=True, type=click.Path(), help="DEPLOY directory to write."
 )
 @click.option("--force", is_flag=True, help="Replace DEPLOY if it exists.")
-@click.option("--data", type=click.Path(), help="KITTI-format dataset: AP before/after, finetuning.")
+@click.option(
+    "--data", type=click.Path(), help="KITTI-format dataset: AP before/after, finetuning."
+)
 @click.option(
     "--finetune-epochs", default=0, show_default=True, type=int, help="QAT epochs (needs --data)."
 )
@@ -31,8 +33,18 @@ import click
 @click.option("--json", "as_json", is_flag=True, help="Print only a JSON summary to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def command(
-    checkpoint, target, out_dir, force, data, finetune_epochs, input_message_bits, max_frames,
-    device, emit, as_json, quiet,
+    checkpoint,
+    target,
+    out_dir,
+    force,
+    data,
+    finetune_epochs,
+    input_message_bits,
+    max_frames,
+    device,
+    emit,
+    as_json,
+    quiet,
 ) -> None:
     """Compile CHECKPOINT (a path, or 'default') for TARGET into -o DEPLOY.
 

@@ -32,6 +32,7 @@ def command(out_dir, frames, seed, force) -> None:
         f"{run['T_Tot_ratio_streaming_over_dense']:.3f}, measured on this machine, "
         f"{run['missed_slots']} missed scanline slots)\n"
         f"pictures: {', '.join(r.pngs)} in {r.out_dir}\n"
-        f"stages: " + ", ".join(f"{k} {v:.0f} s" for k, v in r.seconds.items())
+        f"stages: "
+        + ", ".join(f"{k} {v:.0f} s" for k, v in r.seconds.items())
         + f"; total {time.perf_counter() - t0:.0f} s"
     )

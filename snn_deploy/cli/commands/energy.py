@@ -11,20 +11,41 @@ import click
               help="KITTI tree to run a DEPLOY on.")  # fmt: skip
 @click.option("--frames", type=int, default=2, show_default=True, help="Frames of the split.")
 @click.option("--split", default="all", show_default=True, help="ImageSets split, or 'all'.")
-@click.option("--input", "input_npy", type=click.Path(exists=True, dir_okay=False),
-              help="For a netx file: input spikes (Lava shape + time axis) or input-layer bias, .npy.")
+@click.option(
+    "--input",
+    "input_npy",
+    type=click.Path(exists=True, dir_okay=False),
+    help="For a netx file: input spikes (Lava shape + time axis) or input-layer bias, .npy.",
+)
 @click.option("--steps", type=int, help="For a netx file: time steps (default: the input's).")
-@click.option("--input-message-bits", type=int, default=0, show_default=True,
-              help="For a netx file: graded input spike width (0 = binary).")
-@click.option("--target", "targets", multiple=True,
-              help="Targets to price (repeatable; default loihi2, agx-orin-15w, rtx2080, cpu).")
-@click.option("--baseline", is_flag=True,
-              help="Add the classical Random Forest people detector's per-frame CPU row.")
+@click.option(
+    "--input-message-bits",
+    type=int,
+    default=0,
+    show_default=True,
+    help="For a netx file: graded input spike width (0 = binary).",
+)
+@click.option(
+    "--target",
+    "targets",
+    multiple=True,
+    help="Targets to price (repeatable; default loihi2, agx-orin-15w, rtx2080, cpu).",
+)
+@click.option(
+    "--baseline",
+    is_flag=True,
+    help="Add the classical Random Forest people detector's per-frame CPU row.",
+)
 @click.option("--format", "fmt", type=click.Choice(["md", "csv", "json"]), default="md",
               show_default=True)  # fmt: skip
 @click.option("--plot", type=click.Path(dir_okay=False), help="Write a PNG of E_dyn and T_BbTot.")
-@click.option("-o", "--out", "out_file", type=click.Path(dir_okay=False),
-              help="Also write the table to this file.")
+@click.option(
+    "-o",
+    "--out",
+    "out_file",
+    type=click.Path(dir_okay=False),
+    help="Also write the table to this file.",
+)
 def command(network, data, frames, split, input_npy, steps, input_message_bits, targets,
             baseline, fmt, plot, out_file) -> None:  # fmt: skip
     """Per-layer SynOps, neuron updates, spike messages and tile hops from a real run, and per

@@ -45,8 +45,10 @@ def command(net, target, input_shape, as_json) -> None:
         return
     for note in notes:
         click.echo(f"note: {note}", err=True)
-    head = f"{'layer':<10} {'kind':<6} {'shape (x,y,f)':<16} {'neurons':>10} {'synapses':>13} " \
-           f"{'axons/core':>10} {'cores':>6}  bound by"
+    head = (
+        f"{'layer':<10} {'kind':<6} {'shape (x,y,f)':<16} {'neurons':>10} {'synapses':>13} "
+        f"{'axons/core':>10} {'cores':>6}  bound by"
+    )
     click.echo(head)
     click.echo("-" * len(head))
     for p in core_map.layers:

@@ -15,12 +15,21 @@ import click
 @click.option("--backend", type=click.Choice(["emulator", "lava", "torch"]), default="emulator",
               show_default=True, help="How the backbone runs.")  # fmt: skip
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
-@click.option("--realtime", is_flag=True,
-              help="Pace scanlines at the sensor's rate and report updates that miss their slot.")
-@click.option("--checkpoint", type=click.Path(dir_okay=False),
-              help="torch backend: the float checkpoint compiled into DEPLOY (default: its name).")
-@click.option("--dense-checkpoint", type=click.Path(dir_okay=False),
-              help="Trained dense-reference checkpoint (else it is timed with untrained weights).")
+@click.option(
+    "--realtime",
+    is_flag=True,
+    help="Pace scanlines at the sensor's rate and report updates that miss their slot.",
+)
+@click.option(
+    "--checkpoint",
+    type=click.Path(dir_okay=False),
+    help="torch backend: the float checkpoint compiled into DEPLOY (default: its name).",
+)
+@click.option(
+    "--dense-checkpoint",
+    type=click.Path(dir_okay=False),
+    help="Trained dense-reference checkpoint (else it is timed with untrained weights).",
+)
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output directory (detections, PNGs, run.json).")  # fmt: skip
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty output directory.")

@@ -48,7 +48,8 @@ def render_report(
         "# snn-deploy compile report",
         "",
         f"- checkpoint: `{checkpoint['name']}` (sha256 `{checkpoint['sha256'][:16]}...`)",
-        f"- target: `{target}`; {core_map.total_cores} neuro cores on {core_map.chips_used} chip(s)",
+        f"- target: `{target}`; {core_map.total_cores} neuro cores on "
+        f"{core_map.chips_used} chip(s)",
         f"- input: {inp.encoding} SpikeCloud, {inp.num_steps} scanlines, shape (x, y, f) "
         f"{tuple(netx_shape(inp.shape))}, graded spikes of {inp.message_bits} bits, "
         f"payload scale {list(inp.payload_scale)}, clip {inp.payload_clip}",

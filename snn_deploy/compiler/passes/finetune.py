@@ -1,8 +1,8 @@
 """Pass 4: quantisation-aware finetuning with the fixed-point forward in the loop.
 
 The network trained here *is* the deployed one: its forward values come from the emulator's
-integer ops (``snn_deploy.emulator.synapse.conv_synapse`` and ``snn_deploy.emulator.cuba.cuba_step``,
-Lava ``fixed_pt`` semantics, delay-free), and a float shadow of the same computation carries the
+integer ops (``emulator.synapse.conv_synapse`` and ``emulator.cuba.cuba_step``, Lava
+``fixed_pt`` semantics, delay-free), and a float shadow of the same computation carries the
 gradients (straight-through estimators)::
 
     w_int = clamp(2 round(W R / 2))     -> STE: d w_int / d W = R      (W: latent float weights)
@@ -76,7 +76,7 @@ class FixedPointBackbone(nn.Module):
         scales = np.asarray(quantised.input.payload_scale)
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()
-        for i, (q, m) in enumerate(zip(quantised.layers, mapped.layers)):
+        for i, m in enumerate(mapped.layers):
             w = m.weight / scales[None, :, None, None] if i == 0 else m.weight
             self.weights.append(nn.Parameter(torch.tensor(w, dtype=torch.float32)))
             self.biases.append(nn.Parameter(torch.tensor(m.bias, dtype=torch.float32)))
@@ -107,10 +107,16 @@ class FixedPointBackbone(nn.Module):
             for t in range(s_in.shape[1]):
                 s_t = s_in[:, t]
                 a_i = conv_synapse(
-                    s_t.detach().long(), w_int, layer.stride, layer.padding,
-                    groups=layer.groups, num_message_bits=layer.quant.input_message_bits,
+                    s_t.detach().long(),
+                    w_int,
+                    layer.stride,
+                    layer.padding,
+                    groups=layer.groups,
+                    num_message_bits=layer.quant.input_message_bits,
                 )
-                a_f = F.conv2d(s_t, w, stride=layer.stride, padding=layer.padding, groups=layer.groups)
+                a_f = F.conv2d(
+                    s_t, w, stride=layer.stride, padding=layer.padding, groups=layer.groups
+                )
                 a = a_i.float() + (a_f - a_f.detach())
                 if u_i is None:
                     u_i, v_i = torch.zeros_like(a_i), torch.zeros_like(a_i)
@@ -196,7 +202,11 @@ class DataContext:
         from snn_deploy.training.data import FrameSet
 
         return FrameSet(
-            self.root, split, self.recipe, self.options.max_frames, augment=augment,
+            self.root,
+            split,
+            self.recipe,
+            self.options.max_frames,
+            augment=augment,
             progress=self.options.progress,
         )
 
@@ -287,7 +297,9 @@ def finetune(
         cfg.loss_weights, cfg.lambda_reg, (tcfg.x_min, tcfg.y_min, tcfg.cell_x, tcfg.cell_y)
     )
     base_lr = float(cfg.lr) * FINETUNE_LR_FACTOR
-    optimizer = torch.optim.AdamW(net.parameters(), lr=base_lr, weight_decay=float(cfg.weight_decay))
+    optimizer = torch.optim.AdamW(
+        net.parameters(), lr=base_lr, weight_decay=float(cfg.weight_decay)
+    )
     frames = ctx.train
     batch = int(cfg.batch_size)
     steps_per_epoch = max(1, math.ceil(len(frames) / batch))
@@ -300,8 +312,13 @@ def finetune(
         if ctx.options.progress:
             from tqdm import tqdm
 
-            bar = tqdm(bar, desc=f"finetune {epoch + 1}/{epochs}", unit="step", file=sys.stderr,
-                       leave=False)
+            bar = tqdm(
+                bar,
+                desc=f"finetune {epoch + 1}/{epochs}",
+                unit="step",
+                file=sys.stderr,
+                leave=False,
+            )
         running = 0.0
         for s in bar:
             idx = order[s * batch : (s + 1) * batch]

@@ -2,8 +2,9 @@
 
 Loihi convolutions have no bias, but the neuron has one, so for each output channel ``o``::
 
-    BN(conv(W, s))[o] = k[o] * conv(W, s)[o] + (beta[o] - mean[o] * k[o]),  k = gamma / sqrt(var + eps)
-                      = conv(W', s)[o] + b[o],   W'[o] = k[o] * W[o],  b[o] = beta[o] - mean[o] * k[o]
+    k[o] = gamma[o] / sqrt(var[o] + eps)
+    BN(conv(W, s))[o] = k[o] conv(W, s)[o] + (beta[o] - mean[o] k[o])
+                      = conv(W', s)[o] + b[o],   W'[o] = k[o] W[o],   b[o] = beta[o] - mean[o] k[o]
 
 The bias then reaches the neuron every step, as Lava's ``bias_mant`` does.
 """

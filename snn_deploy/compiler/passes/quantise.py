@@ -111,9 +111,7 @@ def accumulation_bound(weight: np.ndarray, input_max: int) -> int:
     return int(max(pos, neg)) * int(input_max)
 
 
-def quantise_layer(
-    layer: ConvLayer, target, input_message_bits: int, input_max: int
-) -> ConvLayer:
+def quantise_layer(layer: ConvLayer, target, input_message_bits: int, input_max: int) -> ConvLayer:
     """One mapped layer -> its fixed-point form (see the module docstring)."""
     w_lo, w_hi = weight_range(int(target.value("bits.weight")))
     b_lo, b_hi = signed_range(int(target.value("bits.bias_mant")))

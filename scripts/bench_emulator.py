@@ -1,0 +1,152 @@
+"""Throughput of the emulator against Lava's CPU backend, same network and input, one run.
+
+Network: 5 conv layers, 3x3, stride 1, padding 1, 64 x 64 x 16 each (CUBA: iDecay 4096, vDecay
+1024, random even weights), fed binary input spikes of the given sparsity. Lava runs it on
+``Loihi2SimCfg(select_tag="fixed_pt")``; the emulator in dense and sparse mode, one stream and
+``--batch`` streams. Build / compile / start-up times are excluded from the ratios and printed
+separately. The spikes of every layer are checked equal between Lava and the emulator.
+
+    .venv/bin/python scripts/bench_emulator.py [--steps 20] [--batch 64] [--sparsity 0.9]
+        [--threads 2] [--device cpu|cuda] [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+
+import h5py
+import numpy as np
+import torch
+
+SIZE, CHANNELS, LAYERS = 64, 16, 5
+
+
+def write_network(path: str, seed: int, weight_max: int, vth: int) -> None:
+    """The benchmark network as a netx HDF5 file (slayer's export layout)."""
+    rng = np.random.default_rng(seed)
+    with h5py.File(path, "w") as f:
+        for i in range(LAYERS):
+            g = f.create_group(f"layer/{i}")
+            g.create_dataset("type", (1,), "S10", [b"conv"])
+            g.create_dataset("shape", data=np.array([CHANNELS, SIZE, SIZE]))
+            w = rng.integers(-weight_max // 2, weight_max // 2 + 1, (CHANNELS, CHANNELS, 3, 3)) * 2
+            g.create_dataset("weight", data=w.astype(np.float32))
+            for key, value in (("stride", 1), ("padding", 1), ("dilation", 1)):
+                g.create_dataset(key, data=np.array([value, value]))
+            g.create_dataset("groups", data=1)
+            for key, value in (("iDecay", 4096), ("vDecay", 1024), ("vThMant", vth)):
+                g.create_dataset(f"neuron/{key}", data=value)
+            g.create_dataset("neuron/type", data=np.bytes_("CUBA"))
+
+
+def timed_run(emu, steps: int, spikes: np.ndarray, repeats: int) -> float:
+    """Best wall time of ``repeats`` runs (seconds), after one warm-up run."""
+    emu.run(min(steps, 2), input_spikes=spikes[..., :2], record=())
+    best = float("inf")
+    for _ in range(repeats):
+        if emu.device.type == "cuda":
+            torch.cuda.synchronize()
+        t0 = time.perf_counter()
+        emu.run(steps, input_spikes=spikes, record=())
+        if emu.device.type == "cuda":
+            torch.cuda.synchronize()
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--steps", type=int, default=20)
+    ap.add_argument("--batch", type=int, default=64)
+    ap.add_argument("--sparsity", type=float, default=0.9, help="share of input neurons silent")
+    ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--weight-max", type=int, default=24)
+    ap.add_argument("--vth", type=int, default=60)
+    ap.add_argument("--json", action="store_true", help="print only JSON")
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+
+    from snn_deploy.emulator import Emulator
+    from snn_deploy.verify.lava_run import run_netx
+
+    def log(msg: str) -> None:
+        if not args.json:
+            print(msg, file=sys.stderr, flush=True)
+
+    rng = np.random.default_rng(1)
+    shape = (SIZE, SIZE, CHANNELS)
+    single = (rng.random((*shape, args.steps)) >= args.sparsity).astype(np.int64)
+    batched = (rng.random((args.batch, *shape, args.steps)) >= args.sparsity).astype(np.int64)
+    batched[0] = single
+    with tempfile.TemporaryDirectory() as tmp:
+        path = os.path.join(tmp, "bench.net")
+        write_network(path, 0, args.weight_max, args.vth)
+        log("lava: recording spikes (for the equality check)")
+        checked = run_netx(path, args.steps, input_spikes=single, input_shape=shape, record=("s",))
+        log("lava: timing run without recorders")
+        lava = run_netx(path, args.steps, input_spikes=single, input_shape=shape, record=())
+        lava_step = lava.run_seconds / args.steps
+
+        t0 = time.perf_counter()
+        emu = Emulator.from_netx(path, input_shape=shape, device=args.device)
+        build_s = time.perf_counter() - t0
+        trace = emu.run(args.steps, input_spikes=single, record=("s",))
+        equal = all(
+            np.array_equal(a.s, b.s) for a, b in zip(checked.trace.layers, trace.layers)
+        )
+        activity = [float(np.mean(layer.s)) for layer in trace.layers]
+        rows = {}
+        for mode in ("dense", "sparse"):
+            emu.mode = mode
+            log(f"emulator {mode}: single stream")
+            t1 = timed_run(emu, args.steps, single, args.repeats) / args.steps
+            log(f"emulator {mode}: batch {args.batch}")
+            tb = timed_run(emu, args.steps, batched, args.repeats) / args.steps / args.batch
+            rows[mode] = {
+                "single_ms_per_step": t1 * 1e3,
+                "single_ratio": lava_step / t1,
+                "batched_ms_per_stream_step": tb * 1e3,
+                "batched_ratio": lava_step / tb,
+            }
+    result = {
+        "network": f"{LAYERS} conv layers 3x3, {SIZE}x{SIZE}x{CHANNELS}, CUBA",
+        "steps": args.steps,
+        "input_sparsity": args.sparsity,
+        "layer_spike_rates": [round(a, 4) for a in activity],
+        "device": args.device if args.device != "cuda" else torch.cuda.get_device_name(0),
+        "torch_threads": args.threads,
+        "load_average_1min": round(os.getloadavg()[0], 2),
+        "spikes_equal_lava": equal,
+        "lava_ms_per_step": lava_step * 1e3,
+        "lava_build_s": round(lava.build_seconds, 2),
+        "emulator_build_s": round(build_s, 3),
+        "batch": args.batch,
+        "emulator": rows,
+    }
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return
+    print(f"{result['network']}, {args.steps} steps, input sparsity {args.sparsity}, "
+          f"layer spike rates {result['layer_spike_rates']}, {result['device']}, "
+          f"{args.threads} torch threads, load {result['load_average_1min']}")  # fmt: skip
+    print(f"lava (Loihi2SimCfg fixed_pt): {lava_step * 1e3:.1f} ms/step; "
+          f"build+compile+start {lava.build_seconds:.1f} s; emulator build {build_s:.3f} s; "
+          f"spikes equal: {equal}")  # fmt: skip
+    for mode, r in rows.items():
+        print(f"emulator {mode:6s}: single {r['single_ms_per_step']:.3f} ms/step "
+              f"({r['single_ratio']:.0f}x), batch {args.batch}: "
+              f"{r['batched_ms_per_stream_step']:.4f} ms/stream-step "
+              f"({r['batched_ratio']:.0f}x)")  # fmt: skip
+    if not equal:
+        sys.exit("emulator spikes differ from Lava's")
+
+
+if __name__ == "__main__":
+    main()
