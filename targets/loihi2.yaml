@@ -54,7 +54,7 @@ cost:
   # published; these are used unscaled and marked as estimates (Loihi 2 is a newer process node, so
   # they are an upper bound rather than a fit).
   energy_synop_pj: {value: 23.6, estimate: true, source: davies2018, note: "Loihi 1 synaptic spike op, used unscaled for Loihi 2"}
-  energy_neuron_update_pj: {value: 52.0, estimate: true, source: davies2018, note: "Loihi 1 active neuron update, used unscaled"}
+  energy_neuron_update_pj: {value: 52.0, estimate: true, source: davies2018, note: "Loihi 1 neuron update when inactive (52 pJ; 81 pJ when active), used unscaled for every update: a lower bound on neuron energy"}
   energy_spike_in_tile_pj: {value: 1.7, estimate: true, source: davies2018, note: "Loihi 1 within-tile spike energy, used unscaled"}
   energy_tile_hop_pj: {value: 3.5, estimate: true, source: davies2018, note: "Loihi 1 3-4 pJ per tile hop (mid value), used unscaled"}
   time_tile_hop_ns: {value: 4.1, estimate: true, source: davies2018, note: "Loihi 1 per-hop latency"}

@@ -88,8 +88,11 @@ class Pipeline:
 
     @property
     def missed_slots(self) -> tuple[int, ...]:
-        """Scanlines whose update finished after the next scanline was complete."""
+        """Scanlines whose update finished after the next scanline was complete (none without a
+        sensor, ``scanline_period_s == 0``)."""
         dt = self.scanline_period_s
+        if dt == 0:
+            return ()
         return tuple(k for k, f in enumerate(self.finish_s) if f > (k + 2) * dt + 1e-12)
 
 

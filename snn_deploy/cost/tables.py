@@ -98,11 +98,16 @@ def _b(fig: dict) -> str:
 def render_markdown(report: dict) -> str:
     """Table VII, the per-layer breakdown and Table VI as Markdown."""
     net = report["network"]
+    period = net.get("scanline_period_ms") or 0.0
+    timeline = (
+        f"{net.get('num_scanlines', '?')} scanlines of {period:.3g} ms"
+        if period
+        else f"{net.get('steps_per_frame', '?')} input steps back to back (no sensor)"
+    )
     lines = [
         f"## Backbones on targets (Table VII style): {net.get('name', 'network')}",
         "",
-        f"{net.get('frames', '?')} frame(s), {net.get('num_scanlines', '?')} scanlines of "
-        f"{net.get('scanline_period_ms', float('nan')):.3g} ms; per frame. "
+        f"{net.get('frames', '?')} frame(s), {timeline}; per frame. "
         "meas. = measured in this run; model = modelled from counts / MACs and the target file. "
         "SynOps: the backbone's synaptic ops counted in the run; MACs: what that hardware "
         "multiplies (graded input on Loihi 2, every layer densely on a GPU/CPU).",

@@ -50,13 +50,15 @@ MODES = ("dense", "sparse")
 
 @dataclass
 class SynapseOutput:
-    """A synapse's output for one step, ``a_in`` of the next, in one of three forms (``kind``):
+    """A synapse's output for one step, ``a_in`` of the next, in one of four forms (``kind``):
     "scaled" ``64 * a_in`` as an exact float, "float" ``a_in`` as an exact float, "int" ``a_in``
-    as int64. ``bound`` >= max |a_in|."""
+    as int64, and (native kernels only) "exact32": the exact int32 / float32 sum, still to be
+    wrapped to 24 bits where ``wrap24``. ``bound`` >= max |a_in|."""
 
     value: torch.Tensor
     kind: str
     bound: float
+    wrap24: bool = False
 
     def a_in(self) -> torch.Tensor:
         if self.kind == "scaled":
@@ -105,9 +107,17 @@ def _param(value: np.ndarray, lava_shape, device) -> torch.Tensor:
 class Neurons:
     """A CUBA-LIF population with Lava's fixed-point semantics (state ``u``, ``v``)."""
 
-    def __init__(self, spec: NeuronSpec, lava_shape: tuple[int, ...], device: torch.device):
+    def __init__(
+        self,
+        spec: NeuronSpec,
+        lava_shape: tuple[int, ...],
+        device: torch.device,
+        native: bool = False,
+    ):
         self.spec = spec
+        self.native = native
         self.lava_shape = lava_shape
+        self.fmt = torch.channels_last if len(lava_shape) == 3 else torch.contiguous_format
         self.internal_shape = (
             (lava_shape[2], lava_shape[0], lava_shape[1]) if len(lava_shape) == 3 else lava_shape
         )
@@ -122,6 +132,11 @@ class Neurons:
         self.keep_v = (_param(keep_v, lava_shape, device).double() / cuba.DECAY_UNITY).to(device)
         self.keep_v_is_one = bool(np.all(keep_v == cuba.DECAY_UNITY))
         self.threshold = float(spec.vth << cuba.VTH_SHIFT)
+        if native:  # per index of the fastest axis of the state's memory (Lava's last axis)
+            channels = lava_shape[-1]
+            unity = float(cuba.DECAY_UNITY)
+            self.keep_u_native = torch.as_tensor(np.broadcast_to(keep_u / unity, (channels,)).copy())
+            self.keep_v_native = torch.as_tensor(np.broadcast_to(keep_v / unity, (channels,)).copy())
         self.set_bias(spec.bias_mant)
         self.u = self.v = None
         self.u_bound = 0.0
@@ -139,12 +154,14 @@ class Neurons:
         eff = cuba.effective_bias(self.bias_mant, self.spec.bias_exp)
         self.bias_zero = not bool(eff.any())
         self.bias_eff = eff.double()
+        if self.native:
+            self.bias_native = lava_view(eff).to(torch.int32).contiguous().reshape(-1)
 
     def reset(self, batch: int) -> None:
-        fmt = torch.channels_last if len(self.internal_shape) == 3 else torch.contiguous_format
         shape = (batch, *self.internal_shape)
-        self.u = torch.zeros(shape, dtype=torch.float64, device=self.device).contiguous(
-            memory_format=fmt
+        dtype = torch.int32 if self.native else torch.float64
+        self.u = torch.zeros(shape, dtype=dtype, device=self.device).contiguous(
+            memory_format=self.fmt
         )
         self.v = torch.zeros_like(self.u)
         self.u_bound = 0.0
@@ -157,7 +174,10 @@ class Neurons:
         return spec.reset_interval is not None and t % spec.reset_interval == spec.reset_offset
 
     def step(self, syn: SynapseOutput | None, t: int) -> torch.Tensor:
-        """Advance one step with this step's synaptic input; returns the spikes (bool)."""
+        """Advance one step with this step's synaptic input; returns the spikes (bool, or
+        float32 0/1 from the native kernel)."""
+        if self.native:
+            return self._native(syn, t)
         if self.resets_at(t):
             self.u.zero_()
             self.v.zero_()
@@ -205,6 +225,21 @@ class Neurons:
         self.u = x
         return self._voltage()
 
+    def _native(self, syn: SynapseOutput | None, t: int) -> torch.Tensor:
+        from snn_deploy.emulator import native
+
+        if syn is None:
+            a_in, wrap = None, False
+        elif syn.kind == "exact32":
+            a_in, wrap = syn.value.contiguous(memory_format=self.fmt), syn.wrap24
+        else:
+            a_in, wrap = syn.a_in().to(torch.int32).contiguous(memory_format=self.fmt), False
+        spikes = torch.empty_like(self.u, dtype=torch.float32)
+        native.lif_step(a_in, wrap, self.u, self.v, self.keep_u_native, self.keep_v_native,
+                        self.bias_native, self.spec.vth << cuba.VTH_SHIFT, self.resets_at(t),
+                        spikes)  # fmt: skip
+        return spikes
+
     def _reference(self, syn: SynapseOutput | None) -> torch.Tensor:
         a_in = torch.zeros_like(self.v, dtype=torch.int64) if syn is None else syn.a_in()
         u, v, s = cuba.cuba_step(
@@ -239,9 +274,19 @@ class ConvSynapse:
         self._sparse = None
         self._weights: dict[torch.dtype, torch.Tensor] = {}
 
-    def __call__(self, x: torch.Tensor, x_max: float, mode: str) -> SynapseOutput:
+    def __call__(
+        self, x: torch.Tensor, x_max: float, mode: str, native: bool = False
+    ) -> SynapseOutput:
         bound = self.unit_bound * x_max
-        if bound < FAST_A_LIMIT:
+        if native and bound < FLOAT32_EXACT and x_max < FLOAT32_EXACT:
+            wrap = bound >= cuba.UV_MAX
+            a_bound = min(bound, float(cuba.UV_MAX))
+            if mode == "sparse":
+                return SynapseOutput(self.sparse().native(x), "exact32", a_bound, wrap)
+            with no_tf32():
+                value = F.conv2d(x.float(), self._weight(torch.float32), **self.args)
+            return SynapseOutput(value, "exact32", a_bound, wrap)
+        if bound < FAST_A_LIMIT and not native:
             if mode == "sparse":
                 return SynapseOutput(self.sparse().scaled(x), "scaled", bound)
             with no_tf32():
@@ -296,12 +341,15 @@ class DenseSynapse:
     def flat(self, x: torch.Tensor) -> torch.Tensor:
         return x.permute(0, 2, 3, 1).reshape(x.shape[0], -1) if x.dim() == 4 else x
 
-    def __call__(self, x: torch.Tensor, x_max: float, mode: str) -> SynapseOutput:
+    def __call__(
+        self, x: torch.Tensor, x_max: float, mode: str, native: bool = False
+    ) -> SynapseOutput:
         x = self.flat(x)
         bound = self.unit_bound * x_max
         k = self.shift
         a_bound = bound / 2.0**k + 1 if k >= 0 else bound * 2.0**-k
-        if k >= 0 and bound * 64 < FLOAT32_EXACT and a_bound < FAST_A_LIMIT:
+        fast = k >= 0 and bound * 64 < FLOAT32_EXACT and a_bound < FAST_A_LIMIT
+        if fast and not native:
             acc = self._accumulate(x, self.weight_t_f32, mode)
             if k > 0:  # floor(acc / 2**k) is Lava's arithmetic right shift
                 acc = torch.floor(acc * 2.0**-k) * 64

@@ -59,9 +59,9 @@ class Trace:
 
 
 class _Layer:
-    def __init__(self, spec: LayerSpec, device: torch.device):
+    def __init__(self, spec: LayerSpec, device: torch.device, native: bool):
         self.spec = spec
-        self.neurons = Neurons(spec.neuron, spec.shape, device)
+        self.neurons = Neurons(spec.neuron, spec.shape, device, native=native)
         try:
             if spec.kind == "conv":
                 self.synapse = ConvSynapse(spec, device)
@@ -82,12 +82,25 @@ class Emulator:
     (scatter-add of the active inputs' weights); both give the same integers.
     """
 
-    def __init__(self, specs: list[LayerSpec], device: str | torch.device = "cpu", mode="dense"):
+    def __init__(
+        self,
+        specs: list[LayerSpec],
+        device: str | torch.device = "cpu",
+        mode: str = "dense",
+        native: bool | None = None,
+    ):
         if not specs:
             raise UserError("an emulator needs at least one layer")
         self.device = torch.device(device)
+        if native is None:
+            from snn_deploy.emulator import native as native_kernels
+
+            native = self.device.type == "cpu" and native_kernels.available()
+        elif native and self.device.type != "cpu":
+            raise UserError("the native kernels run on the CPU; use native=False on CUDA")
+        self.native = bool(native)
         self.specs = specs
-        self.layers = [_Layer(spec, self.device) for spec in specs]
+        self.layers = [_Layer(spec, self.device, self.native) for spec in specs]
         self.mode = mode
         self.batch: int | None = None
         self.time_step = 0
@@ -102,6 +115,7 @@ class Emulator:
         input_message_bits: int = 0,
         device: str | torch.device = "cpu",
         mode: str = "dense",
+        native: bool | None = None,
     ) -> Emulator:
         """Read ``path`` as ``lava.lib.dl.netx.hdf5.Network`` would, with the same keywords and
         meanings (``input_shape`` in (x, y, f) order for a conv first layer; ``reset_interval``
@@ -113,7 +127,7 @@ class Emulator:
             reset_offset=reset_offset,
             input_message_bits=input_message_bits,
         )
-        return cls(specs, device=device, mode=mode)
+        return cls(specs, device=device, mode=mode, native=native)
 
     # ---- properties -------------------------------------------------------------------------
     @property
@@ -172,6 +186,11 @@ class Emulator:
 
         ``input_t``: this step's input spikes in Lava order ((B,) + input_shape when batched), or
         None for no input spikes."""
+        out = [lava_view(s) != 0 for s in self._advance(input_t)]
+        return out if self.batch is not None else [s[0] for s in out]
+
+    def _advance(self, input_t) -> list[torch.Tensor]:
+        """One step; every layer's spikes in the internal layout (bool or float32 0/1)."""
         if self.batch is None and self.layers[0].neurons.u is None:
             self.reset_state()
         n = 1 if self.batch is None else self.batch
@@ -182,12 +201,11 @@ class Emulator:
             syn_in = None
             if layer.synapse is not None:
                 syn_in = layer.buffer if layer.buffer is not None else self._zero_buffer(layer, n)
-                layer.buffer = layer.synapse(x, x_max, self._mode)
+                layer.buffer = layer.synapse(x, x_max, self._mode, self.native)
             s = layer.neurons.step(syn_in, self.time_step)
             spikes.append(s)
             x, x_max = s, 1.0
-        out = [lava_view(s) for s in spikes]
-        return out if self.batch is not None else [s[0] for s in out]
+        return spikes
 
     def state(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         """``(u, v)`` of layer ``index`` as int64 tensors in Lava order (batch axis if batched)."""
@@ -198,7 +216,7 @@ class Emulator:
     def _zero_buffer(self, layer: _Layer, n: int) -> SynapseOutput:
         shape = (n, *layer.neurons.internal_shape)
         value = torch.zeros(shape, dtype=torch.float32, device=self.device)
-        return SynapseOutput(value, "scaled", 0.0)
+        return SynapseOutput(value, "exact32" if self.native else "scaled", 0.0)
 
     def _prepare_input(self, input_t, n: int) -> tuple[torch.Tensor | None, float]:
         first = self.specs[0]
@@ -254,7 +272,9 @@ class Emulator:
         batch = None
         spikes = None
         if input_spikes is not None:
-            spikes = torch.as_tensor(np.asarray(input_spikes) if not torch.is_tensor(input_spikes) else input_spikes)
+            spikes = torch.as_tensor(
+                np.asarray(input_spikes) if not torch.is_tensor(input_spikes) else input_spikes
+            )
             shape = self.input_shape
             if shape is None:
                 raise UserError(
@@ -279,11 +299,12 @@ class Emulator:
         records = self._allocate(record, num_steps)
         for t in range(num_steps):
             x_t = None if spikes is None else spikes[..., t % spikes.shape[-1]]
-            out = self.step(x_t)
-            for i, layer in enumerate(self.layers):
+            out = self._advance(x_t)
+            for i in range(len(self.layers)):
                 rec = records[i]
                 if "s" in rec:
-                    rec["s"][..., t] = out[i]
+                    s = lava_view(out[i])
+                    rec["s"][..., t] = s if self.batch is not None else s[0]
                 if "u" in rec or "v" in rec:
                     u, v = self.state(i)
                     if "u" in rec:
@@ -300,7 +321,9 @@ class Emulator:
         lead = () if self.batch is None else (self.batch,)
         return [
             {
-                name: torch.zeros((*lead, *spec.shape, num_steps), dtype=dtypes[name], device=self.device)
+                name: torch.zeros(
+                    (*lead, *spec.shape, num_steps), dtype=dtypes[name], device=self.device
+                )
                 for name in record
             }
             for spec in self.specs

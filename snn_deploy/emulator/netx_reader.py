@@ -139,7 +139,9 @@ def _neuron(
     if ntype not in CUBA_TYPES:
         raise UserError(f"{where}: neuron type {ntype!r} is not supported (only CUBA/LOIHI)")
     if group is None:
-        i_decay, v_decay, vth = (np.asarray(config[k], np.int64) for k in ("iDecay", "vDecay", "vThMant"))
+        i_decay, v_decay, vth = (
+            np.asarray(config[k], np.int64) for k in ("iDecay", "vDecay", "vThMant")
+        )
         message_bits = 0
     else:
         i_decay = _int_param(group, "iDecay", where)
@@ -150,7 +152,9 @@ def _neuron(
         raise UserError(f"{where}: neuron/vThMant must be one value, found shape {vth.shape}")
     for name, value in (("iDecay", i_decay), ("vDecay", v_decay)):
         if value.size not in (1, shape[-1]):
-            raise UserError(f"{where}: neuron/{name} has {value.size} values for {shape[-1]} channels")
+            raise UserError(
+                f"{where}: neuron/{name} has {value.size} values for {shape[-1]} channels"
+            )
     bias_mant = _bias(bias, shape, where)
     try:
         return NeuronSpec(

@@ -55,6 +55,7 @@ class SparseConv:
         self.table = table.to(device)
         self.table64_f32 = (table * 64).float().to(device)
         self.rows = torch.as_tensor(_tap_rows(spec, kx, ky), device=device)
+        self._native = None
         self.c_in = c_in
         self.pixels_in = spec.input_shape[0] * spec.input_shape[1]
         self.x_out, self.y_out, self.c_out = spec.shape
@@ -80,6 +81,22 @@ class SparseConv:
     def scaled(self, x: torch.Tensor) -> torch.Tensor:
         """``64 * conv(x)`` in float32 (the fast path: sums proven below 2**24)."""
         return self._scatter(x, self.table64_f32, graded=x.dtype != torch.bool)
+
+    def native(self, x: torch.Tensor) -> torch.Tensor:
+        """``conv(x)`` as int32 by the C scatter kernel (sums proven within int32; ``x`` exact
+        float32 integers). Channels-last (B, c_out, x_out, y_out)."""
+        from snn_deploy.emulator import native
+
+        if self._native is None:
+            dummy = self.x_out * self.y_out
+            rows = torch.where(self.rows == dummy, -1, self.rows).to(torch.int32).contiguous()
+            self._native = (rows, self.table.to(torch.int32).contiguous())
+        rows, table = self._native
+        batch = x.shape[0]
+        flat = x.float().permute(0, 2, 3, 1).contiguous().reshape(batch, self.pixels_in, self.c_in)
+        out = torch.empty((batch, self.x_out * self.y_out, self.c_out), dtype=torch.int32)
+        native.scatter_conv(flat, rows, table, self.x_out * self.y_out, out)
+        return out.reshape(batch, self.x_out, self.y_out, self.c_out).permute(0, 3, 1, 2)
 
     def exact(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
         """``conv(x)`` in ``dtype`` (float64 where sums may pass 2**24)."""

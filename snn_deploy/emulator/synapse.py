@@ -200,7 +200,9 @@ def netx_dense_weights(weight: np.ndarray) -> DenseWeights:
     w = np.left_shift(np.right_shift(w, truncate), truncate)
     if lava_mode == "inh":
         w = -w
-    return DenseWeights(weights=w.astype(np.int32), weight_exp=weight_exp, num_weight_bits=num_weight_bits)
+    return DenseWeights(
+        weights=w.astype(np.int32), weight_exp=weight_exp, num_weight_bits=num_weight_bits
+    )
 
 
 def _shift(x: torch.Tensor, weight_exp: int) -> torch.Tensor:

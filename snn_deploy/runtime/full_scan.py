@@ -1,18 +1,15 @@
-"""Timing on this machine: the dense full-scan reference detector and the dense single-step
-SCNet update (what a GPU/CPU runs per scanline, paper III-F1).
+"""Timing on this machine: the dense full-scan reference detector, and the dense single-step
+update of a netx backbone (what a GPU/CPU runs per scanline, paper III-F1).
 
-Both are built from the deployment's recipe with the model helper's classes. Their compute does
-not depend on the weights (dense convolutions), so an untrained model times the same as a trained
-one; boxes are only decoded from the reference when a trained checkpoint is given.
+Dense compute does not depend on the weights, so an untrained reference (built from the
+deployment's recipe with the model helper's classes) times the same as a trained one; its boxes
+mean something only when a trained dense-reference checkpoint is given.
 """
 
 from __future__ import annotations
 
-import statistics
 import time
 from dataclasses import dataclass
-
-import numpy as np
 
 
 def conv_macs(module, example) -> list[tuple[str, int]]:
@@ -53,7 +50,9 @@ def _recipe_for(recipe: dict, architecture: str):
     return load_recipe(data)
 
 
-def _median_time(fn, repeats: int, sync) -> float:
+def _fastest_time(fn, repeats: int, sync) -> float:
+    """The fastest of ``repeats`` timed calls after a warm-up: what this machine can do, robust
+    to other processes sharing its cores (a median would report their load)."""
     fn()  # warm-up: allocator, kernels
     sync()
     runs = []
@@ -62,7 +61,7 @@ def _median_time(fn, repeats: int, sync) -> float:
         fn()
         sync()
         runs.append(time.perf_counter() - t0)
-    return statistics.median(runs)
+    return min(runs)
 
 
 def _sync(device: str):
@@ -73,7 +72,7 @@ def _sync(device: str):
 
 @dataclass(frozen=True)
 class DenseTiming:
-    """Median wall times (s) on this machine and the MACs per layer."""
+    """Wall times (s) on this machine (fastest of the repeats) and the MACs per layer."""
 
     backbone_s: float
     head_s: float
@@ -82,31 +81,8 @@ class DenseTiming:
     threads: int
 
 
-def time_dense_streaming_update(recipe: dict, device: str = "cpu", repeats: int = 5) -> DenseTiming:
-    """One single-step update of the float SCNet (dense tensors), and its MACs."""
-    import torch
-
-    from snn_deploy.models.checkpoint import build_model
-
-    model = build_model(_recipe_for(recipe, "spikecloudnet")).to(device).eval()
-    backbone = model.backbone
-    x, y = _grid(recipe)
-    c = backbone.in_channels
-    inp = torch.zeros((1, c, x, y), device=device)
-    inp[0, :, ::7, ::5] = 1.0  # some input; dense compute does not depend on it
-    state = backbone.initial_state()
-
-    def update():
-        with torch.no_grad():
-            backbone.step(inp, state)
-
-    t = _median_time(update, repeats, _sync(device))
-    macs = conv_macs(_StepModule(backbone, state), inp)
-    return DenseTiming(t, 0.0, macs, device, torch.get_num_threads())
-
-
-def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 5) -> float:
-    """Median time of one dense, single-step update of a netx network's layers on ``device``:
+def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 10) -> float:
+    """Fastest time of one dense, single-step update of a netx network's layers on ``device``:
     every conv / dense layer computed in full, then a leaky integrate-and-fire step (what a GPU
     or CPU runs per scanline; the weights do not change the time, so they are random)."""
     import torch
@@ -144,26 +120,7 @@ def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 5) -> f
                 state[i] = v * (1 - s)
                 x = s.permute(0, 2, 3, 1) if s.dim() == 4 else s
 
-    return _median_time(update, repeats, _sync(device))
-
-
-class _StepModule:
-    """Callable wrapper so ``conv_macs`` can hook one ``SCNet.step``."""
-
-    def __init__(self, backbone, state) -> None:
-        self.backbone, self.state = backbone, state
-
-    def named_modules(self):
-        return self.backbone.named_modules()
-
-    def __call__(self, inp):
-        return self.backbone.step(inp, self.state)
-
-
-def _grid(recipe: dict) -> tuple[int, int]:
-    from snn_deploy.encoding.config import EncodingConfig
-
-    return EncodingConfig.model_validate(recipe["encoding"]).grid.shape
+    return _fastest_time(update, repeats, _sync(device))
 
 
 class FullScanReference:
@@ -185,7 +142,9 @@ class FullScanReference:
 
                 raise UserError(f"{checkpoint}: not a dense-reference checkpoint")
         else:
-            model = build_model(_recipe_for(recipe, "dense-reference"))
+            with torch.random.fork_rng():  # seeded untrained weights: same counts every run
+                torch.manual_seed(0)
+                model = build_model(_recipe_for(recipe, "dense-reference"))
         self.model = model.to(device).eval()
 
     def run(self, cloud, repeats: int = 3) -> tuple[DenseTiming, dict, int]:
@@ -204,8 +163,8 @@ class FullScanReference:
             with torch.no_grad():
                 taps_holder["head"] = self.model.host(*taps_holder["taps"])
 
-        t_bb = _median_time(backbone, repeats, sync)
-        t_head = _median_time(head, repeats, sync)
+        t_bb = _fastest_time(backbone, repeats, sync)
+        t_head = _fastest_time(head, repeats, sync)
         macs = conv_macs(self.model.backbone, bev)
         from snn_deploy.models.decode import HEAD_OUTPUTS
 
@@ -213,19 +172,3 @@ class FullScanReference:
         nonzero = int(sum((t != 0).sum().item() for t in taps_holder["taps"]))
         timing = DenseTiming(t_bb, t_head, macs, self.device, torch.get_num_threads())
         return timing, outputs, nonzero
-
-
-def frames_encoded(ds, frame_ids, encoding) -> list:
-    """SpikeClouds of the given frames (points outside the grid dropped)."""
-    from snn_deploy.encoding.spikecloud import encode_points
-
-    out = []
-    for fid in frame_ids:
-        frame = ds.load(fid)
-        out.append((frame, encode_points(frame.points, encoding, frame.scanline)))
-    return out
-
-
-def mean(values) -> float:
-    values = list(values)
-    return float(np.mean(values)) if values else float("nan")

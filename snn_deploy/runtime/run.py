@@ -16,6 +16,7 @@ import os
 import shutil
 import sys
 import tempfile
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -152,9 +153,12 @@ def run_deployment(
                        disable=not progress)  # fmt: skip
             for fid in bar:
                 frame = ds.load(fid)
+                t_enc = time.perf_counter()
                 cloud = runtime.encode(frame)
+                t_enc = time.perf_counter() - t_enc
                 fr = runtime.run_frame(frame, cloud)
-                dense, _, _ = reference.run(cloud)
+                fr.encode_s = t_enc
+                dense, _, _ = reference.run(cloud, repeats=1)  # once, as the streaming side
                 dense_tbbtot = spec.num_scanlines * dt + dense.backbone_s
                 dense_ttot = dense_tbbtot + dense.head_s
                 write_label_file(

@@ -52,7 +52,7 @@ class StreamSpec:
     checkpoint: dict
     core_map: dict | None
     manifest: dict
-    emulator_mode: str = "sparse"  # SpikeCloud activity is sparse: the event-driven mode is faster
+    emulator_mode: str = "dense"
 
     @property
     def netx_kwargs(self) -> dict:

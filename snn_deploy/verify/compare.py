@@ -71,9 +71,7 @@ class TraceComparison:
 def compare_traces(reference: Trace, candidate: Trace, variables=RECORDABLE) -> TraceComparison:
     """Compare every layer's ``variables`` at every step (exact integer equality)."""
     if len(reference.layers) != len(candidate.layers):
-        raise ValueError(
-            f"traces have {len(reference.layers)} and {len(candidate.layers)} layers"
-        )
+        raise ValueError(f"traces have {len(reference.layers)} and {len(candidate.layers)} layers")
     layers, first = [], None
     for i, (ref, cand) in enumerate(zip(reference.layers, candidate.layers)):
         comp = LayerComparison(layer=i)

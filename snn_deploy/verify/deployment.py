@@ -226,4 +226,3 @@ def describe_failure(report: VerifyReport) -> str:
     if first is not None:
         where = f"; first divergence in frame {first[0]}: {first[1].describe()}"
     return f"{report.total} mismatch(es) between Lava and the emulator{where}"
-

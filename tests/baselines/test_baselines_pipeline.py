@@ -111,12 +111,22 @@ def test_single_class_training_split_is_a_user_error(scene_factory):
 
 def test_cli_json_report_and_bad_inputs(tmp_path, scene_factory, capsys):
     root = _write_tree(tmp_path / "syn", scene_factory, frames=4, sensor=False)
+    # A fifth frame with no points at all: warned about by name, its people count as missed.
+    calib = Calib.kitti_default()
+    write_velodyne(root / "training" / "velodyne" / "000004.bin", np.zeros((0, 4), np.float32))
+    write_calib(root / "training" / "calib" / "000004.txt", calib)
+    box = np.array([5.0, 0, -0.8, 0.6, 0.6, 1.8, 0])
+    person = Object3D.from_lidar_box(box, calib, cls_name="Pedestrian")
+    write_label_file(root / "training" / "label_2" / "000004.txt", [person])
     out = tmp_path / "r.json"
     main(["baseline", "people-rfc", "--data", str(root), "--json", "--runs", "1",
           "--models", "rfc", "--out", str(out)])  # fmt: skip
-    printed = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    printed = json.loads(captured.out)  # stdout is the JSON and nothing else
+    assert "frame 000004" in captured.err and "no points left after ground removal" in captured.err
     assert printed == json.loads(out.read_text())
     assert set(printed["models"]) == {"rfc"} and printed["models"]["rfc"]["ms_per_frame"] > 0
+    assert printed["num_frames"] == 5
 
     label = root / "training" / "label_2" / "000002.txt"
     label.write_text("Pedestrian 0 0 oops\n")
@@ -135,3 +145,16 @@ def test_config_validation():
         PeopleRfcConfig(test_fraction=1.0)
     with pytest.raises(ValueError):
         replace(FAST, min_person_points=0)
+
+
+def test_experiment_leaves_the_multiprocessing_start_method_unset(scene_factory):
+    # Lava's import calls multiprocessing.set_start_method("fork") without force; joblib (inside
+    # the forest) would otherwise have fixed the start method by then.
+    import multiprocessing
+
+    if multiprocessing.get_start_method(allow_none=True) is not None:
+        pytest.skip("start method already fixed by an earlier test")
+    pts, boxes = scene_factory(seed=2, num_people=4, num_tables=3, **SMALL)
+    frames = [process_points(pts, boxes, FAST, frame_id=f"f{i}") for i in range(3)]
+    run_experiment(frames, ("rfc",), runs=1, config=FAST, progress=False)
+    assert multiprocessing.get_start_method(allow_none=True) is None

@@ -170,3 +170,8 @@ def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target,
     # chip 0 sends 8 messages over a 100 k/s link: 80 us, more than the barrier (5 us) and the
     # 18 synops x 1 us on the dense layer's core
     assert r.t_bb_s == pytest.approx(80e-6)
+
+
+def test_no_sensor_means_no_slots_to_miss():
+    p = streaming_pipeline([0.001, 0.002], final_s=0.0, scanline_period_s=0.0)
+    assert p.t_bbtot_s == pytest.approx(0.003) and p.missed_slots == ()
