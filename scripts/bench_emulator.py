@@ -98,9 +98,7 @@ def main() -> None:
         emu = Emulator.from_netx(path, input_shape=shape, device=args.device)
         build_s = time.perf_counter() - t0
         trace = emu.run(args.steps, input_spikes=single, record=("s",))
-        equal = all(
-            np.array_equal(a.s, b.s) for a, b in zip(checked.trace.layers, trace.layers)
-        )
+        equal = all(np.array_equal(a.s, b.s) for a, b in zip(checked.trace.layers, trace.layers))
         activity = [float(np.mean(layer.s)) for layer in trace.layers]
         rows = {}
         for mode in ("dense", "sparse"):

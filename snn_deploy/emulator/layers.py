@@ -36,8 +36,8 @@ from snn_deploy.emulator.synapse import (
     conv_output,
     dense_output,
     exact_float_dtype,
+    exact_float_ops,
     netx_dense_weights,
-    no_tf32,
 )
 
 FAST_A_LIMIT = 1 << 17  # |a_in| below this: 64 * a_in stays inside u's 24 bits
@@ -135,10 +135,15 @@ class Neurons:
         if native:  # per index of the fastest axis of the state's memory (Lava's last axis)
             channels = lava_shape[-1]
             unity = float(cuba.DECAY_UNITY)
-            self.keep_u_native = torch.as_tensor(np.broadcast_to(keep_u / unity, (channels,)).copy())
-            self.keep_v_native = torch.as_tensor(np.broadcast_to(keep_v / unity, (channels,)).copy())
+            self.keep_u_native = torch.as_tensor(
+                np.broadcast_to(keep_u / unity, (channels,)).copy()
+            )
+            self.keep_v_native = torch.as_tensor(
+                np.broadcast_to(keep_v / unity, (channels,)).copy()
+            )
         self.set_bias(spec.bias_mant)
         self.u = self.v = None
+        self.masks = None
         self.u_bound = 0.0
 
     def set_bias(self, bias_mant: np.ndarray | torch.Tensor) -> None:
@@ -173,11 +178,13 @@ class Neurons:
         spec = self.spec
         return spec.reset_interval is not None and t % spec.reset_interval == spec.reset_offset
 
-    def step(self, syn: SynapseOutput | None, t: int) -> torch.Tensor:
+    def step(self, syn: SynapseOutput | None, t: int, want_masks: bool = False) -> torch.Tensor:
         """Advance one step with this step's synaptic input; returns the spikes (bool, or
-        float32 0/1 from the native kernel)."""
+        float32 0/1 from the native kernel, which with ``want_masks`` also leaves the spiking
+        channels' bit masks in ``self.masks`` for a native sparse convolution)."""
+        self.masks = None
         if self.native:
-            return self._native(syn, t)
+            return self._native(syn, t, want_masks)
         if self.resets_at(t):
             self.u.zero_()
             self.v.zero_()
@@ -225,7 +232,7 @@ class Neurons:
         self.u = x
         return self._voltage()
 
-    def _native(self, syn: SynapseOutput | None, t: int) -> torch.Tensor:
+    def _native(self, syn: SynapseOutput | None, t: int, want_masks: bool) -> torch.Tensor:
         from snn_deploy.emulator import native
 
         if syn is None:
@@ -235,9 +242,14 @@ class Neurons:
         else:
             a_in, wrap = syn.a_in().to(torch.int32).contiguous(memory_format=self.fmt), False
         spikes = torch.empty_like(self.u, dtype=torch.float32)
+        if want_masks:
+            rows = self.u.numel() // self.lava_shape[-1]
+            self.masks = torch.empty(
+                rows * native.mask_words(self.lava_shape[-1]), dtype=torch.int64
+            )
         native.lif_step(a_in, wrap, self.u, self.v, self.keep_u_native, self.keep_v_native,
                         self.bias_native, self.spec.vth << cuba.VTH_SHIFT, self.resets_at(t),
-                        spikes)  # fmt: skip
+                        spikes, self.masks)  # fmt: skip
         return spikes
 
     def _reference(self, syn: SynapseOutput | None) -> torch.Tensor:
@@ -275,28 +287,33 @@ class ConvSynapse:
         self._weights: dict[torch.dtype, torch.Tensor] = {}
 
     def __call__(
-        self, x: torch.Tensor, x_max: float, mode: str, native: bool = False
+        self,
+        x: torch.Tensor,
+        x_max: float,
+        mode: str,
+        native: bool = False,
+        masks: torch.Tensor | None = None,
     ) -> SynapseOutput:
         bound = self.unit_bound * x_max
         if native and bound < FLOAT32_EXACT and x_max < FLOAT32_EXACT:
             wrap = bound >= cuba.UV_MAX
             a_bound = min(bound, float(cuba.UV_MAX))
             if mode == "sparse":
-                return SynapseOutput(self.sparse().native(x), "exact32", a_bound, wrap)
-            with no_tf32():
+                return SynapseOutput(self.sparse().native(x, masks), "exact32", a_bound, wrap)
+            with exact_float_ops():
                 value = F.conv2d(x.float(), self._weight(torch.float32), **self.args)
             return SynapseOutput(value, "exact32", a_bound, wrap)
         if bound < FAST_A_LIMIT and not native:
             if mode == "sparse":
                 return SynapseOutput(self.sparse().scaled(x), "scaled", bound)
-            with no_tf32():
+            with exact_float_ops():
                 value = F.conv2d(x.float(), self.weight64_f32, **self.args)
             return SynapseOutput(value, "scaled", bound)
         dtype = exact_float_dtype(bound)
         if mode == "sparse":
             acc = self.sparse().exact(x, dtype)
         else:
-            with no_tf32():
+            with exact_float_ops():
                 acc = F.conv2d(x.to(dtype), self._weight(dtype), **self.args)
         if bound < INT32_LIMIT:  # Lava's int32 cast is exact; its 24-bit wrap, in float
             wrapped = acc if bound < cuba.UV_MAX else wrap24_float(acc.double())
@@ -342,7 +359,12 @@ class DenseSynapse:
         return x.permute(0, 2, 3, 1).reshape(x.shape[0], -1) if x.dim() == 4 else x
 
     def __call__(
-        self, x: torch.Tensor, x_max: float, mode: str, native: bool = False
+        self,
+        x: torch.Tensor,
+        x_max: float,
+        mode: str,
+        native: bool = False,
+        masks: torch.Tensor | None = None,
     ) -> SynapseOutput:
         x = self.flat(x)
         bound = self.unit_bound * x_max
@@ -371,5 +393,5 @@ class DenseSynapse:
             from snn_deploy.emulator.sparse import sparse_dense
 
             return sparse_dense(x, weight_t)
-        with no_tf32():
+        with exact_float_ops():
             return x.to(weight_t.dtype) @ weight_t

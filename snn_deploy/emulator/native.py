@@ -4,8 +4,9 @@
   :func:`snn_deploy.emulator.cuba.cuba_step` (int32 state, int64 products, every wrap), from
   this step's ``a_in`` (int32 or exact float32, optionally still to be wrapped to 24 bits as
   Lava's Conv does), writing the spikes as float32 0/1 (the next convolution's input).
-- ``scatter_conv``: the event-driven convolution: for every nonzero input, add its weight rows
-  into the channels-last output (int32 accumulation, exact while every sum stays in int32).
+- ``sparse_conv``: the event-driven convolution: every output pixel adds the weight rows of the
+  nonzero inputs under its kernel only (found through per-pixel bit masks of the active
+  channels); int32 accumulation, exact while every sum stays in int32.
 
 The C source below is compiled once per process into a temporary directory (``cc -O3``, with
 OpenMP where the compiler has it) and loaded with ctypes; no Python headers or torch headers
@@ -37,67 +38,103 @@ static inline int32_t wrap24(int32_t x) {
     return (int32_t)(((uint32_t)x + 0x800000u) & 0xFFFFFFu) - 0x800000;
 }
 
-/* One LIF step of n = rows * channels neurons (channels: the fastest axis, Lava's last).
-   a_kind: 0 no input, 1 int32, 2 float32 (exact integers). keep_u[c] = (4096 - (du + 1)) / 4096
-   and keep_v[c] = (4096 - dv) / 4096 as doubles; bias: Lava's effective bias (int16 << 6), one
-   or more frames of bias_len values (a multiple of channels), repeated over the rows. */
-void lif_step(int64_t rows, int64_t channels, int a_kind, const void *a, int do_wrap24,
-              int32_t *restrict u, int32_t *restrict v,
-              const double *restrict keep_u, const double *restrict keep_v,
-              const int32_t *restrict bias, int64_t bias_len, int32_t vth,
-              int do_reset, float *restrict spikes, int nthreads) {
-    const int32_t *ai = (const int32_t *)a;
-    const float *af = (const float *)a;
-    #pragma omp parallel for num_threads(nthreads) if(rows * channels > 65536 && nthreads > 1)
+/* Bit c % 64 of word c / 64 of row r: whether x[r][c] is nonzero (what sparse_conv skips by). */
+static void spike_masks(int64_t rows, int64_t channels, const float *restrict x,
+                        uint64_t *restrict masks) {
+    const int64_t words = (channels + 63) / 64;
     for (int64_t r = 0; r < rows; r++) {
-        const int64_t base = r * channels;
-        const int32_t *restrict b = bias + (base % bias_len);
-        for (int64_t c = 0; c < channels; c++) {
-            const int64_t i = base + c;
-            int32_t ui = do_reset ? 0 : u[i];
-            int32_t vi = do_reset ? 0 : v[i];
-            int32_t ain = a_kind == 1 ? ai[i] : (a_kind == 2 ? (int32_t)af[i] : 0);
-            if (do_wrap24) ain = wrap24(ain);
-            int32_t act = (int32_t)((uint32_t)ain << 6);
-            int32_t x = add32(decay(ui, keep_u[c]), act);
-            int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);
-            int32_t y = add32(add32(decay(vi, keep_v[c]), un), b[c]);
-            y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);
-            int s = y > vth;
-            u[i] = un;
-            v[i] = s ? 0 : y;
-            spikes[i] = s ? 1.0f : 0.0f;
+        const float *restrict xr = x + r * channels;
+        for (int64_t w = 0; w < words; w++) {
+            uint64_t m = 0;
+            const int64_t hi = (w + 1) * 64 < channels ? (w + 1) * 64 : channels;
+            for (int64_t c = w * 64; c < hi; c++) m |= (uint64_t)(xr[c] != 0.0f) << (c - w * 64);
+            masks[r * words + w] = m;
         }
     }
 }
 
-/* Event-driven conv, channels-last: in [frames][pixels_in][c_in] (float32 exact integers),
-   rows[pixels_in][taps] output row of each tap or -1, table[c_in][taps][c_out] int32,
-   out [frames][rows_out][c_out] int32 (overwritten). */
-void scatter_conv(int64_t frames, int64_t pixels_in, int64_t c_in, const float *restrict in,
-                  int64_t taps, const int32_t *restrict rows, const int32_t *restrict table,
-                  int64_t c_out, int64_t rows_out, int32_t *restrict out, int nthreads) {
-    #pragma omp parallel for num_threads(nthreads) if(frames > 1 && nthreads > 1)
-    for (int64_t b = 0; b < frames; b++) {
-        int32_t *restrict o = out + b * rows_out * c_out;
-        memset(o, 0, sizeof(int32_t) * rows_out * c_out);
-        const float *restrict x = in + b * pixels_in * c_in;
-        for (int64_t p = 0; p < pixels_in; p++) {
-            const int32_t *restrict prow = rows + p * taps;
-            for (int64_t c = 0; c < c_in; c++) {
-                const float s = x[p * c_in + c];
-                if (s == 0.0f) continue;
-                const int32_t si = (int32_t)s;
-                const int32_t *restrict wc = table + c * taps * c_out;
-                for (int64_t t = 0; t < taps; t++) {
-                    const int32_t r = prow[t];
-                    if (r < 0) continue;
-                    int32_t *restrict dst = o + (int64_t)r * c_out;
-                    const int32_t *restrict w = wc + t * c_out;
-                    if (si == 1) {
-                        for (int64_t k = 0; k < c_out; k++) dst[k] += w[k];
+/* Lava's LIF step of one neuron from its input ain (an int32 value). */
+#define LIF_BODY(AIN)                                                                          \
+    {                                                                                          \
+        int32_t ain = (AIN);                                                                   \
+        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
+        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
+        int32_t x = add32(decay(u[i], keep_u[c]), act);                                        \
+        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
+        int32_t y = add32(add32(decay(v[i], keep_v[c]), un), b[c]);                            \
+        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
+        int32_t s = y > vth;                                                                   \
+        u[i] = un;                                                                             \
+        v[i] = s ? 0 : y;                                                                      \
+        spikes[i] = (float)s;                                                                  \
+    }
+
+#define LIF_LOOP(AIN)                                                                          \
+    _Pragma("omp parallel for num_threads(nthreads) if(rows * channels > 65536 && nthreads > 1)") \
+    for (int64_t r = 0; r < rows; r++) {                                                       \
+        const int64_t base = r * channels;                                                     \
+        const int32_t *restrict b = bias + (base % bias_len);                                  \
+        for (int64_t c = 0; c < channels; c++) {                                               \
+            const int64_t i = base + c;                                                        \
+            LIF_BODY(AIN)                                                                      \
+        }                                                                                      \
+    }
+
+/* One LIF step of n = rows * channels neurons (channels: the fastest axis, Lava's last).
+   a_kind: 0 no input, 1 int32, 2 float32 (exact integers). keep_u[c] = (4096 - (du + 1)) / 4096
+   and keep_v[c] = (4096 - dv) / 4096 as doubles; bias: Lava's effective bias (int16 << 6), one
+   or more frames of bias_len values (a multiple of channels), repeated over the rows. A reset
+   (u = v = 0 first) is done by the caller. */
+void lif_step(int64_t rows, int64_t channels, int a_kind, const void *a, int do_wrap24,
+              int32_t *restrict u, int32_t *restrict v,
+              const double *restrict keep_u, const double *restrict keep_v,
+              const int32_t *restrict bias, int64_t bias_len, int32_t vth,
+              float *restrict spikes, uint64_t *restrict masks, int nthreads) {
+    const int32_t *restrict ai = (const int32_t *)a;
+    const float *restrict af = (const float *)a;
+    if (a_kind == 1) {
+        LIF_LOOP(ai[i])
+    } else if (a_kind == 2) {
+        LIF_LOOP((int32_t)af[i])
+    } else {
+        LIF_LOOP(0)
+    }
+    if (masks) spike_masks(rows, channels, spikes, masks);
+}
+
+/* Event-driven conv, channels-last, output-stationary. in [frames][pixels_in][c_in] float32
+   (exact integers); src[pixels_out][taps] the input pixel under each tap of each output pixel,
+   or -1; table[c_in][taps][c_out] int32; out [frames][pixels_out][c_out] int32 (overwritten).
+   masks: the nonzero channels of every input pixel in 64-bit words (computed first unless
+   masks_ready), so the work per output pixel is proportional to the events under its kernel
+   (the SynOps). */
+void sparse_conv(int64_t frames, int64_t pixels_in, int64_t c_in, const float *restrict in,
+                 int64_t pixels_out, int64_t taps, const int32_t *restrict src,
+                 const int32_t *restrict table, int64_t c_out, int32_t *restrict out,
+                 uint64_t *restrict masks, int masks_ready, int nthreads) {
+    const int64_t words = (c_in + 63) / 64;
+    if (!masks_ready) spike_masks(frames * pixels_in, c_in, in, masks);
+    const int64_t n_out = frames * pixels_out;
+    #pragma omp parallel for num_threads(nthreads) if(n_out * c_out > 65536 && nthreads > 1)
+    for (int64_t q = 0; q < n_out; q++) {
+        const int64_t b = q / pixels_out, qo = q - b * pixels_out;
+        int32_t *restrict acc = out + q * c_out;
+        for (int64_t k = 0; k < c_out; k++) acc[k] = 0;
+        for (int64_t t = 0; t < taps; t++) {
+            const int32_t p = src[qo * taps + t];
+            if (p < 0) continue;
+            const int64_t pin = b * pixels_in + p;
+            for (int64_t w = 0; w < words; w++) {
+                uint64_t m = masks[pin * words + w];
+                while (m) {
+                    const int64_t c = w * 64 + __builtin_ctzll(m);
+                    m &= m - 1;
+                    const int32_t s = (int32_t)in[pin * c_in + c];
+                    const int32_t *restrict wt = table + (c * taps + t) * c_out;
+                    if (s == 1) {
+                        for (int64_t k = 0; k < c_out; k++) acc[k] += wt[k];
                     } else {
-                        for (int64_t k = 0; k < c_out; k++) dst[k] += si * w[k];
+                        for (int64_t k = 0; k < c_out; k++) acc[k] += s * wt[k];
                     }
                 }
             }
@@ -134,10 +171,10 @@ def _compile() -> ctypes.CDLL | None:
     handle.lif_step.restype = None
     handle.lif_step.argtypes = [i64, i64, ctypes.c_int, ctypes.c_void_p, ctypes.c_int, i32p,
                                 i32p, ctypes.c_void_p, ctypes.c_void_p, i32p, i64,
-                                ctypes.c_int32, ctypes.c_int, f32p, ctypes.c_int]  # fmt: skip
-    handle.scatter_conv.restype = None
-    handle.scatter_conv.argtypes = [i64, i64, i64, f32p, i64, i32p, i32p, i64, i64, i32p,
-                                    ctypes.c_int]  # fmt: skip
+                                ctypes.c_int32, f32p, ctypes.c_void_p, ctypes.c_int]  # fmt: skip
+    handle.sparse_conv.restype = None
+    handle.sparse_conv.argtypes = [i64, i64, i64, f32p, i64, i64, i32p, i32p, i64, i32p,
+                                   ctypes.c_void_p, ctypes.c_int, ctypes.c_int]  # fmt: skip
     return handle
 
 
@@ -182,11 +219,14 @@ def lif_step(
     vth_eff: int,
     reset: bool,
     spikes: torch.Tensor,
+    masks: torch.Tensor | None = None,
 ) -> None:
     """In place on ``u``, ``v`` (int32) and ``spikes`` (float32), all dense in the same memory
-    order; ``keep_u`` / ``keep_v`` float64 decay factors (``keep / 4096``) per index of the
-    fastest axis of that order (Lava's last axis); ``bias`` int32 effective bias of one frame or
-    of all frames, in that order too; ``vth_eff`` = ``vth << 6``."""
+    order, and, if given, ``masks`` (int64, ceil(channels / 64) words per row: the spiking
+    channels, for :func:`sparse_conv`). ``keep_u`` / ``keep_v``: float64 decay factors
+    (``keep / 4096``) per index of the fastest axis of that order (Lava's last axis); ``bias``:
+    int32 effective bias of one frame or of all frames, in that order too; ``vth_eff``:
+    ``vth << 6``."""
     n, channels = u.numel(), keep_u.numel()
     _check(u, torch.int32, n, "u")
     _check(v, torch.int32, n, "v")
@@ -200,25 +240,47 @@ def lif_step(
         _check(a_in, a_in.dtype, n, "a_in")
     # v is within 24 bits, so a threshold outside int32 decides every comparison the same way
     vth = max(min(int(vth_eff), 2**31 - 1), -(2**31))
+    if reset:  # LIFReset: u = v = 0 before the dynamics
+        u.zero_()
+        v.zero_()
     library().lif_step(n // channels, channels, kind, _ptr(a_in), int(wrap24), u.data_ptr(),
                        v.data_ptr(), keep_u.data_ptr(), keep_v.data_ptr(), bias.data_ptr(),
-                       bias.numel(), vth, int(reset), spikes.data_ptr(),
+                       bias.numel(), vth, spikes.data_ptr(), _ptr(masks),
                        torch.get_num_threads())  # fmt: skip
 
 
-def scatter_conv(
+def mask_words(channels: int) -> int:
+    return (channels + 63) // 64
+
+
+def sparse_conv(
     x: torch.Tensor,
-    rows: torch.Tensor,
+    src: torch.Tensor,
     table: torch.Tensor,
-    rows_out: int,
     out: torch.Tensor,
+    masks: torch.Tensor | None = None,
 ) -> None:
-    """``out`` (frames, rows_out, c_out) int32 = scatter of the nonzero float32 inputs ``x``
-    (frames, pixels_in, c_in) through ``rows`` (pixels_in, taps) and ``table`` (c_in, taps,
-    c_out); see the C source."""
-    lib = library()
+    """``out`` (frames, pixels_out, c_out) int32 = the convolution of the float32 inputs ``x``
+    (frames, pixels_in, c_in), adding only the weights of nonzero inputs; ``src``
+    (pixels_out, taps) int32 input pixel of each tap or -1, ``table`` (c_in, taps, c_out) int32.
+    ``masks``: the input's spike masks from :func:`lif_step`, if it made them. Exact while every
+    sum stays within int32."""
     frames, pixels_in, c_in = x.shape
-    taps, c_out = rows.shape[1], table.shape[2]
-    lib.scatter_conv(frames, pixels_in, c_in, x.data_ptr(), taps, rows.data_ptr(),
-                     table.data_ptr(), c_out, rows_out, out.data_ptr(),
-                     torch.get_num_threads())  # fmt: skip
+    pixels_out, taps = src.shape
+    c_out = table.shape[2]
+    for t, dtype in (
+        (x, torch.float32),
+        (src, torch.int32),
+        (table, torch.int32),
+        (out, torch.int32),
+    ):
+        if t.dtype != dtype or not t.is_contiguous():
+            raise ValueError("native sparse_conv: contiguous float32 input and int32 tables")
+    ready = masks is not None
+    if masks is None:
+        masks = torch.empty(frames * pixels_in * mask_words(c_in), dtype=torch.int64)
+    elif masks.numel() != frames * pixels_in * mask_words(c_in):
+        raise ValueError("native sparse_conv: masks do not match the input")
+    library().sparse_conv(frames, pixels_in, c_in, x.data_ptr(), pixels_out, taps,
+                          src.data_ptr(), table.data_ptr(), c_out, out.data_ptr(),
+                          masks.data_ptr(), int(ready), torch.get_num_threads())  # fmt: skip

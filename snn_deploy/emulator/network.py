@@ -186,26 +186,64 @@ class Emulator:
 
         ``input_t``: this step's input spikes in Lava order ((B,) + input_shape when batched), or
         None for no input spikes."""
-        out = [lava_view(s) != 0 for s in self._advance(input_t)]
-        return out if self.batch is not None else [s[0] for s in out]
-
-    def _advance(self, input_t) -> list[torch.Tensor]:
-        """One step; every layer's spikes in the internal layout (bool or float32 0/1)."""
-        if self.batch is None and self.layers[0].neurons.u is None:
+        if self.layers[0].neurons.u is None:
             self.reset_state()
         n = 1 if self.batch is None else self.batch
-        x, x_max = self._prepare_input(input_t, n)
+        x, x_max = None, 0.0
+        if self.specs[0].kind == "input":
+            if input_t is not None:
+                raise UserError(
+                    "this netx network starts with an input layer, driven by its bias only "
+                    "(Lava drops input spikes there): pass input_bias, not input spikes"
+                )
+        else:
+            shape = tuple(self.specs[0].input_shape)
+            if input_t is None:
+                x = torch.zeros((n, *shape), dtype=torch.bool, device=self.device)
+            else:
+                x = torch.as_tensor(input_t, device=self.device)
+                x = x.unsqueeze(0) if self.batch is None else x
+                if tuple(x.shape) != (n, *shape):
+                    want = shape if self.batch is None else (n, *shape)
+                    raise UserError(
+                        f"input spikes of shape {tuple(input_t.shape)}, expected {want}"
+                    )
+            x, x_max = self._validated(x)
+            x = internal_from_lava(x)
+        out = [lava_view(s) != 0 for s in self._advance(x, x_max)]
+        return out if self.batch is not None else [s[0] for s in out]
+
+    def _advance(self, x: torch.Tensor | None, x_max: float) -> list[torch.Tensor]:
+        """One step from prepared input (internal layout); every layer's spikes in the internal
+        layout (bool or float32 0/1)."""
+        n = 1 if self.batch is None else self.batch
         self.time_step += 1
-        spikes = []
-        for layer in self.layers:
+        spikes, masks = [], None
+        sparse_native = self.native and self._mode == "sparse"
+        for i, layer in enumerate(self.layers):
             syn_in = None
             if layer.synapse is not None:
                 syn_in = layer.buffer if layer.buffer is not None else self._zero_buffer(layer, n)
-                layer.buffer = layer.synapse(x, x_max, self._mode, self.native)
-            s = layer.neurons.step(syn_in, self.time_step)
+                layer.buffer = layer.synapse(x, x_max, self._mode, self.native, masks)
+            # the next conv reads this layer's spikes through bit masks the kernel can make
+            want = sparse_native and i + 1 < len(self.layers) and self.specs[i + 1].kind == "conv"
+            s = layer.neurons.step(syn_in, self.time_step, want_masks=want)
             spikes.append(s)
-            x, x_max = s, 1.0
+            x, x_max, masks = s, 1.0, layer.neurons.masks
         return spikes
+
+    def _validated(self, x: torch.Tensor) -> tuple[torch.Tensor, float]:
+        """Input spikes as the synapse takes them: bool when binary, else exact floats (float32
+        below 2**24), with the largest |value|."""
+        if self.specs[0].input_message_bits == 0:
+            return x != 0, 1.0
+        if x.is_floating_point() and not torch.equal(x, x.round()):
+            raise UserError("graded input spikes must be integers")
+        lo, hi = (int(x.min()), int(x.max())) if x.numel() else (0, 0)
+        if lo < -(2**31) or hi >= 2**31:
+            raise UserError("graded input spikes must fit int32, as Lava's ports carry them")
+        x_max = float(max(abs(lo), abs(hi)))
+        return x.to(torch.float32 if x_max < 2**24 else torch.float64), x_max
 
     def state(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
         """``(u, v)`` of layer ``index`` as int64 tensors in Lava order (batch axis if batched)."""
@@ -217,38 +255,6 @@ class Emulator:
         shape = (n, *layer.neurons.internal_shape)
         value = torch.zeros(shape, dtype=torch.float32, device=self.device)
         return SynapseOutput(value, "exact32" if self.native else "scaled", 0.0)
-
-    def _prepare_input(self, input_t, n: int) -> tuple[torch.Tensor | None, float]:
-        first = self.specs[0]
-        if first.kind == "input":
-            if input_t is not None:
-                raise UserError(
-                    "this netx network starts with an input layer, driven by its bias only "
-                    "(Lava drops input spikes there): pass input_bias, not input spikes"
-                )
-            return None, 0.0
-        shape = tuple(first.input_shape)
-        if input_t is None:
-            x = torch.zeros((n, *shape), dtype=torch.bool, device=self.device)
-        else:
-            x = torch.as_tensor(input_t, device=self.device)
-            if self.batch is None:
-                x = x.unsqueeze(0)
-            if tuple(x.shape) != (n, *shape):
-                want = shape if self.batch is None else (n, *shape)
-                raise UserError(f"input spikes of shape {tuple(input_t.shape)}, expected {want}")
-        if first.input_message_bits == 0:
-            x = x != 0
-            x_max = 1.0
-        else:
-            if x.is_floating_point() and not torch.equal(x, x.round()):
-                raise UserError("graded input spikes must be integers")
-            x = x.to(torch.int64)
-            lo, hi = (int(x.min()), int(x.max())) if x.numel() else (0, 0)
-            if lo < -(2**31) or hi >= 2**31:
-                raise UserError("graded input spikes must fit int32, as Lava's ports carry them")
-            x_max = float(max(abs(lo), abs(hi)))
-        return internal_from_lava(x), x_max
 
     # ---- whole runs -------------------------------------------------------------------------
     def run(
@@ -297,9 +303,18 @@ class Emulator:
                 batch = bias.shape[0]
         self.reset_state(batch=batch, input_bias=input_bias)
         records = self._allocate(record, num_steps)
+        x_max = 0.0
+        if spikes is not None:
+            spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
+        elif self.specs[0].kind != "input":
+            zeros = torch.zeros((self.batch or 1, *self.input_shape), dtype=torch.bool)
+            zeros = internal_from_lava(zeros.to(self.device))
         for t in range(num_steps):
-            x_t = None if spikes is None else spikes[..., t % spikes.shape[-1]]
-            out = self._advance(x_t)
+            if spikes is not None:
+                x_t = internal_from_lava(spikes[..., t % spikes.shape[-1]])
+            else:
+                x_t = None if self.specs[0].kind == "input" else zeros
+            out = self._advance(x_t, x_max)
             for i in range(len(self.layers)):
                 rec = records[i]
                 if "s" in rec:

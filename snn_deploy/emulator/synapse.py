@@ -24,7 +24,8 @@ Dense (``lava.proc.dense.models.PyDenseModelBitAcc``) after netx prepared its we
 channel to the neuron wraps.
 
 Accumulation is exact: float32 where the worst case of every partial sum is below 2**24, float64
-(exact below 2**53) otherwise; TF32 is switched off for the call on CUDA.
+(exact below 2**53) otherwise; on CUDA without TF32 and without cuDNN (see
+:func:`exact_float_ops`).
 """
 
 from __future__ import annotations
@@ -36,7 +37,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from snn_deploy.emulator.cuba import wrap_int, wrap32
+from snn_deploy.emulator.cuba import wrap32, wrap_int
 
 FLOAT32_EXACT = 1 << 24
 FLOAT64_EXACT = 1 << 53
@@ -54,12 +55,15 @@ def exact_float_dtype(bound: float) -> torch.dtype:
 
 
 @contextlib.contextmanager
-def no_tf32():
-    """Switch off TF32 (10-bit mantissa) convolutions and matmuls on CUDA for the block."""
+def exact_float_ops():
+    """Float convolutions and matmuls that keep integer sums exact on CUDA too: no TF32 (a
+    10-bit mantissa), and no cuDNN, whose Winograd and FFT algorithms round; CUDA then uses
+    im2col + GEMM. (On the CPU torch's oneDNN convolution is direct; nothing changes there.)"""
     conv, mm = torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32
     torch.backends.cudnn.allow_tf32 = torch.backends.cuda.matmul.allow_tf32 = False
     try:
-        yield
+        with torch.backends.cudnn.flags(enabled=False, allow_tf32=False):
+            yield
     finally:
         torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32 = conv, mm
 
@@ -106,7 +110,7 @@ def conv_synapse(
     else:
         input_max = float(s.abs().max()) if s.numel() else 0.0
     dtype = exact_float_dtype(conv_sum_bound(weight, input_max))
-    with no_tf32():
+    with exact_float_ops():
         acc = F.conv2d(
             s.to(dtype),
             weight.to(device=s.device, dtype=dtype),
@@ -241,6 +245,6 @@ def dense_synapse(
     else:
         input_max = float(s.abs().max()) if s.numel() else 0.0
     dtype = exact_float_dtype(dense_sum_bound(weights, input_max))
-    with no_tf32():
+    with exact_float_ops():
         acc = s.to(dtype) @ weights.to(device=s.device, dtype=dtype).T
     return dense_output(acc, weight_exp, graded=num_message_bits > 0)

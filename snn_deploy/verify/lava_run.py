@@ -137,7 +137,6 @@ def run_netx(
 
         before = {p.pid for p in multiprocessing.active_children()}
         try:
-            t1 = time.perf_counter()
             net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # compile + start
             t2 = time.perf_counter()
             net.run(condition=RunSteps(num_steps=num_steps))

@@ -57,7 +57,7 @@ def test_netx_file_has_even_integer_weights_and_lava_loads_it(tiny_deploy):
 
 def test_netx_weights_are_the_ir_weights_in_lava_order(tiny_deploy):
     """netx's own transform of the stored kernel, applied to our file, gives the IR's weights."""
-    from conftest import compile_graph
+    from compiler_fixtures import compile_graph
 
     g = compile_graph(stage="quantised")
     with h5py.File(tiny_deploy / "backbone.net") as f:

@@ -7,7 +7,7 @@ import sys
 import numpy as np
 import pytest
 import torch
-from conftest import TINY_RECIPE, compile_graph, make_tiny_model, random_density
+from compiler_fixtures import TINY_RECIPE, compile_graph, make_tiny_model, random_density
 
 from snn_deploy.compiler.passes.finetune import FixedPointBackbone, round_ste
 from snn_deploy.compiler.reference import fixed_forward

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 import torch
-from conftest import TINY_RECIPE, compile_graph, make_tiny_model, random_density
+from compiler_fixtures import TINY_RECIPE, compile_graph, make_tiny_model, random_density
 
 from snn_deploy.compiler.importer import import_checkpoint, import_model
 from snn_deploy.compiler.reference import float_forward

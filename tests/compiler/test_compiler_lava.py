@@ -8,7 +8,7 @@ are those of the quantised torch-side model.
 
 import numpy as np
 import pytest
-from conftest import random_density
+from compiler_fixtures import random_density
 
 from snn_deploy.compiler.importer import import_checkpoint
 from snn_deploy.compiler.passes.fuse_bn import fuse_bn

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from conftest import compile_graph, random_density
+from compiler_fixtures import compile_graph, random_density
 
 from snn_deploy.compiler.ir import DECAY_UNITY, ConvLayer, FixedCubaNeuron, PLIFNeuron
 from snn_deploy.compiler.passes.fuse_bn import fuse_bn

@@ -107,7 +107,9 @@ def random_neuron(rng, channels: int | None = None, message_bits=None) -> dict:
     n = neuron(
         i_decay=int(rng.choice([0, 4096, int(rng.integers(0, 4097))])),
         v_decay=int(rng.choice([0, 4096, int(rng.integers(0, 4097))])),
-        vth=int(rng.choice([2**17 - 1, rng.integers(0, 50), rng.integers(0, 400)], p=[0.1, 0.45, 0.45])),
+        vth=int(
+            rng.choice([2**17 - 1, rng.integers(0, 50), rng.integers(0, 400)], p=[0.1, 0.45, 0.45])
+        ),
         message_bits=message_bits,
     )
     return n
@@ -147,8 +149,9 @@ def random_layers(rng, graded_bits: int = 0, first: str = "conv", depth: int = 3
             if bias is not None and rng.random() < 0.5:
                 bias = bias // 256
             layers.append(
-                conv_layer(weight, new_shape, stride, padding, dilation, groups, bias,
-                           random_neuron(rng))  # fmt: skip
+                conv_layer(
+                    weight, new_shape, stride, padding, dilation, groups, bias, random_neuron(rng)
+                )  # fmt: skip
             )
             shape = new_shape
         else:

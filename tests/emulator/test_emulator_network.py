@@ -59,8 +59,9 @@ def _same(a, b):
 @settings(max_examples=12, deadline=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
-    first_bits=st.sampled_from([("conv", 0), ("conv", 8), ("conv", 24), ("dense", 0),
-                                ("dense", 16), ("input", 0)]),  # fmt: skip
+    first_bits=st.sampled_from(
+        [("conv", 0), ("conv", 8), ("conv", 24), ("dense", 0), ("dense", 16), ("input", 0)]
+    ),  # fmt: skip
 )
 def test_dense_sparse_and_reference_paths_agree(tmp_path_factory, seed, first_bits):
     first, bits = first_bits
@@ -82,7 +83,9 @@ def test_streaming_and_batched_equal_single_runs(tmp_path):
     path, kw, inputs = _build(tmp_path, 3, "conv", 8)
     spikes = inputs["input_spikes"]
     rng = np.random.default_rng(0)
-    batch = np.stack([spikes, np.roll(spikes, 1, axis=0), rng.permutation(spikes.ravel()).reshape(spikes.shape)])
+    batch = np.stack(
+        [spikes, np.roll(spikes, 1, axis=0), rng.permutation(spikes.ravel()).reshape(spikes.shape)]
+    )
     emu = Emulator.from_netx(path, **kw)
     batched = emu.run(9, input_spikes=batch)
     for b in range(3):

@@ -5,7 +5,7 @@ import json
 import pytest
 import torch
 import yaml
-from conftest import TINY_RECIPE
+from training_fixtures import TINY_RECIPE
 
 from snn_deploy.cli.main import main
 

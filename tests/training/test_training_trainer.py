@@ -8,7 +8,7 @@ import sys
 import pytest
 import torch
 import yaml
-from conftest import TINY_RECIPE
+from training_fixtures import TINY_RECIPE
 
 from snn_deploy.models.checkpoint import load_checkpoint, read_raw_checkpoint
 from snn_deploy.training.trainer import lr_at, train
