@@ -20,7 +20,6 @@ from __future__ import annotations
 import sys
 import time
 import warnings
-from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -187,26 +186,6 @@ def camera_view_mask(points: np.ndarray, calib) -> np.ndarray:
         )
 
 
-@contextmanager
-def _start_method_left_unset():
-    """Undo the side effect of tqdm and joblib on ``multiprocessing``.
-
-    tqdm's first bar creates a ``multiprocessing.RLock`` and every ``joblib.Parallel`` (inside
-    scikit-learn's forest) calls ``multiprocessing.get_context()``; both fix the default start
-    method. Lava's import later calls ``set_start_method("fork")`` without ``force`` and fails with
-    "context has already been set". Resetting it (public API) keeps Lava importable in the same
-    process afterwards.
-    """
-    import multiprocessing
-
-    unset = multiprocessing.get_start_method(allow_none=True) is None
-    try:
-        yield
-    finally:
-        if unset:
-            multiprocessing.set_start_method(None, force=True)
-
-
 def load_frames(
     root: str | Path,
     config: PeopleRfcConfig = PeopleRfcConfig(),
@@ -221,8 +200,7 @@ def load_frames(
     those), ``all`` keeps every point, ``auto`` picks ``camera`` for a tree without
     ``sensor.json`` (real KITTI) and ``all`` for the simulator's trees, which label all around.
     """
-    with _start_method_left_unset():
-        return _load_frames(root, config, split, fov, max_frames, progress)
+    return _load_frames(root, config, split, fov, max_frames, progress)
 
 
 def _load_frames(root, config, split, fov, max_frames, progress) -> list[FrameSegments]:
@@ -292,8 +270,7 @@ def run_experiment(
     progress: bool = True,
 ) -> dict:
     """Train and test every model ``runs`` times (seeds ``seed + run``); the report as a dict."""
-    with _start_method_left_unset():
-        return _run_experiment(frames, models, runs, seed, config, progress)
+    return _run_experiment(frames, models, runs, seed, config, progress)
 
 
 def _run_experiment(frames, models, runs, seed, config, progress) -> dict:

@@ -21,6 +21,9 @@ class SmokeResult:
 
 
 def run_conv_lif_smoke(num_steps: int = 16, size: int = 8) -> SmokeResult:
+    from snn_deploy.lava_env import prepare_lava
+
+    prepare_lava()
     from lava.magma.core.run_conditions import RunSteps
     from lava.magma.core.run_configs import Loihi2SimCfg
     from lava.proc.conv.process import Conv

@@ -3,7 +3,7 @@
 Per frame (the deployment's own recipe and schedule, ``snn_deploy.runtime.spec.StreamSpec``)::
 
     SpikeCloud = encode_points(points, recipe.encoding, scanline)
-    graded input (x, y, c, T) = quantise(payload) on the schedule's steps (T = scanlines + flush)
+    graded input (x, y, c, T) = spec.graded_input(SpikeCloud)  (T = scanlines + flush steps)
     Lava:     netx.hdf5.Network(backbone.net, input_shape, input_message_bits, reset_interval,
               reset_offset) on Loihi2SimCfg(fixed_pt), RingBuffer input      -> u, v, s
     emulator: Emulator.from_netx(same keywords).run(T, graded)               -> u, v, s
@@ -128,17 +128,6 @@ def _box_mismatches(ref: list, cand: list) -> int:
     return count
 
 
-def graded_frame(spec, cloud) -> np.ndarray:
-    """A SpikeCloud -> the deployment's integer input spikes (x, y, c, T) on its schedule."""
-    payloads = spec.frame_payloads(cloud)
-    x, y, c = spec.input_shape
-    graded = np.zeros((x, y, c, len(payloads)), dtype=np.int64)
-    for t, p in enumerate(payloads):
-        if p is not None:
-            graded[..., t] = spec.quantise(p)
-    return graded
-
-
 def verify_deployment(
     deploy_dir,
     data,
@@ -167,8 +156,8 @@ def verify_deployment(
         raise UserError("verify compares spikes at least: variables must include 's'")
     deployment = load_deployment(deploy_dir)
     spec = StreamSpec.from_deployment(deployment)
-    kwargs = deployment.netx_network_kwargs(reset=True)
-    netx_path = kwargs.pop("net_config")
+    kwargs = spec.netx_kwargs  # the compiler's schedule: input shape, bits, netx's reset
+    netx_path = spec.netx_path
     ds = KittiDataset(data, split=split)
     ids = select_frames(ds, frames)
     try:
@@ -183,7 +172,7 @@ def verify_deployment(
     for fid in bar:
         frame = ds.load(fid)
         cloud = encode_points(frame.points, encoding, frame.scanline)
-        graded = graded_frame(spec, cloud)
+        graded = spec.graded_input(cloud)  # (x, y, c, T) on the schedule's steps
         num_steps = graded.shape[-1]
         bar.set_postfix_str(f"{fid}: lava")
         t0 = time.perf_counter()

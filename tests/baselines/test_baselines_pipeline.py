@@ -145,16 +145,3 @@ def test_config_validation():
         PeopleRfcConfig(test_fraction=1.0)
     with pytest.raises(ValueError):
         replace(FAST, min_person_points=0)
-
-
-def test_experiment_leaves_the_multiprocessing_start_method_unset(scene_factory):
-    # Lava's import calls multiprocessing.set_start_method("fork") without force; joblib (inside
-    # the forest) would otherwise have fixed the start method by then.
-    import multiprocessing
-
-    if multiprocessing.get_start_method(allow_none=True) is not None:
-        pytest.skip("start method already fixed by an earlier test")
-    pts, boxes = scene_factory(seed=2, num_people=4, num_tables=3, **SMALL)
-    frames = [process_points(pts, boxes, FAST, frame_id=f"f{i}") for i in range(3)]
-    run_experiment(frames, ("rfc",), runs=1, config=FAST, progress=False)
-    assert multiprocessing.get_start_method(allow_none=True) is None

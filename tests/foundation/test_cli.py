@@ -31,3 +31,18 @@ def test_lava_smoke_network_spikes():
     r = run_conv_lif_smoke(num_steps=8, size=6)
     assert r.num_steps == 8
     assert all(n > 0 for n in r.spikes_per_layer)
+
+
+@pytest.mark.lava
+def test_lava_runs_after_the_start_method_was_fixed():
+    # a tqdm bar or joblib fixes multiprocessing's start method; Lava must still start afterwards
+    code = (
+        "import multiprocessing as mp\n"
+        "mp.RLock()\n"  # what tqdm's first bar does
+        "assert mp.get_start_method(allow_none=True) is not None\n"
+        "from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke\n"
+        "r = run_conv_lif_smoke(num_steps=8, size=6)\n"
+        "assert sum(r.spikes_per_layer) > 0\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr[-2000:]
