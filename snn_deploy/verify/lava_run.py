@@ -18,6 +18,7 @@ import io
 import multiprocessing
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,6 +27,8 @@ import numpy as np
 
 from snn_deploy.emulator.network import RECORDABLE, LayerTrace, Trace
 from snn_deploy.errors import UserError
+
+STOP_TIMEOUT_S = 10.0  # how long Lava's own stop may take before its processes are ended
 
 
 @dataclass
@@ -158,9 +161,20 @@ def run_netx(
 def stop_runtime(net, children_before: set[int]) -> None:
     """Stop ``net``'s Lava runtime, then end any child process it started that is still alive
     (by pid: only the children that appeared since ``children_before``)."""
-    with contextlib.suppress(Exception):
-        net.stop()
+
+    def stop() -> None:
+        with contextlib.suppress(Exception):
+            net.stop()
+
+    # Lava's stop handshake can block when the run was interrupted before its first step: give it
+    # a bounded time on a daemon thread, then end the children regardless.
+    stopper = threading.Thread(target=stop, name="lava-stop", daemon=True)
+    stopper.start()
+    stopper.join(timeout=STOP_TIMEOUT_S)
     for child in multiprocessing.active_children():
         if child.pid not in children_before:
             child.terminate()
-            child.join(timeout=5)
+            # Lava's SystemProcess overrides join() without a timeout; use the base class's
+            multiprocessing.Process.join(child, timeout=5)
+            if child.is_alive():
+                child.kill()
