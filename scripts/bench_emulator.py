@@ -6,8 +6,8 @@ Network: 5 conv layers, 3x3, stride 1, padding 1, 64 x 64 x 16 each (CUBA: iDeca
 ``--batch`` streams. Build / compile / start-up times are excluded from the ratios and printed
 separately. The spikes of every layer are checked equal between Lava and the emulator.
 
-    .venv/bin/python scripts/bench_emulator.py [--steps 20] [--batch 64] [--sparsity 0.9]
-        [--threads 2] [--device cpu|cuda] [--json]
+    .venv/bin/python scripts/bench_emulator.py [--steps 20] [--batch 64] [--sparsity 0.97]
+        [--threads 2] [--device cpu|cuda] [--vth 70] [--json]
 """
 
 from __future__ import annotations
@@ -63,12 +63,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--steps", type=int, default=20)
     ap.add_argument("--batch", type=int, default=64)
-    ap.add_argument("--sparsity", type=float, default=0.9, help="share of input neurons silent")
+    ap.add_argument("--sparsity", type=float, default=0.97, help="share of input neurons silent")
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--weight-max", type=int, default=24)
-    ap.add_argument("--vth", type=int, default=60)
+    ap.add_argument("--vth", type=int, default=70, help="vThMant of every layer")
     ap.add_argument("--json", action="store_true", help="print only JSON")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)

@@ -28,8 +28,6 @@ import numpy as np
 from snn_deploy.emulator.network import RECORDABLE, LayerTrace, Trace
 from snn_deploy.errors import UserError
 
-STOP_TIMEOUT_S = 10.0  # how long Lava's own stop may take before its processes are ended
-
 
 @dataclass
 class LavaRun:
@@ -145,8 +143,9 @@ def run_netx(
             net.run(condition=RunSteps(num_steps=num_steps))
             t3 = time.perf_counter()
         finally:
-            # also on errors and KeyboardInterrupt: never leave Lava's processes behind
-            stop_runtime(net, before)
+            # also on errors and KeyboardInterrupt: never leave Lava's processes behind (after
+            # a Ctrl-C, which Lava's processes get too, do not wait long for their goodbyes)
+            stop_runtime(net, before, timeout_s=5.0 if sys.exc_info()[0] else 20.0)
         trace = Trace(num_steps=num_steps)
         for names in files:
             rec = LayerTrace()
@@ -158,23 +157,37 @@ def run_netx(
     return LavaRun(trace, build_seconds=t2 - t0, run_seconds=t3 - t2, read_seconds=t4 - t3)
 
 
-def stop_runtime(net, children_before: set[int]) -> None:
-    """Stop ``net``'s Lava runtime, then end any child process it started that is still alive
-    (by pid: only the children that appeared since ``children_before``)."""
+def stop_runtime(net, children_before: set[int], timeout_s: float = 20.0) -> None:
+    """Stop ``net``'s Lava runtime and make sure every process it started has ended.
 
+    A started runtime is stopped first (``net.stop()`` in a daemon thread with a timeout: Lava's
+    stop waits for every process to acknowledge, which never comes from one that died, and
+    Ctrl-C reaches Lava's children too). Then the children that appeared since
+    ``children_before`` and are still alive are terminated by pid (killed if SIGTERM does not
+    end them within 5 s). A runtime that was created but never started is stopped only after
+    that: its stop joins processes that would otherwise wait for commands forever."""
+    runtime = getattr(net, "runtime", None)
+    started = bool(runtime is not None and getattr(runtime, "_is_started", False))
+    if started:
+        _stop_with_timeout(net, timeout_s)
+    for child in multiprocessing.active_children():
+        if child.pid in children_before:
+            continue
+        with contextlib.suppress(ValueError):  # closed meanwhile by Lava's own join
+            child.terminate()
+            multiprocessing.Process.join(child, 5)  # Lava's SystemProcess.join has no timeout
+            if child.is_alive():
+                child.kill()
+                multiprocessing.Process.join(child, 5)
+    if not started:
+        _stop_with_timeout(net, timeout_s)
+
+
+def _stop_with_timeout(net, timeout_s: float) -> None:
     def stop() -> None:
         with contextlib.suppress(Exception):
             net.stop()
 
-    # Lava's stop handshake can block when the run was interrupted before its first step: give it
-    # a bounded time on a daemon thread, then end the children regardless.
-    stopper = threading.Thread(target=stop, name="lava-stop", daemon=True)
+    stopper = threading.Thread(target=stop, daemon=True)
     stopper.start()
-    stopper.join(timeout=STOP_TIMEOUT_S)
-    for child in multiprocessing.active_children():
-        if child.pid not in children_before:
-            child.terminate()
-            # Lava's SystemProcess overrides join() without a timeout; use the base class's
-            multiprocessing.Process.join(child, timeout=5)
-            if child.is_alive():
-                child.kill()
+    stopper.join(timeout_s)
