@@ -135,12 +135,14 @@ class Neurons:
         if native:  # per index of the fastest axis of the state's memory (Lava's last axis)
             channels = lava_shape[-1]
             unity = float(cuba.DECAY_UNITY)
-            self.keep_u_native = torch.as_tensor(
-                np.broadcast_to(keep_u / unity, (channels,)).copy()
-            )
-            self.keep_v_native = torch.as_tensor(
-                np.broadcast_to(keep_v / unity, (channels,)).copy()
-            )
+            keep_u_f = np.broadcast_to(keep_u / unity, (channels,)).astype(np.float64)
+            keep_v_i = np.broadcast_to(keep_v, (channels,)).astype(np.int32)
+            self.keep_u_native = torch.as_tensor(keep_u_f.copy())
+            self.keep_v_native = torch.as_tensor(keep_v_i.copy())
+            from snn_deploy.emulator.native import current_mode, uniform_decays
+
+            self.u_mode_native = current_mode(self.keep_u_native)
+            self.uniform_native = uniform_decays(self.keep_u_native, self.keep_v_native)
         self.set_bias(spec.bias_mant)
         self.u = self.v = None
         self.masks = None
@@ -249,7 +251,7 @@ class Neurons:
             )
         native.lif_step(a_in, wrap, self.u, self.v, self.keep_u_native, self.keep_v_native,
                         self.bias_native, self.spec.vth << cuba.VTH_SHIFT, self.resets_at(t),
-                        spikes, self.masks)  # fmt: skip
+                        spikes, self.masks, self.u_mode_native, self.uniform_native)  # fmt: skip
         return spikes
 
     def _reference(self, syn: SynapseOutput | None) -> torch.Tensor:

@@ -306,12 +306,15 @@ class Emulator:
         x_max = 0.0
         if spikes is not None:
             spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
+            # time first, once: every step's (B, *shape) slice is then contiguous, which is the
+            # internal channels-last layout without a copy
+            spikes = torch.movedim(spikes, -1, 0).contiguous()
         elif self.specs[0].kind != "input":
             zeros = torch.zeros((self.batch or 1, *self.input_shape), dtype=torch.bool)
             zeros = internal_from_lava(zeros.to(self.device))
         for t in range(num_steps):
             if spikes is not None:
-                x_t = internal_from_lava(spikes[..., t % spikes.shape[-1]])
+                x_t = internal_from_lava(spikes[t % spikes.shape[0]])
             else:
                 x_t = None if self.specs[0].kind == "input" else zeros
             out = self._advance(x_t, x_max)

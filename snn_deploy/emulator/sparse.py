@@ -38,23 +38,6 @@ def _tap_rows(spec: LayerSpec, kx: int, ky: int) -> np.ndarray:
     return rows.reshape(x_in * y_in, kx * ky)
 
 
-def _tap_sources(spec: LayerSpec, kx: int, ky: int) -> np.ndarray:
-    """(x_out * y_out, kx * ky) input pixel ``x * y_in + y`` under each tap of each output
-    pixel (correlation: ``x = xo * stride + dx * dilation - pad``), or -1 in the padding."""
-    x_in, y_in, _ = spec.input_shape
-    x_out, y_out, _ = spec.shape
-    (sx, sy), (px, py), (dlx, dly) = spec.stride, spec.padding, spec.dilation
-    xo, yo = np.meshgrid(np.arange(x_out), np.arange(y_out), indexing="ij")
-    src = np.full((x_out, y_out, kx, ky), -1, dtype=np.int64)
-    for dx in range(kx):
-        for dy in range(ky):
-            x = xo * sx + dx * dlx - px
-            y = yo * sy + dy * dly - py
-            ok = (x >= 0) & (x < x_in) & (y >= 0) & (y < y_in)
-            src[:, :, dx, dy] = np.where(ok, x * y_in + y, -1)
-    return src.reshape(x_out * y_out, kx * ky)
-
-
 class SparseConv:
     """Scatter form of one conv synapse (weights (out, in/groups, kx, ky), internal layout)."""
 
@@ -72,7 +55,6 @@ class SparseConv:
         self.table = table.to(device)
         self.table64_f32 = (table * 64).float().to(device)
         self.rows = torch.as_tensor(_tap_rows(spec, kx, ky), device=device)
-        self.spec, self.kernel = spec, (kx, ky)
         self._native = None
         self.c_in = c_in
         self.pixels_in = spec.input_shape[0] * spec.input_shape[1]
@@ -102,19 +84,21 @@ class SparseConv:
 
     def native(self, x: torch.Tensor, masks: torch.Tensor | None = None) -> torch.Tensor:
         """``conv(x)`` as int32 by the C kernel (sums proven within int32; ``x`` exact float32
-        integers). Channels-last (B, c_out, x_out, y_out)."""
+        integers; ``masks`` its spike masks if the previous layer's kernel made them).
+        Channels-last (B, c_out, x_out, y_out)."""
         from snn_deploy.emulator import native
 
+        pixels_out = self.x_out * self.y_out
         if self._native is None:
-            self._native = (
-                torch.as_tensor(_tap_sources(self.spec, *self.kernel), dtype=torch.int32),
-                self.table.to(torch.int32).contiguous(),
-            )
-        src, table = self._native
+            rows = torch.where(self.rows == pixels_out, -1, self.rows)
+            self._native = (rows.to(torch.int32).contiguous(), self.table.to(torch.int32))
+        rows, table = self._native
         batch = x.shape[0]
         flat = x.float().permute(0, 2, 3, 1).contiguous().reshape(batch, self.pixels_in, self.c_in)
-        out = torch.empty((batch, self.x_out * self.y_out, self.c_out), dtype=torch.int32)
-        native.sparse_conv(flat, src, table, out, masks)
+        out = torch.empty((batch, pixels_out, self.c_out), dtype=torch.int32)
+        # spikes of a previous layer (they come with masks) are binary; graded input is not
+        native.sparse_conv(flat, rows, table.contiguous(), pixels_out, out, masks,
+                           binary=masks is not None)  # fmt: skip
         return out.reshape(batch, self.x_out, self.y_out, self.c_out).permute(0, 3, 1, 2)
 
     def exact(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:

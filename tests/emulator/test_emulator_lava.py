@@ -3,7 +3,8 @@
 Random small netx networks (conv and dense, input-layer driven or spike driven, binary or graded
 input, with and without netx's reset) with random integer parameters that include saturating
 values and negative weights; one Lava run per example covers every layer's u, v and s at every
-step, compared with the dense and the sparse emulator by equality.
+step, compared by equality with the emulator in dense and sparse mode, on its C kernels and
+on its torch paths.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from netx_fixtures import random_input, random_layers, write_netx
 
-from snn_deploy.emulator import Emulator
+from snn_deploy.emulator import Emulator, native
 from snn_deploy.verify.lava_run import run_netx
 
 NUM_STEPS = 8
@@ -47,8 +48,10 @@ def test_emulator_equals_lava_bit_for_bit(tmp_path_factory, seed, first, bits, r
         inputs = dict(input_spikes=random_input(rng, ishape, NUM_STEPS, kw["input_message_bits"]))
     lava = run_netx(path, NUM_STEPS, **kw, **inputs).trace
     assert not multiprocessing.active_children()
-    for mode in ("dense", "sparse"):
-        emu = Emulator.from_netx(path, mode=mode, **kw).run(NUM_STEPS, **inputs)
-        for i, (a, b) in enumerate(zip(lava.layers, emu.layers)):
-            for name in ("u", "v", "s"):
-                assert np.array_equal(getattr(a, name), getattr(b, name)), (mode, i, name)
+    for use_native in (False, True) if native.available() else (False,):
+        for mode in ("dense", "sparse"):
+            emu = Emulator.from_netx(path, mode=mode, native=use_native, **kw)
+            trace = emu.run(NUM_STEPS, **inputs)
+            for i, (a, b) in enumerate(zip(lava.layers, trace.layers)):
+                for name in ("u", "v", "s"):
+                    assert np.array_equal(getattr(a, name), getattr(b, name)), (mode, i, name)

@@ -23,7 +23,7 @@ from netx_fixtures import (
 )
 
 import snn_deploy.emulator.layers as layers_mod
-from snn_deploy.emulator import Emulator
+from snn_deploy.emulator import Emulator, native
 from snn_deploy.emulator.netx_reader import read_netx
 from snn_deploy.errors import UserError
 
@@ -64,19 +64,30 @@ def _same(a, b):
     ),  # fmt: skip
 )
 def test_dense_sparse_and_reference_paths_agree(tmp_path_factory, seed, first_bits):
+    """Every evaluation gives the same integers: the C kernels (when a compiler is there) and
+    the torch paths, dense and sparse, and the torch paths forced onto the float path with
+    explicit wraps and onto the int64 reference (cuba_step, conv/dense_synapse)."""
     first, bits = first_bits
     path, kw, inputs = _build(tmp_path_factory.mktemp("n"), seed, first, bits)
-    dense = Emulator.from_netx(path, mode="dense", **kw).run(9, **inputs)
-    sparse = Emulator.from_netx(path, mode="sparse", **kw).run(9, **inputs)
-    _same(dense, sparse)
-    # force the float path with explicit wraps, then the int64 reference (cuba_step and
-    # conv/dense_synapse), through every layer
+    base = Emulator.from_netx(path, mode="dense", native=False, **kw).run(9, **inputs)
+    natives = (False, True) if native.available() else (False,)
+    for use_native in natives:
+        for mode in ("dense", "sparse"):
+            emu = Emulator.from_netx(path, mode=mode, native=use_native, **kw)
+            _same(base, emu.run(9, **inputs))
     wrapping = {"FAST_A_LIMIT": -1.0, "U_LIMIT": -1.0}
     reference = {**wrapping, "U_WRAP_LIMIT": -1.0, "INT32_LIMIT": -1.0}
     for limits in (wrapping, reference):
         with mock.patch.multiple(layers_mod, **limits):
             for mode in ("dense", "sparse"):
-                _same(dense, Emulator.from_netx(path, mode=mode, **kw).run(9, **inputs))
+                emu = Emulator.from_netx(path, mode=mode, native=False, **kw)
+                _same(base, emu.run(9, **inputs))
+
+
+def test_native_kernels_build_here():
+    """The CI image has a C compiler: the fused kernels must build (else the emulator would
+    silently fall back to the slower torch paths)."""
+    assert native.available()
 
 
 def test_streaming_and_batched_equal_single_runs(tmp_path):
