@@ -166,11 +166,17 @@ class Neurons:
 
     def reset(self, batch: int) -> None:
         shape = (batch, *self.internal_shape)
-        dtype = torch.int32 if self.native else torch.float64
-        self.u = torch.zeros(shape, dtype=dtype, device=self.device).contiguous(
-            memory_format=self.fmt
-        )
-        self.v = torch.zeros_like(self.u)
+        if self.native and self.u is not None and tuple(self.u.shape) == shape:
+            # the kernels own these and update them in place: zeroing them again spares the
+            # page faults of fresh allocations (a large share of short batched runs)
+            self.u.zero_()
+            self.v.zero_()
+        else:
+            dtype = torch.int32 if self.native else torch.float64
+            self.u = torch.zeros(shape, dtype=dtype, device=self.device).contiguous(
+                memory_format=self.fmt
+            )
+            self.v = torch.zeros_like(self.u)
         self.u_bound = 0.0
         if self.bias_eff.shape[0] not in (1, batch):
             raise ValueError(f"bias for {self.bias_eff.shape[0]} frames, state for {batch}")
@@ -303,24 +309,32 @@ class ConvSynapse:
             if mode == "sparse":
                 return SynapseOutput(self.sparse().native(x, masks), "exact32", a_bound, wrap)
             with exact_float_ops():
-                value = F.conv2d(x.float(), self._weight(torch.float32), **self.args)
+                value = self._conv(x.float(), self._weight(torch.float32))
             return SynapseOutput(value, "exact32", a_bound, wrap)
         if bound < FAST_A_LIMIT and not native:
             if mode == "sparse":
                 return SynapseOutput(self.sparse().scaled(x), "scaled", bound)
             with exact_float_ops():
-                value = F.conv2d(x.float(), self.weight64_f32, **self.args)
+                value = self._conv(x.float(), self.weight64_f32)
             return SynapseOutput(value, "scaled", bound)
         dtype = exact_float_dtype(bound)
         if mode == "sparse":
             acc = self.sparse().exact(x, dtype)
         else:
             with exact_float_ops():
-                acc = F.conv2d(x.to(dtype), self._weight(dtype), **self.args)
+                acc = self._conv(x.to(dtype), self._weight(dtype))
         if bound < INT32_LIMIT:  # Lava's int32 cast is exact; its 24-bit wrap, in float
             wrapped = acc if bound < cuba.UV_MAX else wrap24_float(acc.double())
             return SynapseOutput(wrapped, "float", min(bound, float(cuba.UV_MAX)))
         return SynapseOutput(conv_output(acc), "int", float(cuba.UV_MAX))
+
+    def _conv(self, x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
+        # oneDNN's channels-last convolution segfaults on some batched inputs with a spatial
+        # size of 1 (torch 2.3.1, e.g. (11, 4, 6, 1), stride 2, padding (0, 1)); the plain
+        # layout takes those (found by fuzzing layouts; channels-last is ~2x faster elsewhere)
+        if x.device.type == "cpu" and min(x.shape[2:]) == 1:
+            x, weight = x.contiguous(), weight.contiguous()
+        return F.conv2d(x, weight, **self.args)
 
     def _weight(self, dtype: torch.dtype) -> torch.Tensor:
         if dtype not in self._weights:

@@ -9,7 +9,10 @@
   weight rows to the outputs under its kernel; int32 accumulation, exact while every sum stays
   in int32.
 
-The C source below is compiled once per process into a temporary directory (``cc -O3
+- ``conv_lif_run``: a conv layer and its neurons over T steps at once (the layer-major
+  schedule of :mod:`snn_deploy.emulator.layer_major`), tile by tile with the state in cache.
+
+The C source (``kernels.c`` next to this file) is compiled once per process into a temporary directory (``cc -O3
 -march=native``) and loaded with ctypes; no Python headers or torch headers are needed. Batched
 steps are split over ``torch.get_num_threads()`` Python threads (ctypes releases the GIL).
 Without a working compiler ``available()`` is False and the emulator uses its pure torch paths,
@@ -25,237 +28,14 @@ import subprocess
 import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import torch
 
 PARALLEL_MIN_WORK = 1 << 18  # neurons / input elements below which one thread does the step
 
-SOURCE = r"""
-#include <stdint.h>
-#include <string.h>
-#ifdef __AVX2__
-#include <immintrin.h>
-#endif
+SOURCE_PATH = Path(__file__).with_name("kernels.c")
 
-/* Lava's numpy int32 arithmetic wraps: do it in uint32, which C defines modulo 2^32. */
-static inline int32_t add32(int32_t a, int32_t b) { return (int32_t)((uint32_t)a + (uint32_t)b); }
-/* Lava's decay sign(p) * (|p| >> 12), p = x * keep (keep <= 4096):
-   - of u (any int32): exact in double (|p| < 2^44); the result fits int32;
-   - of v (|v| < 2^23, Lava clips it): in int32, keep = 64 kh + kl, floor(|v| keep / 4096) =
-     (|v| kh + (|v| kl >> 6)) >> 6 (nested floors of nonnegative integers). */
-static inline int32_t decay_double(int32_t x, double keep) { return (int32_t)((double)x * keep); }
-static inline int32_t decay_v(int32_t x, int32_t keep) {
-    int32_t ax = x < 0 ? -x : x;
-    int32_t q = (ax * (keep >> 6) + ((ax * (keep & 63)) >> 6)) >> 6;
-    return x < 0 ? -q : q;
-}
-static inline int32_t wrap24(int32_t x) {
-    /* Lava's signed_clamp(x, 24) = ((x + 2^23) mod 2^24) - 2^23 */
-    return (int32_t)(((uint32_t)x + 0x800000u) & 0xFFFFFFu) - 0x800000;
-}
-
-/* Bit c % 64 of word c / 64 of row r: whether x[r][c] is nonzero (what sparse_conv skips by). */
-static void spike_masks(int64_t rows, int64_t channels, const float *restrict x,
-                        uint64_t *restrict masks) {
-    const int64_t words = (channels + 63) / 64;
-    for (int64_t r = 0; r < rows; r++) {
-        const float *restrict xr = x + r * channels;
-        for (int64_t w = 0; w < words; w++) {
-            uint64_t m = 0;
-            const int64_t lo = w * 64, hi = (w + 1) * 64 < channels ? (w + 1) * 64 : channels;
-            int64_t c = lo;
-#ifdef __AVX2__
-            const __m256 zero = _mm256_setzero_ps();
-            for (; c + 8 <= hi; c += 8) {
-                const __m256 nz = _mm256_cmp_ps(_mm256_loadu_ps(xr + c), zero, _CMP_NEQ_UQ);
-                m |= (uint64_t)(uint32_t)_mm256_movemask_ps(nz) << (c - lo);
-            }
-#endif
-            for (; c < hi; c++) m |= (uint64_t)(xr[c] != 0.0f) << (c - lo);
-            masks[r * words + w] = m;
-        }
-    }
-}
-
-/* Lava's LIF step of neuron i (channel c) from its input AIN (an int32 value); UDEC is the
-   decayed current. */
-#define LIF_BODY(AIN, UDEC)                                                                    \
-    {                                                                                          \
-        int32_t ain = (AIN);                                                                   \
-        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
-        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
-        int32_t x = add32((UDEC), act);                                                        \
-        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
-        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), b[c]);                          \
-        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
-        int32_t s = y > vth;                                                                   \
-        u[i] = un;                                                                             \
-        v[i] = s ? 0 : y;                                                                      \
-        spikes[i] = (float)s;                                                                  \
-    }
-
-#define LIF_BODY_FLAT(AIN, UDEC)                                                               \
-    {                                                                                          \
-        int32_t ain = (AIN);                                                                   \
-        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
-        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
-        int32_t x = add32((UDEC), act);                                                        \
-        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
-        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), b[i]);                          \
-        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
-        int32_t s = y > vth;                                                                   \
-        u[i] = un;                                                                             \
-        v[i] = s ? 0 : y;                                                                      \
-        spikes[i] = (float)s;                                                                  \
-    }
-
-#define LIF_LOOP(AIN, UDEC)                                                                    \
-    if (uniform) { /* one decay pair for all channels: a flat loop over each frame's bias */    \
-        const int64_t c = 0;                                                                   \
-        for (int64_t f = r0 * channels / bias_len; f * bias_len < r1 * channels; f++) {        \
-            const int64_t lo0 = f * bias_len, hi0 = lo0 + bias_len;                            \
-            const int64_t lo = lo0 > r0 * channels ? lo0 : r0 * channels;                      \
-            const int64_t hi = hi0 < r1 * channels ? hi0 : r1 * channels;                      \
-            const int32_t *restrict b = bias - lo0;                                            \
-            for (int64_t i = lo; i < hi; i++) {                                                \
-                LIF_BODY_FLAT(AIN, UDEC)                                                       \
-            }                                                                                  \
-        }                                                                                      \
-    } else {                                                                                   \
-        for (int64_t r = r0; r < r1; r++) {                                                    \
-            const int64_t base = r * channels;                                                 \
-            const int32_t *restrict b = bias + (base % bias_len);                              \
-            for (int64_t c = 0; c < channels; c++) {                                           \
-                const int64_t i = base + c;                                                    \
-                LIF_BODY(AIN, UDEC)                                                            \
-            }                                                                                  \
-        }                                                                                      \
-    }
-
-#define LIF_LOOPS(AIN)                                                                         \
-    if (u_mode == 1) {                                                                         \
-        LIF_LOOP(AIN, 0)                                                                       \
-    } else if (u_mode == 2) {                                                                  \
-        LIF_LOOP(AIN, u[i])                                                                    \
-    } else {                                                                                   \
-        LIF_LOOP(AIN, decay_double(u[i], keep_u[c]))                                           \
-    }
-
-/* Rows [r0, r1) of a LIF step (kept out of the OpenMP region so that it vectorises). */
-static void lif_rows(int64_t r0, int64_t r1, int64_t channels, int a_kind, const void *a,
-                     int do_wrap24, int32_t *restrict u, int32_t *restrict v, int u_mode,
-                     int uniform,
-                     const double *restrict keep_u, const int32_t *restrict keep_v,
-                     const int32_t *restrict bias, int64_t bias_len, int32_t vth,
-                     float *restrict spikes) {
-    const int32_t *restrict ai = (const int32_t *)a;
-    const float *restrict af = (const float *)a;
-    if (a_kind == 1) {
-        LIF_LOOPS(ai[i])
-    } else if (a_kind == 2) {
-        LIF_LOOPS((int32_t)af[i])
-    } else {
-        LIF_LOOPS(0)
-    }
-}
-
-/* Rows [r0, r1) of one LIF step (channels: the fastest axis, Lava's last; row r holds neurons
-   r * channels .. r * channels + channels - 1). a_kind: 0 no input, 1 int32, 2 float32 (exact
-   integers). keep_u[c] = (4096 - (du + 1)) / 4096 as doubles, u_mode 1 where all are 0 (the
-   current forgets), 2 where all are 1, else 0; keep_v[c] = 4096 - dv; uniform: all channels
-   share keep_u[0] and keep_v[0]; bias: Lava's effective bias (int16 << 6), one or more frames
-   of bias_len values (a multiple of channels), repeated over the rows. A reset (u = v = 0
-   first) is done by the caller. masks (optional): the spiking channels of every row, for
-   sparse_conv. The caller may run disjoint row ranges in parallel threads. */
-void lif_step(int64_t r0, int64_t r1, int64_t channels, int a_kind, const void *a,
-              int do_wrap24, int32_t *restrict u, int32_t *restrict v, int u_mode, int uniform,
-              const double *restrict keep_u, const int32_t *restrict keep_v,
-              const int32_t *restrict bias, int64_t bias_len, int32_t vth,
-              float *restrict spikes, uint64_t *restrict masks) {
-    const int64_t words = (channels + 63) / 64;
-    lif_rows(r0, r1, channels, a_kind, a, do_wrap24, u, v, u_mode, uniform, keep_u, keep_v,
-             bias, bias_len, vth, spikes);
-    if (masks) spike_masks(r1 - r0, channels, spikes + r0 * channels, masks + r0 * words);
-}
-
-/* Event-driven conv, channels-last, input-stationary. in [frames][pixels_in][c_in] float32
-   (exact integers); masks: the nonzero channels of every input pixel in 64-bit words (computed
-   first unless masks_ready); rows[pixels_in][taps] the output pixel each tap of an input pixel
-   lands on, or -1; table[c_in][taps][c_out] int32; out [frames][pixels_out][c_out] int32
-   (overwritten). Only the events are visited: the work is proportional to the SynOps plus one
-   look at every input pixel's mask. BINARY: every nonzero input is 1. K: c_out as a
-   compile-time constant for the common widths, or the runtime value. */
-#define SCATTER_FRAMES(NAME, K, BINARY)                                                        \
-    static void NAME(int64_t f0, int64_t f1, int64_t pixels_in, int64_t c_in,                  \
-                     const float *restrict in, int64_t pixels_out, int64_t taps,               \
-                     const int32_t *restrict rows, const int32_t *restrict table,              \
-                     int64_t c_out, int32_t *restrict out, const uint64_t *restrict masks,     \
-                     int64_t words) {                                                          \
-        for (int64_t f = f0; f < f1; f++) {                                                    \
-            int32_t *restrict o = out + f * pixels_out * c_out;                                \
-            memset(o, 0, sizeof(int32_t) * pixels_out * c_out);                                \
-            for (int64_t p = 0; p < pixels_in; p++) {                                          \
-                const int64_t pin = f * pixels_in + p;                                         \
-                const int32_t *restrict rp = rows + p * taps;                                  \
-                for (int64_t w = 0; w < words; w++) {                                          \
-                    uint64_t m = masks[pin * words + w];                                       \
-                    while (m) {                                                                \
-                        const int64_t c = w * 64 + __builtin_ctzll(m);                         \
-                        m &= m - 1;                                                            \
-                        const int32_t s = BINARY ? 1 : (int32_t)in[pin * c_in + c];            \
-                        const int32_t *restrict wc = table + c * taps * c_out;                 \
-                        for (int64_t t = 0; t < taps; t++) {                                   \
-                            const int32_t r = rp[t];                                           \
-                            if (r < 0) continue;                                               \
-                            int32_t *restrict dst = o + (int64_t)r * c_out;                    \
-                            const int32_t *restrict wt = wc + t * c_out;                       \
-                            if (BINARY) {                                                      \
-                                for (int64_t k = 0; k < (K); k++) dst[k] += wt[k];             \
-                            } else {                                                           \
-                                for (int64_t k = 0; k < (K); k++) dst[k] += s * wt[k];         \
-                            }                                                                  \
-                        }                                                                      \
-                    }                                                                          \
-                }                                                                              \
-            }                                                                                  \
-        }                                                                                      \
-    }
-
-SCATTER_FRAMES(scatter_b8, 8, 1)
-SCATTER_FRAMES(scatter_b16, 16, 1)
-SCATTER_FRAMES(scatter_b32, 32, 1)
-SCATTER_FRAMES(scatter_b64, 64, 1)
-SCATTER_FRAMES(scatter_bn, c_out, 1)
-SCATTER_FRAMES(scatter_g16, 16, 0)
-SCATTER_FRAMES(scatter_gn, c_out, 0)
-
-typedef void (*scatter_fn)(int64_t, int64_t, int64_t, int64_t, const float *, int64_t,
-                           int64_t, const int32_t *, const int32_t *, int64_t, int32_t *,
-                           const uint64_t *, int64_t);
-
-/* Frames [f0, f1) of an event-driven conv (see above); the caller may run disjoint frame
-   ranges in parallel threads. */
-void sparse_conv(int64_t f0, int64_t f1, int64_t pixels_in, int64_t c_in,
-                 const float *restrict in, int64_t pixels_out, int64_t taps,
-                 const int32_t *restrict rows, const int32_t *restrict table, int64_t c_out,
-                 int32_t *restrict out, uint64_t *restrict masks, int masks_ready, int binary) {
-    const int64_t words = (c_in + 63) / 64;
-    if (!masks_ready)
-        spike_masks((f1 - f0) * pixels_in, c_in, in + f0 * pixels_in * c_in,
-                    masks + f0 * pixels_in * words);
-    scatter_fn fn;
-    if (binary) {
-        fn = c_out == 8    ? scatter_b8
-             : c_out == 16 ? scatter_b16
-             : c_out == 32 ? scatter_b32
-             : c_out == 64 ? scatter_b64
-                           : scatter_bn;
-    } else {
-        fn = c_out == 16 ? scatter_g16 : scatter_gn;
-    }
-    fn(f0, f1, pixels_in, c_in, in, pixels_out, taps, rows, table, c_out, out, masks, words);
-}
-"""
 
 _LOCK = threading.Lock()
 _LIB: ctypes.CDLL | None = None
@@ -272,8 +52,7 @@ def _compile() -> ctypes.CDLL | None:
         return None
     with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
         src, lib = os.path.join(tmp, "kernels.c"), os.path.join(tmp, "kernels.so")
-        with open(src, "w") as fh:
-            fh.write(SOURCE)
+        shutil.copyfile(SOURCE_PATH, src)
         base = [cc, "-O3", "-shared", "-fPIC", src, "-o", lib]
         # no OpenMP: a second OpenMP runtime next to torch's bundled one can crash the process;
         # threads come from Python (ctypes releases the GIL during the call)
@@ -292,7 +71,32 @@ def _compile() -> ctypes.CDLL | None:
     handle.sparse_conv.restype = None
     handle.sparse_conv.argtypes = [i64, i64, i64, i64, f32p, i64, i64, i32p, i32p, i64, i32p,
                                    ctypes.c_void_p, ctypes.c_int, ctypes.c_int]  # fmt: skip
+    handle.masks_time_last.restype = None
+    handle.masks_time_last.argtypes = [i64, i64, i64, i64, i64, ctypes.c_void_p, ctypes.c_void_p]
+    handle.masks_i32.restype = None
+    handle.masks_i32.argtypes = [i64, i64, i64, ctypes.c_void_p, ctypes.c_void_p]
+    handle.conv_lif_run.restype = None
+    handle.conv_lif_run.argtypes = [ctypes.POINTER(ConvLifArgs), i64, i64, ctypes.c_void_p,
+                                    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     return handle
+
+
+class ConvLifArgs(ctypes.Structure):
+    """``conv_lif_args`` of kernels.c (field for field; pointers as addresses, 0 = NULL)."""
+
+    _fields_ = [
+        *((name, ctypes.c_int64) for name in ("T", "pixels_in", "c_in", "words_in", "taps",
+                                              "pixels_out", "c_out", "words_out", "frames")),
+        ("in_masks", ctypes.c_void_p), ("in_vals", ctypes.c_void_p), ("rows", ctypes.c_void_p),
+        ("table", ctypes.c_void_p), ("table16", ctypes.c_void_p), ("tiles", ctypes.c_void_p),
+        ("n_tiles", ctypes.c_int64),
+        ("a0", ctypes.c_void_p), ("a_next", ctypes.c_void_p), ("u", ctypes.c_void_p),
+        ("v", ctypes.c_void_p), ("u_mode", ctypes.c_int), ("small", ctypes.c_int),
+        ("keep_u", ctypes.c_void_p),
+        ("keep_v", ctypes.c_void_p), ("bias", ctypes.c_void_p), ("bias_frames", ctypes.c_int64),
+        ("vth", ctypes.c_int32), ("resets", ctypes.c_void_p), ("out_masks", ctypes.c_void_p),
+        ("rec_s", ctypes.c_void_p), ("rec_u", ctypes.c_void_p), ("rec_v", ctypes.c_void_p),
+    ]  # fmt: skip
 
 
 def library() -> ctypes.CDLL | None:
@@ -441,3 +245,53 @@ def sparse_conv(
                         int(binary))  # fmt: skip
 
     _parallel(frames_range, frames, frames * pixels_in * c_in)
+
+
+def masks_time_last(x: torch.Tensor, out: torch.Tensor | None = None) -> torch.Tensor:
+    """Spike masks (frames, T, pixels, words) int64 of a time-last uint8 array x (frames,
+    pixels, channels, T) (nonzero = spike): Lava-order input spikes without a transpose.
+    ``out``: a buffer of that shape to fill."""
+    frames, pixels, channels, steps = x.shape
+    if x.dtype != torch.uint8 or not x.is_contiguous():
+        raise ValueError("native masks_time_last: a contiguous uint8 array")
+    shape = (frames, steps, pixels, mask_words(channels))
+    if out is None:
+        out = torch.empty(shape, dtype=torch.int64)
+    elif tuple(out.shape) != shape or out.dtype != torch.int64 or not out.is_contiguous():
+        raise ValueError("native masks_time_last: out does not fit")
+    lib = library()
+
+    def frames_range(f0: int, f1: int) -> None:
+        lib.masks_time_last(f0, f1, pixels, channels, steps, x.data_ptr(), out.data_ptr())
+
+    _parallel(frames_range, frames, x.numel())
+    return out
+
+
+def masks_i32(x: torch.Tensor) -> torch.Tensor:
+    """Spike masks (..., words) int64 of the nonzero entries of an int32 array (..., channels)."""
+    if x.dtype != torch.int32 or not x.is_contiguous():
+        raise ValueError("native masks_i32: a contiguous int32 array")
+    channels = x.shape[-1]
+    rows = x.numel() // max(channels, 1)
+    out = torch.empty((*x.shape[:-1], mask_words(channels)), dtype=torch.int64)
+    library().masks_i32(0, rows, channels, x.data_ptr(), out.data_ptr())
+    return out
+
+
+def conv_lif_run(args: ConvLifArgs, items: int, scratch_neurons: int) -> None:
+    """Run ``conv_lif_run`` over its ``items`` (frame, tile) pairs, split over
+    torch.get_num_threads() threads, each with its own ``scratch_neurons`` int32 buffer. Every
+    tensor the addresses in ``args`` point at must stay alive during the call (the caller's).
+    Tiles start at pixel boundaries (kernel's per-neuron decay table)."""
+    lib = library()
+    ref = ctypes.byref(args)
+
+    def items_range(i0: int, i1: int) -> None:
+        n = max(scratch_neurons, 1)
+        acc, kv = torch.empty(n, dtype=torch.int32), torch.empty(n, dtype=torch.int32)
+        sb, ku = torch.empty(n, dtype=torch.int8), torch.empty(n, dtype=torch.float64)
+        lib.conv_lif_run(ref, i0, i1, acc.data_ptr(), sb.data_ptr(), kv.data_ptr(),
+                         ku.data_ptr())  # fmt: skip
+
+    _parallel(items_range, items, items * scratch_neurons * max(args.T, 1))

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from snn_deploy.emulator import layer_major
 from snn_deploy.emulator.layers import (
     MODES,
     ConvSynapse,
@@ -38,6 +39,7 @@ from snn_deploy.emulator.netx_reader import LayerSpec, read_netx
 from snn_deploy.errors import UserError
 
 RECORDABLE = ("u", "v", "s")
+SCHEDULES = ("auto", "layer", "step")
 
 
 @dataclass
@@ -88,6 +90,7 @@ class Emulator:
         device: str | torch.device = "cpu",
         mode: str = "dense",
         native: bool | None = None,
+        schedule: str = "auto",
     ):
         if not specs:
             raise UserError("an emulator needs at least one layer")
@@ -102,6 +105,10 @@ class Emulator:
         self.specs = specs
         self.layers = [_Layer(spec, self.device, self.native) for spec in specs]
         self.mode = mode
+        if schedule not in SCHEDULES:
+            raise UserError(f"emulator schedule must be one of {SCHEDULES}, got {schedule!r}")
+        self.schedule = schedule
+        self.chunk_steps: int | None = None  # steps per layer-major chunk; None: by memory
         self.batch: int | None = None
         self.time_step = 0
 
@@ -116,6 +123,7 @@ class Emulator:
         device: str | torch.device = "cpu",
         mode: str = "dense",
         native: bool | None = None,
+        schedule: str = "auto",
     ) -> Emulator:
         """Read ``path`` as ``lava.lib.dl.netx.hdf5.Network`` would, with the same keywords and
         meanings (``input_shape`` in (x, y, f) order for a conv first layer; ``reset_interval``
@@ -127,7 +135,7 @@ class Emulator:
             reset_offset=reset_offset,
             input_message_bits=input_message_bits,
         )
-        return cls(specs, device=device, mode=mode, native=native)
+        return cls(specs, device=device, mode=mode, native=native, schedule=schedule)
 
     # ---- properties -------------------------------------------------------------------------
     @property
@@ -236,7 +244,7 @@ class Emulator:
         """Input spikes as the synapse takes them: bool when binary, else exact floats (float32
         below 2**24), with the largest |value|."""
         if self.specs[0].input_message_bits == 0:
-            return x != 0, 1.0
+            return (x if x.dtype == torch.bool else x != 0), 1.0
         if x.is_floating_point() and not torch.equal(x, x.round()):
             raise UserError("graded input spikes must be integers")
         lo, hi = (int(x.min()), int(x.max())) if x.numel() else (0, 0)
@@ -306,6 +314,35 @@ class Emulator:
         x_max = 0.0
         if spikes is not None:
             spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
+        if self._layer_major():
+            self._run_layer_major(num_steps, spikes, x_max, records)
+        else:
+            self._run_step_by_step(num_steps, spikes, x_max, records)
+        trace = Trace(num_steps=num_steps)
+        for rec in records:
+            trace.layers.append(LayerTrace(**{k: val.cpu().numpy() for k, val in rec.items()}))
+        return trace
+
+    def _layer_major(self) -> bool:
+        """The schedule of :meth:`run`: "layer" takes every layer over a chunk of steps before
+        the next (:mod:`snn_deploy.emulator.layer_major`), "step" every step through all
+        layers; "auto" is "layer" where it pays: a conv layer for the fused C kernel (CPU,
+        sparse mode), or CUDA (one batched synapse call per layer and chunk). Same integers."""
+        if self.schedule != "auto":
+            return self.schedule == "layer"
+        fused = self.native and self._mode == "sparse"
+        return self.device.type == "cuda" or (fused and any(s.kind == "conv" for s in self.specs))
+
+    def _run_layer_major(self, num_steps, spikes, x_max, records) -> None:
+        n = self.batch or 1
+        chunk = layer_major.input_sequences(self, spikes, x_max, n)
+        steps = self.chunk_steps or layer_major.chunk_steps(self, num_steps, n)
+        for t0 in range(0, num_steps, steps):
+            k = min(steps, num_steps - t0)
+            layer_major.run_chunk(self, chunk(t0, k), t0, k, records)
+
+    def _run_step_by_step(self, num_steps, spikes, x_max, records) -> None:
+        if spikes is not None:
             # time first, once: every step's (B, *shape) slice is then contiguous, which is the
             # internal channels-last layout without a copy
             spikes = torch.movedim(spikes, -1, 0).contiguous()
@@ -329,10 +366,6 @@ class Emulator:
                         rec["u"][..., t] = u
                     if "v" in rec:
                         rec["v"][..., t] = v
-        trace = Trace(num_steps=num_steps)
-        for rec in records:
-            trace.layers.append(LayerTrace(**{k: val.cpu().numpy() for k, val in rec.items()}))
-        return trace
 
     def _allocate(self, record, num_steps: int) -> list[dict[str, torch.Tensor]]:
         dtypes = {"u": torch.int32, "v": torch.int32, "s": torch.int8}

@@ -89,17 +89,23 @@ class SparseConv:
         from snn_deploy.emulator import native
 
         pixels_out = self.x_out * self.y_out
-        if self._native is None:
-            rows = torch.where(self.rows == pixels_out, -1, self.rows)
-            self._native = (rows.to(torch.int32).contiguous(), self.table.to(torch.int32))
-        rows, table = self._native
+        rows, table = self.native_tables()
         batch = x.shape[0]
         flat = x.float().permute(0, 2, 3, 1).contiguous().reshape(batch, self.pixels_in, self.c_in)
         out = torch.empty((batch, pixels_out, self.c_out), dtype=torch.int32)
         # spikes of a previous layer (they come with masks) are binary; graded input is not
-        native.sparse_conv(flat, rows, table.contiguous(), pixels_out, out, masks,
+        native.sparse_conv(flat, rows, table, pixels_out, out, masks,
                            binary=masks is not None)  # fmt: skip
         return out.reshape(batch, self.x_out, self.y_out, self.c_out).permute(0, 3, 1, 2)
+
+    def native_tables(self) -> tuple[torch.Tensor, torch.Tensor]:
+        """The C kernels' tables: ``rows`` (pixels_in, taps) int32 with -1 for a missing tap,
+        ``table`` (c_in, taps, c_out) int32, both contiguous (built once)."""
+        if self._native is None:
+            pixels_out = self.x_out * self.y_out
+            rows = torch.where(self.rows == pixels_out, -1, self.rows)
+            self._native = (rows.to(torch.int32).contiguous(), self.table.to(torch.int32).contiguous())
+        return self._native
 
     def exact(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
         """``conv(x)`` in ``dtype`` (float64 where sums may pass 2**24)."""

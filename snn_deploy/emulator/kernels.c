@@ -1,0 +1,560 @@
+#include <stdint.h>
+#include <string.h>
+#ifdef __AVX2__
+#include <immintrin.h>
+#endif
+
+/* Lava's numpy int32 arithmetic wraps: do it in uint32, which C defines modulo 2^32. */
+static inline int32_t add32(int32_t a, int32_t b) { return (int32_t)((uint32_t)a + (uint32_t)b); }
+/* Lava's decay sign(p) * (|p| >> 12), p = x * keep (keep <= 4096):
+   - of u (any int32): exact in double (|p| < 2^44); the result fits int32;
+   - of v (|v| < 2^23, Lava clips it): in int32, keep = 64 kh + kl, floor(|v| keep / 4096) =
+     (|v| kh + (|v| kl >> 6)) >> 6 (nested floors of nonnegative integers). */
+static inline int32_t decay_double(int32_t x, double keep) { return (int32_t)((double)x * keep); }
+static inline int32_t decay_v(int32_t x, int32_t keep) {
+    int32_t ax = x < 0 ? -x : x;
+    int32_t q = (ax * (keep >> 6) + ((ax * (keep & 63)) >> 6)) >> 6;
+    return x < 0 ? -q : q;
+}
+static inline int32_t wrap24(int32_t x) {
+    /* Lava's signed_clamp(x, 24) = ((x + 2^23) mod 2^24) - 2^23 */
+    return (int32_t)(((uint32_t)x + 0x800000u) & 0xFFFFFFu) - 0x800000;
+}
+
+/* Bit c % 64 of word c / 64 of row r: whether x[r][c] is nonzero (what sparse_conv skips by). */
+static void spike_masks(int64_t rows, int64_t channels, const float *restrict x,
+                        uint64_t *restrict masks) {
+    const int64_t words = (channels + 63) / 64;
+    for (int64_t r = 0; r < rows; r++) {
+        const float *restrict xr = x + r * channels;
+        for (int64_t w = 0; w < words; w++) {
+            uint64_t m = 0;
+            const int64_t lo = w * 64, hi = (w + 1) * 64 < channels ? (w + 1) * 64 : channels;
+            int64_t c = lo;
+#ifdef __AVX2__
+            const __m256 zero = _mm256_setzero_ps();
+            for (; c + 8 <= hi; c += 8) {
+                const __m256 nz = _mm256_cmp_ps(_mm256_loadu_ps(xr + c), zero, _CMP_NEQ_UQ);
+                m |= (uint64_t)(uint32_t)_mm256_movemask_ps(nz) << (c - lo);
+            }
+#endif
+            for (; c < hi; c++) m |= (uint64_t)(xr[c] != 0.0f) << (c - lo);
+            masks[r * words + w] = m;
+        }
+    }
+}
+
+/* Lava's LIF step of neuron i (channel c) from its input AIN (an int32 value); UDEC is the
+   decayed current. */
+#define LIF_BODY(AIN, UDEC)                                                                    \
+    {                                                                                          \
+        int32_t ain = (AIN);                                                                   \
+        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
+        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
+        int32_t x = add32((UDEC), act);                                                        \
+        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
+        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), b[c]);                          \
+        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
+        int32_t s = y > vth;                                                                   \
+        u[i] = un;                                                                             \
+        v[i] = s ? 0 : y;                                                                      \
+        spikes[i] = (float)s;                                                                  \
+    }
+
+#define LIF_BODY_FLAT(AIN, UDEC)                                                               \
+    {                                                                                          \
+        int32_t ain = (AIN);                                                                   \
+        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
+        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
+        int32_t x = add32((UDEC), act);                                                        \
+        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
+        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), b[i]);                          \
+        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
+        int32_t s = y > vth;                                                                   \
+        u[i] = un;                                                                             \
+        v[i] = s ? 0 : y;                                                                      \
+        spikes[i] = (float)s;                                                                  \
+    }
+
+#define LIF_LOOP(AIN, UDEC)                                                                    \
+    if (uniform) { /* one decay pair for all channels: a flat loop over each frame's bias */    \
+        const int64_t c = 0;                                                                   \
+        for (int64_t f = r0 * channels / bias_len; f * bias_len < r1 * channels; f++) {        \
+            const int64_t lo0 = f * bias_len, hi0 = lo0 + bias_len;                            \
+            const int64_t lo = lo0 > r0 * channels ? lo0 : r0 * channels;                      \
+            const int64_t hi = hi0 < r1 * channels ? hi0 : r1 * channels;                      \
+            const int32_t *restrict b = bias - lo0;                                            \
+            for (int64_t i = lo; i < hi; i++) {                                                \
+                LIF_BODY_FLAT(AIN, UDEC)                                                       \
+            }                                                                                  \
+        }                                                                                      \
+    } else {                                                                                   \
+        for (int64_t r = r0; r < r1; r++) {                                                    \
+            const int64_t base = r * channels;                                                 \
+            const int32_t *restrict b = bias + (base % bias_len);                              \
+            for (int64_t c = 0; c < channels; c++) {                                           \
+                const int64_t i = base + c;                                                    \
+                LIF_BODY(AIN, UDEC)                                                            \
+            }                                                                                  \
+        }                                                                                      \
+    }
+
+#define LIF_LOOPS(AIN)                                                                         \
+    if (u_mode == 1) {                                                                         \
+        LIF_LOOP(AIN, 0)                                                                       \
+    } else if (u_mode == 2) {                                                                  \
+        LIF_LOOP(AIN, u[i])                                                                    \
+    } else {                                                                                   \
+        LIF_LOOP(AIN, decay_double(u[i], keep_u[c]))                                           \
+    }
+
+/* Rows [r0, r1) of a LIF step (kept out of the OpenMP region so that it vectorises). */
+static void lif_rows(int64_t r0, int64_t r1, int64_t channels, int a_kind, const void *a,
+                     int do_wrap24, int32_t *restrict u, int32_t *restrict v, int u_mode,
+                     int uniform,
+                     const double *restrict keep_u, const int32_t *restrict keep_v,
+                     const int32_t *restrict bias, int64_t bias_len, int32_t vth,
+                     float *restrict spikes) {
+    const int32_t *restrict ai = (const int32_t *)a;
+    const float *restrict af = (const float *)a;
+    if (a_kind == 1) {
+        LIF_LOOPS(ai[i])
+    } else if (a_kind == 2) {
+        LIF_LOOPS((int32_t)af[i])
+    } else {
+        LIF_LOOPS(0)
+    }
+}
+
+/* Rows [r0, r1) of one LIF step (channels: the fastest axis, Lava's last; row r holds neurons
+   r * channels .. r * channels + channels - 1). a_kind: 0 no input, 1 int32, 2 float32 (exact
+   integers). keep_u[c] = (4096 - (du + 1)) / 4096 as doubles, u_mode 1 where all are 0 (the
+   current forgets), 2 where all are 1, else 0; keep_v[c] = 4096 - dv; uniform: all channels
+   share keep_u[0] and keep_v[0]; bias: Lava's effective bias (int16 << 6), one or more frames
+   of bias_len values (a multiple of channels), repeated over the rows. A reset (u = v = 0
+   first) is done by the caller. masks (optional): the spiking channels of every row, for
+   sparse_conv. The caller may run disjoint row ranges in parallel threads. */
+void lif_step(int64_t r0, int64_t r1, int64_t channels, int a_kind, const void *a,
+              int do_wrap24, int32_t *restrict u, int32_t *restrict v, int u_mode, int uniform,
+              const double *restrict keep_u, const int32_t *restrict keep_v,
+              const int32_t *restrict bias, int64_t bias_len, int32_t vth,
+              float *restrict spikes, uint64_t *restrict masks) {
+    const int64_t words = (channels + 63) / 64;
+    lif_rows(r0, r1, channels, a_kind, a, do_wrap24, u, v, u_mode, uniform, keep_u, keep_v,
+             bias, bias_len, vth, spikes);
+    if (masks) spike_masks(r1 - r0, channels, spikes + r0 * channels, masks + r0 * words);
+}
+
+/* Event-driven conv, channels-last, input-stationary. in [frames][pixels_in][c_in] float32
+   (exact integers); masks: the nonzero channels of every input pixel in 64-bit words (computed
+   first unless masks_ready); rows[pixels_in][taps] the output pixel each tap of an input pixel
+   lands on, or -1; table[c_in][taps][c_out] int32; out [frames][pixels_out][c_out] int32
+   (overwritten). Only the events are visited: the work is proportional to the SynOps plus one
+   look at every input pixel's mask. BINARY: every nonzero input is 1. K: c_out as a
+   compile-time constant for the common widths, or the runtime value. */
+#define SCATTER_FRAMES(NAME, K, BINARY)                                                        \
+    static void NAME(int64_t f0, int64_t f1, int64_t pixels_in, int64_t c_in,                  \
+                     const float *restrict in, int64_t pixels_out, int64_t taps,               \
+                     const int32_t *restrict rows, const int32_t *restrict table,              \
+                     int64_t c_out, int32_t *restrict out, const uint64_t *restrict masks,     \
+                     int64_t words) {                                                          \
+        for (int64_t f = f0; f < f1; f++) {                                                    \
+            int32_t *restrict o = out + f * pixels_out * c_out;                                \
+            memset(o, 0, sizeof(int32_t) * pixels_out * c_out);                                \
+            for (int64_t p = 0; p < pixels_in; p++) {                                          \
+                const int64_t pin = f * pixels_in + p;                                         \
+                const int32_t *restrict rp = rows + p * taps;                                  \
+                for (int64_t w = 0; w < words; w++) {                                          \
+                    uint64_t m = masks[pin * words + w];                                       \
+                    while (m) {                                                                \
+                        const int64_t c = w * 64 + __builtin_ctzll(m);                         \
+                        m &= m - 1;                                                            \
+                        const int32_t s = BINARY ? 1 : (int32_t)in[pin * c_in + c];            \
+                        const int32_t *restrict wc = table + c * taps * c_out;                 \
+                        for (int64_t t = 0; t < taps; t++) {                                   \
+                            const int32_t r = rp[t];                                           \
+                            if (r < 0) continue;                                               \
+                            int32_t *restrict dst = o + (int64_t)r * c_out;                    \
+                            const int32_t *restrict wt = wc + t * c_out;                       \
+                            if (BINARY) {                                                      \
+                                for (int64_t k = 0; k < (K); k++) dst[k] += wt[k];             \
+                            } else {                                                           \
+                                for (int64_t k = 0; k < (K); k++) dst[k] += s * wt[k];         \
+                            }                                                                  \
+                        }                                                                      \
+                    }                                                                          \
+                }                                                                              \
+            }                                                                                  \
+        }                                                                                      \
+    }
+
+SCATTER_FRAMES(scatter_b8, 8, 1)
+SCATTER_FRAMES(scatter_b16, 16, 1)
+SCATTER_FRAMES(scatter_b32, 32, 1)
+SCATTER_FRAMES(scatter_b64, 64, 1)
+SCATTER_FRAMES(scatter_bn, c_out, 1)
+SCATTER_FRAMES(scatter_g16, 16, 0)
+SCATTER_FRAMES(scatter_gn, c_out, 0)
+
+typedef void (*scatter_fn)(int64_t, int64_t, int64_t, int64_t, const float *, int64_t,
+                           int64_t, const int32_t *, const int32_t *, int64_t, int32_t *,
+                           const uint64_t *, int64_t);
+
+/* Frames [f0, f1) of an event-driven conv (see above); the caller may run disjoint frame
+   ranges in parallel threads. */
+void sparse_conv(int64_t f0, int64_t f1, int64_t pixels_in, int64_t c_in,
+                 const float *restrict in, int64_t pixels_out, int64_t taps,
+                 const int32_t *restrict rows, const int32_t *restrict table, int64_t c_out,
+                 int32_t *restrict out, uint64_t *restrict masks, int masks_ready, int binary) {
+    const int64_t words = (c_in + 63) / 64;
+    if (!masks_ready)
+        spike_masks((f1 - f0) * pixels_in, c_in, in + f0 * pixels_in * c_in,
+                    masks + f0 * pixels_in * words);
+    scatter_fn fn;
+    if (binary) {
+        fn = c_out == 8    ? scatter_b8
+             : c_out == 16 ? scatter_b16
+             : c_out == 32 ? scatter_b32
+             : c_out == 64 ? scatter_b64
+                           : scatter_bn;
+    } else {
+        fn = c_out == 16 ? scatter_g16 : scatter_gn;
+    }
+    fn(f0, f1, pixels_in, c_in, in, pixels_out, taps, rows, table, c_out, out, masks, words);
+}
+
+/* ---- layer-major runs: one conv layer with its neurons over T steps ------------------------
+
+   Lava's one-step delay makes a layer's spikes at every step a function of the previous
+   layer's spikes only, so a whole run can go layer by layer, each layer over all T steps. Here
+   the output is cut into tiles of whole rows; for each (frame, tile) the T steps run back to
+   back with the tile's u, v and input sum in cache. The event-driven conv gathers: for every
+   output pixel and tap, the spikes of the input pixel under it (its bit mask) add their weight
+   rows. Work per step: the SynOps plus a look at one mask word per output pixel and tap. */
+
+/* Bit c of word c / 64: whether byte c of sb (0 or -1) is set; n <= 64 * words. */
+static inline void pack_bits(const int8_t *restrict sb, int64_t n, uint64_t *restrict out) {
+#ifdef __SSE2__
+    if (n == 16) { /* the common width: one movemask */
+        out[0] = (uint16_t)_mm_movemask_epi8(_mm_loadu_si128((const __m128i *)sb));
+        return;
+    }
+#endif
+    for (int64_t w = 0; w * 64 < n; w++) {
+        const int64_t lo = w * 64, hi = lo + 64 < n ? lo + 64 : n;
+        uint64_t m = 0;
+        int64_t c = lo;
+#ifdef __SSE2__
+        for (; c + 16 <= hi; c += 16)
+            m |= (uint64_t)(uint16_t)_mm_movemask_epi8(_mm_loadu_si128((const __m128i *)(sb + c)))
+                 << (c - lo);
+#endif
+        for (; c < hi; c++) m |= (uint64_t)(sb[c] & 1) << (c - lo);
+        out[w] = m;
+    }
+}
+
+/* Masks [frames][T][pixels][words] of a time-last byte array x [frames][pixels][channels][T]
+   (nonzero = spike): the layout of Lava-order input spikes (x, y, f, T). */
+void masks_time_last(int64_t f0, int64_t f1, int64_t pixels, int64_t channels, int64_t T,
+                     const uint8_t *restrict x, uint64_t *restrict masks) {
+    const int64_t words = (channels + 63) / 64;
+    for (int64_t f = f0; f < f1; f++) {
+        uint64_t *restrict mf = masks + f * T * pixels * words;
+        memset(mf, 0, sizeof(uint64_t) * T * pixels * words);
+        for (int64_t p = 0; p < pixels; p++) {
+            const uint8_t *restrict xp = x + (f * pixels + p) * channels * T;
+            for (int64_t c = 0; c < channels; c++) {
+                const uint8_t *restrict xc = xp + c * T;
+                const uint64_t bit = (uint64_t)1 << (c & 63);
+                uint64_t *restrict dst = mf + p * words + (c >> 6);
+                int64_t t0 = 0;
+#ifdef __SSE2__
+                /* 16 steps at a time: a movemask of the nonzero bytes, then only the spikes */
+                const __m128i zero = _mm_setzero_si128();
+                for (; t0 + 16 <= T; t0 += 16) {
+                    const __m128i b = _mm_loadu_si128((const __m128i *)(xc + t0));
+                    uint32_t m = ~(uint32_t)_mm_movemask_epi8(_mm_cmpeq_epi8(b, zero)) & 0xFFFFu;
+                    while (m) {
+                        const int64_t t = t0 + __builtin_ctz(m);
+                        m &= m - 1;
+                        dst[t * pixels * words] |= bit;
+                    }
+                }
+#endif
+                for (int64_t t = t0; t < T; t++)
+                    if (xc[t]) dst[t * pixels * words] |= bit;
+            }
+        }
+    }
+}
+
+/* Masks of a channels-last int32 array x [rows][channels] (the graded input). */
+void masks_i32(int64_t r0, int64_t r1, int64_t channels, const int32_t *restrict x,
+               uint64_t *restrict masks) {
+    const int64_t words = (channels + 63) / 64;
+    for (int64_t r = r0; r < r1; r++) {
+        for (int64_t w = 0; w < words; w++) masks[r * words + w] = 0;
+        for (int64_t c = 0; c < channels; c++)
+            if (x[r * channels + c]) masks[r * words + (c >> 6)] |= (uint64_t)1 << (c & 63);
+    }
+}
+
+typedef struct {
+    int64_t T, pixels_in, c_in, words_in, taps, pixels_out, c_out, words_out, frames;
+    const uint64_t *in_masks; /* [frames][T][pixels_in][words_in]: the input at steps 1..T */
+    const int32_t *in_vals;   /* NULL (binary) or [frames][T][pixels_in][c_in] graded values */
+    const int32_t *rows;      /* [pixels_in][taps]: output pixel of each tap, or -1 */
+    const int32_t *table;     /* [c_in][taps][c_out] */
+    const int16_t *table16;   /* NULL, or the table in int16: every sum fits int16 */
+    const int64_t *tiles;     /* [n_tiles][4]: output pixels [p0, p1) (whole rows), input
+                                 pixels [q0, q1) whose taps can land there */
+    int64_t n_tiles;
+    const int32_t *a0;        /* NULL or [frames][pixels_out][c_out]: a_in of step 1 */
+    int32_t *a_next;          /* NULL or [frames][pixels_out][c_out]: conv of the input at T */
+    int32_t *u, *v;           /* [frames][pixels_out][c_out], in and out */
+    int u_mode;               /* 1: u forgets, 2: u keeps, 0: per-channel keep_u */
+    int small;                /* every |a_in| < 2^17 (see LIF_FLAT) */
+    const double *keep_u;     /* [c_out] */
+    const int32_t *keep_v;    /* [c_out] */
+    const int32_t *bias;      /* [bias_frames][pixels_out][c_out], Lava's effective bias */
+    int64_t bias_frames;
+    int32_t vth;              /* vth << 6 */
+    const uint8_t *resets;    /* [T]: LIFReset zeroes u and v before step k + 1 */
+    uint64_t *out_masks;      /* NULL or [frames][T][pixels_out][words_out] */
+    int8_t *rec_s;            /* NULL or [frames][T][pixels_out][c_out] */
+    int32_t *rec_u, *rec_v;   /* NULL or [frames][T][pixels_out][c_out] */
+} conv_lif_args;
+
+/* acc[(r - p0) * c_out + k] += s * W[c][tap][k] for every input event (pixel q in [q0, q1),
+   channel c, value s) whose tap lands on an output pixel r in [p0, p1) (input-stationary: one
+   mask word per input pixel). K: c_out, constant where specialised; ACC: the accumulator and
+   weight type (int16 where every sum fits, halving the vector work). */
+#define SCATTER_EVENT(K, ACC, VEC, QQ, C)                                                     \
+    {                                                                                          \
+        const int32_t *restrict rq = a->rows + (QQ) * taps;                                    \
+        const ACC *restrict wc = table + (C) * taps * c_out;                                   \
+        const int32_t s = vals ? vals[(QQ) * a->c_in + (C)] : 1;                               \
+        for (int64_t t = 0; t < taps; t++) {                                                   \
+            const uint32_t r = (uint32_t)(rq[t] - (int32_t)p0);                               \
+            if (r >= span) continue; /* also the -1 of a missing tap */                       \
+            ACC *restrict dst = acc + (int64_t)r * c_out;                                      \
+            const ACC *restrict wt = wc + t * c_out;                                           \
+            if (vals) {                                                                        \
+                for (int64_t k = 0; k < (K); k++) dst[k] += s * wt[k];                         \
+            } else if (sizeof(VEC) > sizeof(ACC)) { /* whole vectors */                        \
+                for (int64_t j = 0; j < (K) / (int64_t)(sizeof(VEC) / sizeof(ACC)); j++)       \
+                    ((VEC *)dst)[j] += ((const VEC *)wt)[j];                                   \
+            } else {                                                                           \
+                for (int64_t k = 0; k < (K); k++) dst[k] += wt[k];                             \
+            }                                                                                  \
+        }                                                                                      \
+    }
+
+/* acc[(r - p0) * c_out + k] += s * W[c][tap][k] for every input event (pixel q in [q0, q1),
+   channel c, value s) whose tap lands on an output pixel r in [p0, p1) (input-stationary).
+   Where c_in is a power of two up to 32, the masks of 64 / c_in neighbouring pixels are
+   visited as one word: the loop over its events then ends (a mispredicted branch) once per
+   word rather than once per pixel. K: c_out, constant where specialised; ACC: the accumulator
+   and weight type (int16 where every sum fits, halving the vector work). */
+#define SCATTER_TILE(NAME, K, ACC, VEC)                                                        \
+    static void NAME(const conv_lif_args *a, const ACC *restrict table,                       \
+                     const uint64_t *restrict masks, const int32_t *restrict vals,            \
+                     int64_t p0, int64_t p1, int64_t q0, int64_t q1, ACC *restrict acc) {     \
+        const int64_t taps = a->taps, c_out = a->c_out, words = a->words_in, c_in = a->c_in;  \
+        const uint32_t span = (uint32_t)(p1 - p0);                                            \
+        memset(acc, 0, sizeof(ACC) * (p1 - p0) * c_out);                                      \
+        if (words == 1 && c_in <= 32 && (c_in & (c_in - 1)) == 0) {                            \
+            const int lg = __builtin_ctzll((uint64_t)c_in);                                    \
+            const int64_t group = 64 >> lg;                                                    \
+            for (int64_t q = q0; q < q1; q += group) {                                         \
+                const int64_t gn = q1 - q < group ? q1 - q : group;                            \
+                uint64_t m = 0;                                                                \
+                for (int64_t g = 0; g < gn; g++) m |= masks[q + g] << (g << lg);               \
+                while (m) {                                                                    \
+                    const int64_t bit = __builtin_ctzll(m);                                    \
+                    m &= m - 1;                                                                \
+                    const int64_t qq = q + (bit >> lg), c = bit & (c_in - 1);                  \
+                    SCATTER_EVENT(K, ACC, VEC, qq, c)                                          \
+                }                                                                              \
+            }                                                                                  \
+            return;                                                                            \
+        }                                                                                      \
+        for (int64_t q = q0; q < q1; q++) {                                                    \
+            for (int64_t w = 0; w < words; w++) {                                              \
+                uint64_t m = masks[q * words + w];                                             \
+                while (m) {                                                                    \
+                    const int64_t c = w * 64 + __builtin_ctzll(m);                             \
+                    m &= m - 1;                                                                \
+                    SCATTER_EVENT(K, ACC, VEC, q, c)                                           \
+                }                                                                              \
+            }                                                                                  \
+        }                                                                                      \
+    }
+
+/* 16-byte vectors of int32 / int16 (unaligned), and a one-lane stand-in for a runtime K */
+typedef int32_t v4i_u __attribute__((vector_size(16), aligned(4)));
+typedef int16_t v8h_u __attribute__((vector_size(16), aligned(2)));
+
+SCATTER_TILE(scatter8_i32, 8, int32_t, v4i_u)
+SCATTER_TILE(scatter16_i32, 16, int32_t, v4i_u)
+SCATTER_TILE(scatter32_i32, 32, int32_t, v4i_u)
+SCATTER_TILE(scatter64_i32, 64, int32_t, v4i_u)
+SCATTER_TILE(scattern_i32, c_out, int32_t, int32_t)
+SCATTER_TILE(scatter8_i16, 8, int16_t, v8h_u)
+SCATTER_TILE(scatter16_i16, 16, int16_t, v8h_u)
+SCATTER_TILE(scatter32_i16, 32, int16_t, v8h_u)
+SCATTER_TILE(scatter64_i16, 64, int16_t, v8h_u)
+SCATTER_TILE(scattern_i16, c_out, int16_t, int16_t)
+
+/* Lava's LIF step of n neurons in a flat loop (the same arithmetic as LIF_BODY above), the
+   spikes as bytes 0 / -1 in sb. AIN: a_in of neuron i; KV, KU: its decay factors (constants
+   when all channels share them); KV_LOW: whether keep_v has low bits (else trunc(v * kv /
+   4096) = trunc(v * (kv >> 6) / 64), one multiply); SMALL: |a_in| < 2^17 and u forgets, so
+   that none of the wraps of a_in and u can fire (u = 64 a_in exactly). */
+#define LIF_FLAT(AIN, UDEC, KV, KV_LOW, SMALL)                                                 \
+    for (int64_t i = 0; i < n; i++) {                                                          \
+        int32_t un;                                                                            \
+        if (SMALL) {                                                                           \
+            un = (int32_t)(AIN) * 64;                                                          \
+        } else {                                                                               \
+            const int32_t act = (int32_t)((uint32_t)wrap24((AIN)) << 6);                       \
+            const int32_t x = add32((UDEC), act);                                              \
+            un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);          \
+        }                                                                                      \
+        const int32_t vi = v[i], kvi = (KV);                                                   \
+        int32_t q;                                                                             \
+        if (KV_LOW) {                                                                          \
+            const int32_t ax = vi < 0 ? -vi : vi;                                              \
+            q = (ax * (kvi >> 6) + ((ax * (kvi & 63)) >> 6)) >> 6;                             \
+            q = vi < 0 ? -q : q;                                                               \
+        } else {                                                                               \
+            const int32_t p = vi * (kvi >> 6); /* |p| < 2^29; >> of a negative: arithmetic */ \
+            q = (p + ((p >> 31) & 63)) >> 6;                                                   \
+        }                                                                                      \
+        int32_t y = add32(add32(q, un), bias[i]);                                              \
+        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
+        const int32_t s = y > vth;                                                             \
+        u[i] = un;                                                                             \
+        v[i] = s ? 0 : y;                                                                      \
+        sb[i] = (int8_t)-s;                                                                    \
+    }
+
+#define LIF_FLAT_U(AIN, KV, KV_LOW, KU)                                                        \
+    if (small) {                                                                               \
+        LIF_FLAT(AIN, 0, KV, KV_LOW, 1)                                                        \
+    } else if (u_mode == 1) {                                                                  \
+        LIF_FLAT(AIN, 0, KV, KV_LOW, 0)                                                        \
+    } else if (u_mode == 2) {                                                                  \
+        LIF_FLAT(AIN, u[i], KV, KV_LOW, 0)                                                     \
+    } else {                                                                                   \
+        LIF_FLAT(AIN, decay_double(u[i], (KU)), KV, KV_LOW, 0)                                 \
+    }
+
+#define LIF_FLAT_KV(AIN)                                                                       \
+    if (kv_t) {                                                                                \
+        LIF_FLAT_U(AIN, kv_t[i], 1, ku_t[i])                                                   \
+    } else if (kv & 63) {                                                                      \
+        LIF_FLAT_U(AIN, kv, 1, ku)                                                             \
+    } else {                                                                                   \
+        LIF_FLAT_U(AIN, kv, 0, ku)                                                             \
+    }
+
+/* One step of a tile's n neurons (channel i % c_out) from a_in in acc32 or acc16. kv_t, ku_t:
+   the per-neuron decays of the tile (NULL when every channel shares kv, ku); small: see
+   LIF_FLAT (only with u_mode 1). */
+static void lif_tile(int64_t n, int u_mode, int small, int32_t kv, double ku,
+                     const int32_t *restrict kv_t, const double *restrict ku_t, int32_t vth,
+                     const int32_t *restrict acc32, const int16_t *restrict acc16,
+                     int32_t *restrict u, int32_t *restrict v, const int32_t *restrict bias,
+                     int8_t *restrict sb) {
+    small = small && u_mode == 1;
+    if (acc16) {
+        LIF_FLAT_KV(acc16[i])
+    } else {
+        LIF_FLAT_KV(acc32[i])
+    }
+}
+
+typedef void (*scatter_i32_fn)(const conv_lif_args *, const int32_t *, const uint64_t *,
+                               const int32_t *, int64_t, int64_t, int64_t, int64_t, int32_t *);
+typedef void (*scatter_i16_fn)(const conv_lif_args *, const int16_t *, const uint64_t *,
+                               const int32_t *, int64_t, int64_t, int64_t, int64_t, int16_t *);
+
+/* Work items [i0, i1) of frame * n_tiles + tile. Scratch of the largest tile's neurons: acc
+   (int32), sb, kv_t, ku_t. The caller may run disjoint item ranges in parallel threads. */
+void conv_lif_run(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restrict acc,
+                  int8_t *restrict sb, int32_t *restrict kv_t, double *restrict ku_t) {
+    const int64_t c_out = a->c_out, T = a->T, words = a->words_out;
+    const int64_t n_out = a->pixels_out * c_out, in_step = a->pixels_in * a->words_in;
+    const int64_t val_step = a->pixels_in * a->c_in;
+    scatter_i32_fn s32 = c_out == 8    ? scatter8_i32
+                         : c_out == 16 ? scatter16_i32
+                         : c_out == 32 ? scatter32_i32
+                         : c_out == 64 ? scatter64_i32
+                                       : scattern_i32;
+    scatter_i16_fn s16 = c_out == 8    ? scatter8_i16
+                         : c_out == 16 ? scatter16_i16
+                         : c_out == 32 ? scatter32_i16
+                         : c_out == 64 ? scatter64_i16
+                                       : scattern_i16;
+    const int use16 = a->table16 && !a->in_vals;
+    int16_t *restrict acc16 = (int16_t *)acc; /* the same scratch, half of it */
+    int uniform = 1;
+    for (int64_t c = 1; c < c_out; c++)
+        uniform &= a->keep_v[c] == a->keep_v[0] && a->keep_u[c] == a->keep_u[0];
+    int64_t largest = 0;
+    for (int64_t t = 0; t < a->n_tiles; t++)
+        if (a->tiles[4 * t + 1] - a->tiles[4 * t] > largest)
+            largest = a->tiles[4 * t + 1] - a->tiles[4 * t];
+    if (!uniform) /* every tile starts at a pixel boundary: one table of the tile's decays */
+        for (int64_t i = 0; i < largest * c_out; i++) {
+            kv_t[i] = a->keep_v[i % c_out];
+            ku_t[i] = a->keep_u[i % c_out];
+        }
+    for (int64_t item = i0; item < i1; item++) {
+        const int64_t f = item / a->n_tiles, tile = item % a->n_tiles;
+        const int64_t *tl = a->tiles + 4 * tile;
+        const int64_t p0 = tl[0], p1 = tl[1], q0 = tl[2], q1 = tl[3];
+        const int64_t n = (p1 - p0) * c_out, o = f * n_out + p0 * c_out;
+        int32_t *restrict u = a->u + o, *restrict v = a->v + o;
+        const int32_t *restrict bias = a->bias + (a->bias_frames > 1 ? o : p0 * c_out);
+        for (int64_t k = 0; k < T; k++) {
+            /* a_in of step k + 1: the conv of the input at step k (a0 at the first step) */
+            const int64_t step = f * T + k - 1;
+            const int32_t *vals = a->in_vals && k > 0 ? a->in_vals + step * val_step : 0;
+            int in16 = 0;
+            if (k == 0) {
+                if (a->a0) memcpy(acc, a->a0 + o, sizeof(int32_t) * n);
+                else memset(acc, 0, sizeof(int32_t) * n);
+            } else if (use16) {
+                s16(a, a->table16, a->in_masks + step * in_step, 0, p0, p1, q0, q1, acc16);
+                in16 = 1;
+            } else {
+                s32(a, a->table, a->in_masks + step * in_step, vals, p0, p1, q0, q1, acc);
+            }
+            if (a->resets[k]) {
+                memset(u, 0, sizeof(int32_t) * n);
+                memset(v, 0, sizeof(int32_t) * n);
+            }
+            lif_tile(n, a->u_mode, a->small, a->keep_v[0], a->keep_u[0], uniform ? 0 : kv_t,
+                     uniform ? 0 : ku_t, a->vth, in16 ? 0 : acc, in16 ? acc16 : 0, u, v, bias,
+                     sb);
+            const int64_t r = (f * T + k) * n_out + p0 * c_out;
+            if (a->out_masks) {
+                uint64_t *restrict om = a->out_masks + (f * T + k) * a->pixels_out * words;
+                for (int64_t p = p0; p < p1; p++)
+                    pack_bits(sb + (p - p0) * c_out, c_out, om + p * words);
+            }
+            if (a->rec_s)
+                for (int64_t i = 0; i < n; i++) a->rec_s[r + i] = (int8_t)(sb[i] & 1);
+            if (a->rec_u) memcpy(a->rec_u + r, u, sizeof(int32_t) * n);
+            if (a->rec_v) memcpy(a->rec_v + r, v, sizeof(int32_t) * n);
+        }
+        if (a->a_next) { /* the conv of the input at step T: the synapse's buffer afterwards */
+            const int64_t step = f * T + T - 1;
+            s32(a, a->table, a->in_masks + step * in_step,
+                a->in_vals ? a->in_vals + step * val_step : 0, p0, p1, q0, q1, a->a_next + o);
+        }
+    }
+}

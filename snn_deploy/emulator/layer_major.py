@@ -1,0 +1,338 @@
+"""Layer-major runs: every layer over all the steps of a chunk before the next layer.
+
+Lava's synapses deliver at step t what they computed from the input of step t - 1, so a layer's
+spikes at every step depend only on the previous layer's spikes at earlier steps: a run can take
+its steps layer by layer instead of step by step, with the same integers (the tests hold the two
+schedules to each other and to Lava). That turns each layer's synapse into one batched call over
+the chunk's steps, and for a conv layer with its neurons on the CPU it lets the C kernel
+``conv_lif_run`` go tile by tile with the tile's ``u``, ``v`` and ``a_in`` in cache over all the
+steps, instead of a memory-bound pass over every neuron at every step.
+
+A chunk starts from each layer's state and synapse buffer (``a_in`` of its first step) and leaves
+both as the step-by-step schedule would, so chunks and :meth:`Emulator.step` calls mix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from snn_deploy.emulator import cuba
+from snn_deploy.emulator.layers import (
+    FAST_A_LIMIT,
+    SynapseOutput,
+    internal_from_lava,
+    lava_view,
+)
+from snn_deploy.emulator.synapse import FLOAT32_EXACT
+
+CHUNK_BYTES = 64 << 20  # a chunk's spike masks of one layer (bit masks, 8 bytes per word)
+BATCH_BYTES = 64 << 20  # one batched synapse call's output
+TILE_NEURONS = 8192  # neurons of a (frame, tile) work item: u, v, a_in stay in L2
+INT16_SUMS = 2**15  # binary input and sum |W| below this: every partial sum fits int16
+
+
+def _bits(device: torch.device) -> torch.Tensor:
+    return torch.arange(64, dtype=torch.int64, device=device)
+
+
+def pack_masks(spikes: torch.Tensor) -> torch.Tensor:
+    """(..., channels) nonzero -> (..., words) int64 bit masks, bit c % 64 of word c // 64."""
+    channels = spikes.shape[-1]
+    words = (channels + 63) // 64
+    bits = torch.zeros((*spikes.shape[:-1], words * 64), dtype=torch.int64, device=spikes.device)
+    bits[..., :channels] = spikes != 0
+    # distinct powers of two: the sum is the bitwise or (bit 63 wraps to the sign, as wanted)
+    return (bits.reshape(*spikes.shape[:-1], words, 64) << _bits(spikes.device)).sum(-1)
+
+
+def unpack_masks(masks: torch.Tensor, channels: int) -> torch.Tensor:
+    """Inverse of :func:`pack_masks`: (..., words) -> (..., channels) bool."""
+    c = torch.arange(channels, device=masks.device)
+    return ((masks.index_select(-1, c // 64) >> (c % 64)) & 1).bool()
+
+
+@dataclass
+class Sequence:
+    """One layer's input over a chunk of ``steps`` steps for ``batch`` frames, held as spike
+    masks (batch, steps, pixels, words), graded ``values`` (batch, steps, pixels, channels)
+    int32, or per-step internal-layout ``tensors`` (whichever the producer had)."""
+
+    lava_shape: tuple[int, ...]
+    batch: int
+    steps: int
+    x_max: float
+    masks: torch.Tensor | None = None
+    values: torch.Tensor | None = None
+    tensors: list[torch.Tensor] | None = None
+    time_last: torch.Tensor | None = None  # (batch, *lava_shape, S) input spikes, bool ...
+    columns: torch.Tensor | None = None  # ... of which these columns are the steps
+
+    @property
+    def pixels(self) -> int:
+        return int(np.prod(self.lava_shape[:-1], dtype=np.int64))
+
+    @property
+    def channels(self) -> int:
+        return self.lava_shape[-1]
+
+    def spike_masks(self) -> torch.Tensor:
+        if self.masks is None:
+            from snn_deploy.emulator import native
+
+            if self.values is not None:
+                self.masks = native.masks_i32(self.values)
+            else:
+                if self.tensors is not None:
+                    stacked = torch.stack([lava_view(t) for t in self.tensors], 1)
+                else:
+                    picked = self.time_last.index_select(-1, self.columns)
+                    stacked = torch.movedim(picked, -1, 1)
+                flat = stacked.reshape(self.batch, self.steps, self.pixels, self.channels)
+                if flat.device.type == "cpu" and native.available():
+                    self.masks = native.masks_i32(flat.to(torch.int32).contiguous())
+                else:
+                    self.masks = pack_masks(flat)
+        return self.masks
+
+    def frames(self, k0: int, k1: int) -> torch.Tensor:
+        """Steps [k0, k1) as one internal-layout batch of (k1 - k0) * batch frames, time-major
+        (bool spikes, or exact floats for graded values)."""
+        n = (k1 - k0) * self.batch
+        if self.tensors is not None:
+            return torch.cat(self.tensors[k0:k1], 0)
+        if self.time_last is not None:
+            picked = self.time_last.index_select(-1, self.columns[k0:k1])
+            return internal_from_lava(torch.movedim(picked, -1, 0).reshape(n, *self.lava_shape))
+        if self.values is not None:
+            x = self.values[:, k0:k1].transpose(0, 1).reshape(n, *self.lava_shape)
+            x = x.to(torch.float32 if self.x_max < FLOAT32_EXACT else torch.float64)
+        else:
+            m = self.masks[:, k0:k1].transpose(0, 1)
+            x = unpack_masks(m, self.channels).reshape(n, *self.lava_shape)
+        return internal_from_lava(x)
+
+
+def input_sequences(emu, spikes: torch.Tensor | None, x_max: float, batch: int):
+    """``chunk(t0, steps)`` -> the first layer's input :class:`Sequence` over those steps (None
+    for a bias-driven input layer). ``spikes``: (B, *input_shape, S) as validated by the
+    emulator (bool, or exact floats when graded); column ``t % S`` feeds step ``t + 1``."""
+    first = emu.specs[0]
+    if first.kind == "input":
+        return lambda t0, steps: None
+    shape = tuple(first.input_shape)
+    pixels, channels = int(np.prod(shape[:-1], dtype=np.int64)), shape[-1]
+    words = (channels + 63) // 64
+    values = masks = time_last = None
+    if spikes is None:
+        masks = torch.zeros((batch, 1, pixels, words), dtype=torch.int64, device=emu.device)
+    elif first.input_message_bits == 0 and not _fused(emu, emu.layers[0], x_max=1.0):
+        time_last = spikes  # the first layer slices it per step
+    elif first.input_message_bits == 0:
+        x8 = spikes.contiguous().view(torch.uint8).reshape(batch, pixels, channels, -1)
+        masks = _masks_time_last(emu, x8)
+    else:
+        values = torch.movedim(spikes, -1, 1).to(torch.int32).contiguous()
+        values = values.reshape(batch, -1, pixels, channels)
+    columns = time_last.shape[-1] if time_last is not None else None
+    columns = columns or (masks if masks is not None else values).shape[1]
+
+    def chunk(t0: int, steps: int) -> Sequence:
+        seq = Sequence(shape, batch, steps, x_max)
+        if time_last is not None:
+            seq.time_last = time_last
+            seq.columns = torch.remainder(torch.arange(t0, t0 + steps, device=emu.device), columns)
+            return seq
+        held = values if values is not None else masks
+        if t0 == 0 and steps == columns:  # the columns as they are, in order
+            picked = held
+        else:
+            index = torch.remainder(torch.arange(t0, t0 + steps, device=emu.device), columns)
+            picked = held.index_select(1, index)
+        if values is not None:
+            seq.values = picked
+        else:
+            seq.masks = picked
+        return seq
+
+    return chunk
+
+
+def _masks_time_last(emu, x8: torch.Tensor) -> torch.Tensor:
+    from snn_deploy.emulator import native
+
+    if x8.device.type == "cpu" and native.available():
+        frames, pixels, channels, steps = x8.shape
+        shape = (frames, steps, pixels, native.mask_words(channels))
+        return native.masks_time_last(x8, workspace(emu, "input", shape, torch.int64))
+    return pack_masks(torch.movedim(x8, -1, 1))
+
+
+def workspace(emu, name: str, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
+    """A scratch tensor kept on the emulator between chunks and runs (large fresh allocations
+    cost a page fault per 4 KiB, a large share of a short batched run); uninitialised."""
+    cache = emu.__dict__.setdefault("_workspace", {})
+    t = cache.get(name)
+    if t is None or tuple(t.shape) != tuple(shape) or t.dtype != dtype:
+        t = cache[name] = torch.empty(shape, dtype=dtype, device=emu.device)
+    return t
+
+
+def chunk_steps(emu, num_steps: int, batch: int) -> int:
+    """Steps per chunk: the largest layer's spike masks of a chunk within CHUNK_BYTES."""
+    biggest = max(
+        int(np.prod(s.shape[:-1], dtype=np.int64)) * ((s.shape[-1] + 63) // 64) for s in emu.specs
+    )
+    per_step = max(1, batch * biggest * 8)
+    return int(max(1, min(num_steps, CHUNK_BYTES // per_step)))
+
+
+def run_chunk(emu, seq: Sequence | None, t0: int, steps: int, records: list[dict]) -> None:
+    """Steps t0 + 1 .. t0 + steps of every layer, layer by layer (``seq``: the first layer's
+    input, None for a bias-driven input layer); recorded variables go to
+    ``records[i][name][..., t0 : t0 + steps]``."""
+    for i, layer in enumerate(emu.layers):
+        if _fused(emu, layer, seq):
+            last = i + 1 == len(emu.layers)
+            seq = _conv_lif_chunk(emu, i, layer, seq, t0, records[i], want_masks=not last)
+        else:
+            seq = _step_chunk(emu, i, layer, seq, t0, steps, records[i])
+    emu.time_step = t0 + steps
+
+
+def _fused(emu, layer, seq: Sequence | None = None, x_max: float | None = None) -> bool:
+    """Whether the C kernel takes this layer (input ``seq``, or its largest value ``x_max``):
+    a conv on the CPU in sparse mode whose sums are exact in int32 (the condition of the step
+    schedule's native conv)."""
+    if not (emu.native and emu.mode == "sparse" and layer.spec.kind == "conv"):
+        return False
+    if x_max is None:
+        if seq is None:
+            return False
+        x_max = seq.x_max
+    bound = layer.synapse.unit_bound * x_max
+    return bound < FLOAT32_EXACT and x_max < FLOAT32_EXACT
+
+
+def _record(rec: dict, name: str, value: torch.Tensor, t0: int, unbatched: bool) -> None:
+    """``value`` (B, steps, *lava_shape) into the trace's (B?, *lava_shape, T) array."""
+    value = torch.movedim(value, 1, -1)
+    rec[name][..., t0 : t0 + value.shape[-1]] = value[0] if unbatched else value
+
+
+def tiles(rows: torch.Tensor, spec) -> torch.Tensor:
+    """(n_tiles, 4) int64 work tiles of whole output rows, about TILE_NEURONS neurons each:
+    output pixels [p0, p1) and the input pixels [q0, q1) whose taps can land there."""
+    x_out, y_out, c_out = spec.shape
+    per_row = y_out * c_out
+    rows_per_tile = max(1, TILE_NEURONS // max(per_row, 1))
+    r = rows.numpy()
+    out = []
+    for x0 in range(0, x_out, rows_per_tile):
+        p0, p1 = x0 * y_out, min(x_out, x0 + rows_per_tile) * y_out
+        hit = np.nonzero(((r >= p0) & (r < p1)).any(1))[0]
+        q0, q1 = (int(hit[0]), int(hit[-1]) + 1) if hit.size else (0, 0)
+        out.append((p0, p1, q0, q1))
+    return torch.as_tensor(np.array(out, dtype=np.int64))
+
+
+def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_masks: bool):
+    from snn_deploy.emulator import native
+
+    spec, neurons, syn = layer.spec, layer.neurons, layer.synapse
+    rows, table = syn.sparse().native_tables()
+    if getattr(syn, "tiles", None) is None:
+        syn.tiles = tiles(rows, spec)
+        syn.table16 = table.to(torch.int16) if syn.unit_bound < INT16_SUMS else None
+    work = syn.tiles
+    batch, steps = seq.batch, seq.steps
+    x_out, y_out, c_out = spec.shape
+    p_out, w_out = x_out * y_out, (c_out + 63) // 64
+    masks = seq.spike_masks().contiguous()
+    values = seq.values.contiguous() if seq.values is not None else None
+    bound = syn.unit_bound * seq.x_max
+    a0, small = None, bound < FAST_A_LIMIT  # then no wrap of a_in or u can fire
+    if layer.buffer is not None:  # a_in of the first step, computed before the chunk
+        buf = layer.buffer
+        small = small and buf.bound < FAST_A_LIMIT
+        a0 = lava_view(buf.value if buf.kind == "exact32" else buf.a_in()).to(torch.int32)
+        a0 = a0.contiguous()
+    # the kernel reads a tile's a0 before it writes the tile's a_next: they may share memory
+    shape = (batch, x_out, y_out, c_out)
+    a_next = a0 if a0 is not None else workspace(emu, f"a_next{i}", shape, torch.int32)
+    resets = torch.tensor(
+        [neurons.resets_at(t0 + k + 1) for k in range(steps)], dtype=torch.uint8
+    )
+    out_masks = None
+    if want_masks:  # layers alternate between two mask buffers
+        out_masks = workspace(emu, f"masks{i % 2}", (batch, steps, p_out, w_out), torch.int64)
+    recs = {
+        name: torch.empty((batch, steps, x_out, y_out, c_out), dtype=dtype)
+        for name, dtype in (("s", torch.int8), ("u", torch.int32), ("v", torch.int32))
+        if name in rec
+    }
+    u, v = neurons.u, neurons.v  # internal (B, C, x, y) channels-last: memory (B, x, y, C)
+    assert u.is_contiguous(memory_format=torch.channels_last) and u.dtype == torch.int32
+    bias = neurons.bias_native
+    vth = max(min(spec.neuron.vth << cuba.VTH_SHIFT, 2**31 - 1), -(2**31))
+
+    def ptr(t):
+        return None if t is None else t.data_ptr()
+
+    args = native.ConvLifArgs(
+        T=steps, pixels_in=masks.shape[2], c_in=spec.input_shape[2], words_in=masks.shape[3],
+        taps=rows.shape[1], pixels_out=p_out, c_out=c_out, words_out=w_out, frames=batch,
+        in_masks=ptr(masks), in_vals=ptr(values), rows=ptr(rows), table=ptr(table),
+        table16=ptr(syn.table16 if values is None else None),
+        tiles=ptr(work), n_tiles=work.shape[0], a0=ptr(a0), a_next=ptr(a_next), u=ptr(u),
+        v=ptr(v), u_mode=neurons.u_mode_native, small=int(small),
+        keep_u=ptr(neurons.keep_u_native),
+        keep_v=ptr(neurons.keep_v_native), bias=ptr(bias),
+        bias_frames=bias.numel() // (p_out * c_out), vth=vth, resets=ptr(resets),
+        out_masks=ptr(out_masks), rec_s=ptr(recs.get("s")), rec_u=ptr(recs.get("u")),
+        rec_v=ptr(recs.get("v")),
+    )  # fmt: skip
+    largest = int((work[:, 1] - work[:, 0]).max()) * c_out
+    native.conv_lif_run(args, batch * work.shape[0], largest)
+    layer.buffer = SynapseOutput(
+        a_next.permute(0, 3, 1, 2), "exact32", min(bound, float(cuba.UV_MAX)), bound >= cuba.UV_MAX
+    )
+    for name, value in recs.items():
+        _record(rec, name, value, t0, emu.batch is None)
+    return Sequence(spec.shape, batch, steps, 1.0, masks=out_masks)
+
+
+def _step_chunk(emu, i: int, layer, seq: Sequence | None, t0: int, steps: int, rec: dict):
+    """The step-by-step code of one layer over the chunk, its synapse batched over the steps
+    (in sub-chunks of at most BATCH_BYTES of output)."""
+    batch = emu.batch or 1
+    neurons = layer.neurons
+    per_step = batch * int(np.prod(layer.spec.shape, dtype=np.int64)) * 8
+    sub = max(1, min(steps, BATCH_BYTES // max(per_step, 1)))
+    outs = []
+    for k0 in range(0, steps, sub):
+        k1 = min(steps, k0 + sub)
+        computed = None
+        if layer.synapse is not None:
+            computed = layer.synapse(seq.frames(k0, k1), seq.x_max, emu.mode, emu.native, None)
+        for k in range(k0, k1):
+            syn_in = None
+            if layer.synapse is not None:
+                syn_in = layer.buffer if layer.buffer is not None else emu._zero_buffer(layer, batch)
+                j = k - k0
+                value = computed.value[j * batch : (j + 1) * batch]
+                layer.buffer = SynapseOutput(value, computed.kind, computed.bound, computed.wrap24)
+            s = neurons.step(syn_in, t0 + k + 1)
+            outs.append(s)
+            t = t0 + k
+            if "s" in rec:
+                s_l = lava_view(s)
+                rec["s"][..., t] = s_l if emu.batch is not None else s_l[0]
+            if "u" in rec or "v" in rec:
+                u, v = emu.state(i)
+                for name, val in (("u", u), ("v", v)):
+                    if name in rec:
+                        rec[name][..., t] = val
+    return Sequence(layer.spec.shape, batch, steps, 1.0, tensors=outs)
