@@ -82,16 +82,19 @@ def main() -> None:
 
     rng = np.random.default_rng(1)
     shape = (SIZE, SIZE, CHANNELS)
-    single = (rng.random((*shape, args.steps)) >= args.sparsity).astype(np.int64)
-    batched = (rng.random((args.batch, *shape, args.steps)) >= args.sparsity).astype(np.int64)
+    # spikes as bool (what the emulator takes without a conversion pass); Lava gets the same
+    # values as int64, the dtype its RingBuffer sends
+    single = rng.random((*shape, args.steps)) >= args.sparsity
+    batched = rng.random((args.batch, *shape, args.steps)) >= args.sparsity
     batched[0] = single
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "bench.net")
         write_network(path, 0, args.weight_max, args.vth)
         log("lava: recording spikes (for the equality check)")
-        checked = run_netx(path, args.steps, input_spikes=single, input_shape=shape, record=("s",))
+        lava_in = single.astype(np.int64)
+        checked = run_netx(path, args.steps, input_spikes=lava_in, input_shape=shape, record=("s",))
         log("lava: timing run without recorders")
-        lava = run_netx(path, args.steps, input_spikes=single, input_shape=shape, record=())
+        lava = run_netx(path, args.steps, input_spikes=lava_in, input_shape=shape, record=())
         lava_step = lava.run_seconds / args.steps
 
         t0 = time.perf_counter()

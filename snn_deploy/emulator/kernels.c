@@ -315,6 +315,7 @@ typedef struct {
     int32_t *u, *v;           /* [frames][pixels_out][c_out], in and out */
     int u_mode;               /* 1: u forgets, 2: u keeps, 0: per-channel keep_u */
     int small;                /* every |a_in| < 2^17 (see LIF_FLAT) */
+    int bias_zero;            /* every bias is 0 */
     const double *keep_u;     /* [c_out] */
     const int32_t *keep_v;    /* [c_out] */
     const int32_t *bias;      /* [bias_frames][pixels_out][c_out], Lava's effective bias */
@@ -412,7 +413,7 @@ SCATTER_TILE(scattern_i16, c_out, int16_t, int16_t)
    when all channels share them); KV_LOW: whether keep_v has low bits (else trunc(v * kv /
    4096) = trunc(v * (kv >> 6) / 64), one multiply); SMALL: |a_in| < 2^17 and u forgets, so
    that none of the wraps of a_in and u can fire (u = 64 a_in exactly). */
-#define LIF_FLAT(AIN, UDEC, KV, KV_LOW, SMALL)                                                 \
+#define LIF_FLAT(AIN, UDEC, KV, KV_LOW, SMALL, STORE_U, BIAS)                                  \
     for (int64_t i = 0; i < n; i++) {                                                          \
         int32_t un;                                                                            \
         if (SMALL) {                                                                           \
@@ -432,23 +433,29 @@ SCATTER_TILE(scattern_i16, c_out, int16_t, int16_t)
             const int32_t p = vi * (kvi >> 6); /* |p| < 2^29; >> of a negative: arithmetic */ \
             q = (p + ((p >> 31) & 63)) >> 6;                                                   \
         }                                                                                      \
-        int32_t y = add32(add32(q, un), bias[i]);                                              \
+        int32_t y = add32(add32(q, un), (BIAS) ? bias[i] : 0);                                 \
         y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
         const int32_t s = y > vth;                                                             \
-        u[i] = un;                                                                             \
+        if (STORE_U) u[i] = un;                                                                \
         v[i] = s ? 0 : y;                                                                      \
         sb[i] = (int8_t)-s;                                                                    \
     }
 
+/* small (u forgets, no wraps) is the common fast case: there u need only be stored when it is
+   read (the last step, a record) and a zero bias need not be loaded */
 #define LIF_FLAT_U(AIN, KV, KV_LOW, KU)                                                        \
-    if (small) {                                                                               \
-        LIF_FLAT(AIN, 0, KV, KV_LOW, 1)                                                        \
+    if (small && !store_u && !bias) {                                                          \
+        LIF_FLAT(AIN, 0, KV, KV_LOW, 1, 0, 0)                                                  \
+    } else if (small && !bias) {                                                               \
+        LIF_FLAT(AIN, 0, KV, KV_LOW, 1, 1, 0)                                                  \
+    } else if (small) {                                                                        \
+        LIF_FLAT(AIN, 0, KV, KV_LOW, 1, 1, 1)                                                  \
     } else if (u_mode == 1) {                                                                  \
-        LIF_FLAT(AIN, 0, KV, KV_LOW, 0)                                                        \
+        LIF_FLAT(AIN, 0, KV, KV_LOW, 0, 1, 1)                                                  \
     } else if (u_mode == 2) {                                                                  \
-        LIF_FLAT(AIN, u[i], KV, KV_LOW, 0)                                                     \
+        LIF_FLAT(AIN, u[i], KV, KV_LOW, 0, 1, 1)                                               \
     } else {                                                                                   \
-        LIF_FLAT(AIN, decay_double(u[i], (KU)), KV, KV_LOW, 0)                                 \
+        LIF_FLAT(AIN, decay_double(u[i], (KU)), KV, KV_LOW, 0, 1, 1)                           \
     }
 
 #define LIF_FLAT_KV(AIN)                                                                       \
@@ -462,8 +469,9 @@ SCATTER_TILE(scattern_i16, c_out, int16_t, int16_t)
 
 /* One step of a tile's n neurons (channel i % c_out) from a_in in acc32 or acc16. kv_t, ku_t:
    the per-neuron decays of the tile (NULL when every channel shares kv, ku); small: see
-   LIF_FLAT (only with u_mode 1). */
-static void lif_tile(int64_t n, int u_mode, int small, int32_t kv, double ku,
+   LIF_FLAT (only with u_mode 1); store_u: whether u must be written in the small case; bias
+   NULL: all zero (only in the small case, else a zero array). */
+static void lif_tile(int64_t n, int u_mode, int small, int store_u, int32_t kv, double ku,
                      const int32_t *restrict kv_t, const double *restrict ku_t, int32_t vth,
                      const int32_t *restrict acc32, const int16_t *restrict acc16,
                      int32_t *restrict u, int32_t *restrict v, const int32_t *restrict bias,
@@ -500,6 +508,7 @@ void conv_lif_run(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restr
                                        : scattern_i16;
     const int use16 = a->table16 && !a->in_vals;
     int16_t *restrict acc16 = (int16_t *)acc; /* the same scratch, half of it */
+    const int small = a->small && a->u_mode == 1, bias_zero = a->bias_zero;
     int uniform = 1;
     for (int64_t c = 1; c < c_out; c++)
         uniform &= a->keep_v[c] == a->keep_v[0] && a->keep_u[c] == a->keep_u[0];
@@ -537,9 +546,11 @@ void conv_lif_run(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restr
                 memset(u, 0, sizeof(int32_t) * n);
                 memset(v, 0, sizeof(int32_t) * n);
             }
-            lif_tile(n, a->u_mode, a->small, a->keep_v[0], a->keep_u[0], uniform ? 0 : kv_t,
-                     uniform ? 0 : ku_t, a->vth, in16 ? 0 : acc, in16 ? acc16 : 0, u, v, bias,
-                     sb);
+            /* in the small case u is only read after the chunk (or from a record) */
+            const int store_u = k == T - 1 || a->rec_u;
+            lif_tile(n, a->u_mode, small, store_u, a->keep_v[0], a->keep_u[0],
+                     uniform ? 0 : kv_t, uniform ? 0 : ku_t, a->vth, in16 ? 0 : acc,
+                     in16 ? acc16 : 0, u, v, bias_zero && small ? 0 : bias, sb);
             const int64_t r = (f * T + k) * n_out + p0 * c_out;
             if (a->out_masks) {
                 uint64_t *restrict om = a->out_masks + (f * T + k) * a->pixels_out * words;

@@ -262,9 +262,7 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
     # the kernel reads a tile's a0 before it writes the tile's a_next: they may share memory
     shape = (batch, x_out, y_out, c_out)
     a_next = a0 if a0 is not None else workspace(emu, f"a_next{i}", shape, torch.int32)
-    resets = torch.tensor(
-        [neurons.resets_at(t0 + k + 1) for k in range(steps)], dtype=torch.uint8
-    )
+    resets = torch.tensor([neurons.resets_at(t0 + k + 1) for k in range(steps)], dtype=torch.uint8)
     out_masks = None
     if want_masks:  # layers alternate between two mask buffers
         out_masks = workspace(emu, f"masks{i % 2}", (batch, steps, p_out, w_out), torch.int64)
@@ -287,7 +285,7 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
         in_masks=ptr(masks), in_vals=ptr(values), rows=ptr(rows), table=ptr(table),
         table16=ptr(syn.table16 if values is None else None),
         tiles=ptr(work), n_tiles=work.shape[0], a0=ptr(a0), a_next=ptr(a_next), u=ptr(u),
-        v=ptr(v), u_mode=neurons.u_mode_native, small=int(small),
+        v=ptr(v), u_mode=neurons.u_mode_native, small=int(small), bias_zero=int(neurons.bias_zero),
         keep_u=ptr(neurons.keep_u_native),
         keep_v=ptr(neurons.keep_v_native), bias=ptr(bias),
         bias_frames=bias.numel() // (p_out * c_out), vth=vth, resets=ptr(resets),
@@ -320,7 +318,9 @@ def _step_chunk(emu, i: int, layer, seq: Sequence | None, t0: int, steps: int, r
         for k in range(k0, k1):
             syn_in = None
             if layer.synapse is not None:
-                syn_in = layer.buffer if layer.buffer is not None else emu._zero_buffer(layer, batch)
+                syn_in = layer.buffer
+                if syn_in is None:
+                    syn_in = emu._zero_buffer(layer, batch)
                 j = k - k0
                 value = computed.value[j * batch : (j + 1) * batch]
                 layer.buffer = SynapseOutput(value, computed.kind, computed.bound, computed.wrap24)

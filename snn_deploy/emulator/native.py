@@ -1,4 +1,4 @@
-"""Fused CPU kernels in C for the emulator's two hot loops, built with the system C compiler.
+"""Fused CPU kernels in C for the emulator's hot loops, built with the system C compiler.
 
 - ``lif_step``: one pass over a layer's neurons doing Lava's fixed-point LIF step exactly as
   :func:`snn_deploy.emulator.cuba.cuba_step` (int32 state, int64 products, every wrap), from
@@ -8,15 +8,14 @@
   bit masks of the active channels, which ``lif_step`` can leave for the next layer) adds its
   weight rows to the outputs under its kernel; int32 accumulation, exact while every sum stays
   in int32.
-
 - ``conv_lif_run``: a conv layer and its neurons over T steps at once (the layer-major
   schedule of :mod:`snn_deploy.emulator.layer_major`), tile by tile with the state in cache.
 
-The C source (``kernels.c`` next to this file) is compiled once per process into a temporary directory (``cc -O3
--march=native``) and loaded with ctypes; no Python headers or torch headers are needed. Batched
-steps are split over ``torch.get_num_threads()`` Python threads (ctypes releases the GIL).
-Without a working compiler ``available()`` is False and the emulator uses its pure torch paths,
-which give the same integers (the tests hold them to each other).
+The C source (``kernels.c`` next to this file) is compiled once per process into a temporary
+directory (``cc -O3 -march=native``) and loaded with ctypes; no Python or torch headers are
+needed. Work is split over ``torch.get_num_threads()`` Python threads (ctypes releases the
+GIL). Without a working compiler ``available()`` is False and the emulator uses its pure torch
+paths, which give the same integers (the tests hold them to each other).
 """
 
 from __future__ import annotations
@@ -76,8 +75,15 @@ def _compile() -> ctypes.CDLL | None:
     handle.masks_i32.restype = None
     handle.masks_i32.argtypes = [i64, i64, i64, ctypes.c_void_p, ctypes.c_void_p]
     handle.conv_lif_run.restype = None
-    handle.conv_lif_run.argtypes = [ctypes.POINTER(ConvLifArgs), i64, i64, ctypes.c_void_p,
-                                    ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+    handle.conv_lif_run.argtypes = [
+        ctypes.POINTER(ConvLifArgs),
+        i64,
+        i64,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+        ctypes.c_void_p,
+    ]
     return handle
 
 
@@ -92,6 +98,7 @@ class ConvLifArgs(ctypes.Structure):
         ("n_tiles", ctypes.c_int64),
         ("a0", ctypes.c_void_p), ("a_next", ctypes.c_void_p), ("u", ctypes.c_void_p),
         ("v", ctypes.c_void_p), ("u_mode", ctypes.c_int), ("small", ctypes.c_int),
+        ("bias_zero", ctypes.c_int),
         ("keep_u", ctypes.c_void_p),
         ("keep_v", ctypes.c_void_p), ("bias", ctypes.c_void_p), ("bias_frames", ctypes.c_int64),
         ("vth", ctypes.c_int32), ("resets", ctypes.c_void_p), ("out_masks", ctypes.c_void_p),

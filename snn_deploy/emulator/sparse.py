@@ -104,7 +104,8 @@ class SparseConv:
         if self._native is None:
             pixels_out = self.x_out * self.y_out
             rows = torch.where(self.rows == pixels_out, -1, self.rows)
-            self._native = (rows.to(torch.int32).contiguous(), self.table.to(torch.int32).contiguous())
+            table = self.table.to(torch.int32).contiguous()
+            self._native = (rows.to(torch.int32).contiguous(), table)
         return self._native
 
     def exact(self, x: torch.Tensor, dtype: torch.dtype) -> torch.Tensor:
