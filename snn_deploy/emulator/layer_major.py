@@ -238,15 +238,24 @@ def tiles(rows: torch.Tensor, spec) -> torch.Tensor:
     return torch.as_tensor(np.array(out, dtype=np.int64))
 
 
+class KernelTables:
+    """What ``conv_lif_run`` reads of a conv layer besides its state (built once per layer):
+    the work tiles, and the weights in int16 where every sum fits."""
+
+    def __init__(self, rows: torch.Tensor, table: torch.Tensor, syn, spec):
+        self.tiles = tiles(rows, spec)
+        self.table16 = table.to(torch.int16) if syn.unit_bound < INT16_SUMS else None
+
+
 def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_masks: bool):
     from snn_deploy.emulator import native
 
     spec, neurons, syn = layer.spec, layer.neurons, layer.synapse
     rows, table = syn.sparse().native_tables()
-    if getattr(syn, "tiles", None) is None:
-        syn.tiles = tiles(rows, spec)
-        syn.table16 = table.to(torch.int16) if syn.unit_bound < INT16_SUMS else None
-    work = syn.tiles
+    if getattr(syn, "kernel_tables", None) is None:
+        syn.kernel_tables = KernelTables(rows, table, syn, spec)
+    kt = syn.kernel_tables
+    work = kt.tiles
     batch, steps = seq.batch, seq.steps
     x_out, y_out, c_out = spec.shape
     p_out, w_out = x_out * y_out, (c_out + 63) // 64
@@ -283,7 +292,7 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
         T=steps, pixels_in=masks.shape[2], c_in=spec.input_shape[2], words_in=masks.shape[3],
         taps=rows.shape[1], pixels_out=p_out, c_out=c_out, words_out=w_out, frames=batch,
         in_masks=ptr(masks), in_vals=ptr(values), rows=ptr(rows), table=ptr(table),
-        table16=ptr(syn.table16 if values is None else None),
+        table16=ptr(kt.table16 if values is None else None),
         tiles=ptr(work), n_tiles=work.shape[0], a0=ptr(a0), a_next=ptr(a_next), u=ptr(u),
         v=ptr(v), u_mode=neurons.u_mode_native, small=int(small), bias_zero=int(neurons.bias_zero),
         keep_u=ptr(neurons.keep_u_native),

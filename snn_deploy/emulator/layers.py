@@ -168,9 +168,13 @@ class Neurons:
         shape = (batch, *self.internal_shape)
         if self.native and self.u is not None and tuple(self.u.shape) == shape:
             # the kernels own these and update them in place: zeroing them again spares the
-            # page faults of fresh allocations (a large share of short batched runs)
-            self.u.zero_()
-            self.v.zero_()
+            # page faults of fresh allocations (a large share of short batched runs). memset,
+            # not zero_(): torch's parallel fill leaves OpenMP threads spinning on the cores
+            # the kernels' threads are about to use
+            from snn_deploy.emulator.native import zero
+
+            zero(self.u)
+            zero(self.v)
         else:
             dtype = torch.int32 if self.native else torch.float64
             self.u = torch.zeros(shape, dtype=dtype, device=self.device).contiguous(

@@ -199,17 +199,46 @@ def lif_step(
     _parallel(rows_range, rows, n)
 
 
+_POOL: ThreadPoolExecutor | None = None
+_POOL_SIZE = 0
+
+
+def _pool(workers: int) -> ThreadPoolExecutor:
+    """One long-lived pool for the kernels' helper threads (starting threads per call cost
+    about a third of a short single-stream run)."""
+    global _POOL, _POOL_SIZE
+    with _LOCK:
+        if _POOL is None or _POOL_SIZE != workers:
+            if _POOL is not None:
+                _POOL.shutdown(wait=False)
+            _POOL = ThreadPoolExecutor(workers, thread_name_prefix="snn-kernel")
+            _POOL_SIZE = workers
+        return _POOL
+
+
 def _parallel(fn, count: int, work: int) -> None:
     """``fn(start, stop)`` over ``range(count)`` in torch.get_num_threads() chunks (threads: the
-    kernels run without the GIL), or in one call when the work is small."""
+    kernels run without the GIL; the calling thread takes the first chunk), or in one call
+    when the work is small."""
     threads = min(torch.get_num_threads(), count)
     if threads <= 1 or work < PARALLEL_MIN_WORK:
         fn(0, count)
         return
     bounds = [count * j // threads for j in range(threads + 1)]
-    with ThreadPoolExecutor(threads) as pool:
-        for future in [pool.submit(fn, a, b) for a, b in zip(bounds, bounds[1:])]:
+    pool = _pool(threads - 1)
+    futures = [pool.submit(fn, a, b) for a, b in zip(bounds[1:-1], bounds[2:])]
+    try:
+        fn(bounds[0], bounds[1])
+    finally:
+        for future in futures:
             future.result()
+
+
+def zero(t: torch.Tensor) -> None:
+    """Zero a dense CPU tensor in this thread (no OpenMP region, see layers.Neurons.reset)."""
+    if t.device.type != "cpu" or not _dense(t):
+        raise ValueError("native zero: a dense CPU tensor")
+    ctypes.memset(t.data_ptr(), 0, t.numel() * t.element_size())
 
 
 def mask_words(channels: int) -> int:
