@@ -11,17 +11,20 @@
 - ``conv_lif_run``: a conv layer and its neurons over T steps at once (the layer-major
   schedule of :mod:`snn_deploy.emulator.layer_major`), tile by tile with the state in cache.
 
-The C source (``kernels.c`` next to this file) is compiled once per process into a temporary
-directory (``cc -O3 -march=native``) and loaded with ctypes; no Python or torch headers are
-needed. Work is split over ``torch.get_num_threads()`` Python threads (ctypes releases the
-GIL). Without a working compiler ``available()`` is False and the emulator uses its pure torch
-paths, which give the same integers (the tests hold them to each other).
+The C source (``kernels.c`` next to this file) is compiled (``cc -O3 -march=native``) once per
+source, compiler and CPU into the user's cache directory (a temporary one where that cannot be
+written) and loaded with ctypes; no Python or torch headers are needed. Work is split over
+``torch.get_num_threads()`` Python threads (ctypes releases the GIL). Without a working
+compiler ``available()`` is False and the emulator uses its pure torch paths, which give the
+same integers (the tests hold them to each other).
 """
 
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import os
+import platform
 import shutil
 import subprocess
 import tempfile
@@ -43,25 +46,64 @@ _TRIED = False
 i64, i32p, f32p = ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p
 
 
+def _cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "snn-deploy"
+
+
+def _cache_key(cc: str) -> str:
+    """Hash of what the built library depends on: the source, the compiler (path and version)
+    and the CPU (``-march=native``: a library built on another CPU may not run here)."""
+    h = hashlib.sha256(SOURCE_PATH.read_bytes())
+    version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
+    h.update(f"{cc}\n{version}\n{platform.machine()}\n".encode())
+    try:
+        cpu = [ln for ln in Path("/proc/cpuinfo").read_text().splitlines()
+               if ln.startswith(("flags", "model name"))][:2]  # fmt: skip
+        h.update("\n".join(cpu).encode())
+    except OSError:
+        h.update(platform.processor().encode())
+    return h.hexdigest()[:20]
+
+
+def _build(cc: str, lib: str) -> bool:
+    with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
+        src, out = os.path.join(tmp, "kernels.c"), os.path.join(tmp, "kernels.so")
+        shutil.copyfile(SOURCE_PATH, src)
+        base = [cc, "-O3", "-shared", "-fPIC", src, "-o", out]
+        # no OpenMP: a second OpenMP runtime next to torch's bundled one can crash the process;
+        # threads come from Python (ctypes releases the GIL during the call)
+        for flags in (["-march=native"], []):
+            if subprocess.run(base + flags, capture_output=True).returncode == 0:
+                part = f"{lib}.{os.getpid()}.part"
+                shutil.copyfile(out, part)
+                os.replace(part, lib)  # atomic: a parallel process sees all or nothing
+                return True
+    return False
+
+
 def _compile() -> ctypes.CDLL | None:
+    """Load the kernels, built once per source, compiler and CPU into the user's cache
+    (``$XDG_CACHE_HOME/snn-deploy``, else ``~/.cache/snn-deploy``: the build takes about 5 s),
+    or into a temporary directory where that cache cannot be written."""
     if os.environ.get("SNN_DEPLOY_NO_NATIVE"):
         return None
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
         return None
-    with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
-        src, lib = os.path.join(tmp, "kernels.c"), os.path.join(tmp, "kernels.so")
-        shutil.copyfile(SOURCE_PATH, src)
-        base = [cc, "-O3", "-shared", "-fPIC", src, "-o", lib]
-        # no OpenMP: a second OpenMP runtime next to torch's bundled one can crash the process;
-        # threads come from Python (ctypes releases the GIL during the call)
-        for flags in (["-march=native"], []):
-            done = subprocess.run(base + flags, capture_output=True)
-            if done.returncode == 0:
-                break
-        else:
+    try:
+        cache = _cache_dir()
+        cache.mkdir(parents=True, exist_ok=True)
+        lib = str(cache / f"kernels-{_cache_key(cc)}.so")
+        if not os.path.exists(lib) and not _build(cc, lib):
             return None
-        handle = ctypes.CDLL(lib)  # the mapping outlives the deleted file
+        handle = ctypes.CDLL(lib)
+    except OSError:  # no writable cache: build where we can and load from there
+        with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
+            lib = os.path.join(tmp, "kernels.so")
+            if not _build(cc, lib):
+                return None
+            handle = ctypes.CDLL(lib)  # the mapping outlives the deleted file
     handle.lif_step.restype = None
     handle.lif_step.argtypes = [i64, i64, i64, ctypes.c_int, ctypes.c_void_p, ctypes.c_int,
                                 i32p, i32p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p,

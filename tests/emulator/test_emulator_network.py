@@ -90,6 +90,23 @@ def test_native_kernels_build_here():
     assert native.available()
 
 
+def test_native_kernels_are_cached_per_source_and_cpu(tmp_path, monkeypatch):
+    """The build goes into the user's cache once (then loads from there), and a cache that
+    cannot be written falls back to a temporary build."""
+    if not native.available():
+        pytest.skip("no C compiler")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    assert native._compile() is not None
+    built = list((tmp_path / "cache" / "snn-deploy").glob("kernels-*.so"))
+    assert len(built) == 1
+    stamp = built[0].stat().st_mtime_ns
+    assert native._compile() is not None  # loaded, not rebuilt
+    assert built[0].stat().st_mtime_ns == stamp
+    (tmp_path / "file").write_text("not a directory")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "file"))
+    assert native._compile() is not None
+
+
 def test_streaming_and_batched_equal_single_runs(tmp_path):
     path, kw, inputs = _build(tmp_path, 3, "conv", 8)
     spikes = inputs["input_spikes"]
