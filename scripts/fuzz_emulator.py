@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "emulator"))
-from netx_fixtures import random_input, random_layers, write_netx  # noqa: E402
+from netx_fixtures import random_case  # noqa: E402
 
 from snn_deploy.emulator import Emulator, native  # noqa: E402
 
@@ -35,23 +35,10 @@ def main() -> None:
     bad = 0
     with tempfile.TemporaryDirectory() as tmp:
         for seed in range(start, stop):
-            rng = np.random.default_rng(seed)
             first = ("conv", "dense", "input")[seed % 3]
             bits = 0 if first == "input" else (0, 8, 24)[(seed // 3) % 3]
-            layers, ishape = random_layers(rng, first=first, depth=int(rng.integers(2, 5)))
             path = Path(tmp) / f"n{seed}.net"
-            write_netx(path, layers)
-            kw = dict(
-                input_shape=None if first == "input" else ishape,
-                reset_interval=int(rng.integers(1, 6)) if rng.random() < 0.5 else None,
-                reset_offset=int(rng.integers(0, 4)),
-                input_message_bits=bits,
-            )
-            if first == "input":
-                inputs = dict(input_bias=rng.integers(-(2**15), 2**15, ishape))
-            else:
-                columns = int(rng.integers(1, 14))
-                inputs = dict(input_spikes=random_input(rng, ishape, columns, bits))
+            kw, inputs = random_case(path, seed, first, bits, depth=None)
             ref = Emulator.from_netx(path, mode="dense", native=False, schedule="step", **kw)
             base = ref.run(args.steps, **inputs)
             for mode in ("dense", "sparse"):

@@ -45,36 +45,23 @@ static void spike_masks(int64_t rows, int64_t channels, const float *restrict x,
 }
 
 /* Lava's LIF step of neuron i (channel c) from its input AIN (an int32 value); UDEC is the
-   decayed current. */
-#define LIF_BODY(AIN, UDEC)                                                                    \
+   decayed current, BIAS its bias. */
+#define LIF_BODY_B(AIN, UDEC, BIAS)                                                            \
     {                                                                                          \
         int32_t ain = (AIN);                                                                   \
         ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
         int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
         int32_t x = add32((UDEC), act);                                                        \
         int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
-        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), b[c]);                          \
+        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), (BIAS));                        \
         y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
         int32_t s = y > vth;                                                                   \
         u[i] = un;                                                                             \
         v[i] = s ? 0 : y;                                                                      \
         spikes[i] = (float)s;                                                                  \
     }
-
-#define LIF_BODY_FLAT(AIN, UDEC)                                                               \
-    {                                                                                          \
-        int32_t ain = (AIN);                                                                   \
-        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
-        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
-        int32_t x = add32((UDEC), act);                                                        \
-        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
-        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), b[i]);                          \
-        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
-        int32_t s = y > vth;                                                                   \
-        u[i] = un;                                                                             \
-        v[i] = s ? 0 : y;                                                                      \
-        spikes[i] = (float)s;                                                                  \
-    }
+#define LIF_BODY(AIN, UDEC) LIF_BODY_B(AIN, UDEC, b[c])      /* b: the row's bias */
+#define LIF_BODY_FLAT(AIN, UDEC) LIF_BODY_B(AIN, UDEC, b[i]) /* b: offset to the frame */
 
 #define LIF_LOOP(AIN, UDEC)                                                                    \
     if (uniform) { /* one decay pair for all channels: a flat loop over each frame's bias */    \

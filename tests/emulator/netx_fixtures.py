@@ -180,3 +180,26 @@ def random_input(rng, input_shape, num_steps: int, graded_bits: int = 0) -> np.n
         return active.astype(np.int64)
     payload = _extreme(rng, -(2 ** (graded_bits - 1)), 2**graded_bits - 1, size=active.shape)
     return np.where(active, payload, 0)
+
+
+def random_case(path, seed: int, first: str, bits: int, depth: int | None = 3,
+                columns: int | None = None):  # fmt: skip
+    """A random network (``random_layers``, ``depth`` None: 2 to 4 layers) written to ``path``,
+    with random netx keywords and inputs: returns ``(kw, inputs)`` for ``Emulator.from_netx(
+    path, **kw).run(T, **inputs)``. ``columns``: input columns (None: 1 to 13, fewer or more than
+    the steps; Lava reuses them)."""
+    rng = np.random.default_rng(seed)
+    if depth is None:
+        depth = int(rng.integers(2, 5))
+    layers, ishape = random_layers(rng, first=first, depth=depth)
+    write_netx(path, layers)
+    kw = dict(
+        input_shape=None if first == "input" else ishape,
+        reset_interval=int(rng.integers(1, 6)) if rng.random() < 0.5 else None,
+        reset_offset=int(rng.integers(0, 4)),
+        input_message_bits=0 if first == "input" else bits,
+    )
+    if first == "input":
+        return kw, dict(input_bias=rng.integers(-(2**15), 2**15, ishape))
+    n = int(rng.integers(1, 14)) if columns is None else columns
+    return kw, dict(input_spikes=random_input(rng, ishape, n, kw["input_message_bits"]))

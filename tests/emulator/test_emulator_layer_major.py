@@ -11,7 +11,7 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from netx_fixtures import conv_layer, dense_layer, neuron, random_input, random_layers, write_netx
+from netx_fixtures import conv_layer, dense_layer, neuron, random_case, write_netx
 
 import snn_deploy.emulator.layer_major as lm
 from snn_deploy.emulator import Emulator, native
@@ -27,21 +27,8 @@ def _same(a, b, where=""):
 
 
 def _network(tmp_path, seed, first, bits, depth=3):
-    rng = np.random.default_rng(seed)
-    layers, ishape = random_layers(rng, first=first, depth=depth)
     path = tmp_path / f"lm_{seed}_{first}_{bits}.net"
-    write_netx(path, layers)
-    kw = dict(
-        input_shape=None if first == "input" else ishape,
-        reset_interval=int(rng.integers(1, 6)) if rng.random() < 0.5 else None,
-        reset_offset=int(rng.integers(0, 4)),
-        input_message_bits=0 if first == "input" else bits,
-    )
-    if first == "input":
-        inputs = dict(input_bias=rng.integers(-(2**15), 2**15, ishape))
-    else:
-        columns = int(rng.integers(1, 14))  # fewer or more columns than steps: Lava reuses them
-        inputs = dict(input_spikes=random_input(rng, ishape, columns, kw["input_message_bits"]))
+    kw, inputs = random_case(path, seed, first, bits, depth=depth)
     return path, kw, inputs
 
 

@@ -17,8 +17,7 @@ from netx_fixtures import (
     dense_layer,
     input_layer,
     neuron,
-    random_input,
-    random_layers,
+    random_case,
     write_netx,
 )
 
@@ -33,20 +32,8 @@ NETX_TESTS = Path(__file__).resolve().parents[2] / (
 
 
 def _build(tmp_path, seed, first, bits):
-    rng = np.random.default_rng(seed)
-    layers, ishape = random_layers(rng, first=first, depth=3)
     path = tmp_path / f"net_{seed}_{first}_{bits}.net"
-    write_netx(path, layers)
-    kw = dict(
-        input_shape=None if first == "input" else ishape,
-        reset_interval=int(rng.integers(1, 6)) if rng.random() < 0.5 else None,
-        reset_offset=int(rng.integers(0, 4)),
-        input_message_bits=bits,
-    )
-    if first == "input":
-        inputs = dict(input_bias=rng.integers(-(2**15), 2**15, ishape))
-    else:
-        inputs = dict(input_spikes=random_input(rng, ishape, 9, bits))
+    kw, inputs = random_case(path, seed, first, bits, depth=3, columns=9)
     return path, kw, inputs
 
 
