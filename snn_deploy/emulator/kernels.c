@@ -21,6 +21,38 @@ static inline int32_t wrap24(int32_t x) {
     return (int32_t)(((uint32_t)x + 0x800000u) & 0xFFFFFFu) - 0x800000;
 }
 
+/* Lava's LIF step of one neuron (PyLifModelBitAcc, see docs/emulator.md) from a_in, the decayed
+   current udec, v, its keep_v kv and bias: returns the spike and leaves u, v in *un_out,
+   *vn_out. wrap: a_in still to be wrapped to 24 bits (Lava's Conv does, its Dense does not);
+   small: |a_in| < 2^17 and u forgets, so that no wrap of a_in or u can fire (u = 64 a_in);
+   kv_low: keep_v has low bits (else trunc(v kv / 4096) = trunc(v (kv >> 6) / 64), one
+   multiply). The flags are constants where it is inlined: the branches fold, loops vectorise. */
+static inline int32_t lif_neuron(int32_t ain, int32_t udec, int32_t vi, int32_t kv, int32_t bias,
+                                 int32_t vth, int wrap, int small, int kv_low,
+                                 int32_t *un_out, int32_t *vn_out) {
+    int32_t un;
+    if (small) {
+        un = ain * 64;
+    } else {
+        const int32_t act = (int32_t)((uint32_t)(wrap ? wrap24(ain) : ain) << 6);
+        const int32_t x = add32(udec, act);
+        un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);
+    }
+    int32_t q;
+    if (kv_low) {
+        q = decay_v(vi, kv);
+    } else {
+        const int32_t p = vi * (kv >> 6); /* |p| < 2^29; >> of a negative: arithmetic */
+        q = (p + ((p >> 31) & 63)) >> 6;
+    }
+    int32_t y = add32(add32(q, un), bias);
+    y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);
+    const int32_t s = y > vth;
+    *un_out = un;
+    *vn_out = s ? 0 : y;
+    return s;
+}
+
 /* Bit c % 64 of word c / 64 of row r: whether x[r][c] is nonzero (what sparse_conv skips by). */
 static void spike_masks(int64_t rows, int64_t channels, const float *restrict x,
                         uint64_t *restrict masks) {
@@ -48,16 +80,11 @@ static void spike_masks(int64_t rows, int64_t channels, const float *restrict x,
    decayed current, BIAS its bias. */
 #define LIF_BODY_B(AIN, UDEC, BIAS)                                                            \
     {                                                                                          \
-        int32_t ain = (AIN);                                                                   \
-        ain = do_wrap24 ? wrap24(ain) : ain;                                                   \
-        int32_t act = (int32_t)((uint32_t)ain << 6);                                           \
-        int32_t x = add32((UDEC), act);                                                        \
-        int32_t un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);     \
-        int32_t y = add32(add32(decay_v(v[i], keep_v[c]), un), (BIAS));                        \
-        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
-        int32_t s = y > vth;                                                                   \
+        int32_t un, vn;                                                                        \
+        const int32_t s = lif_neuron((AIN), (UDEC), v[i], keep_v[c], (BIAS), vth, do_wrap24,   \
+                                     0, 1, &un, &vn);                                          \
         u[i] = un;                                                                             \
-        v[i] = s ? 0 : y;                                                                      \
+        v[i] = vn;                                                                             \
         spikes[i] = (float)s;                                                                  \
     }
 #define LIF_BODY(AIN, UDEC) LIF_BODY_B(AIN, UDEC, b[c])      /* b: the row's bias */
@@ -395,36 +422,17 @@ SCATTER_TILE(scatter32_i16, 32, int16_t, v8h_u)
 SCATTER_TILE(scatter64_i16, 64, int16_t, v8h_u)
 SCATTER_TILE(scattern_i16, c_out, int16_t, int16_t)
 
-/* Lava's LIF step of n neurons in a flat loop (the same arithmetic as LIF_BODY above), the
-   spikes as bytes 0 / -1 in sb. AIN: a_in of neuron i; KV, KU: its decay factors (constants
-   when all channels share them); KV_LOW: whether keep_v has low bits (else trunc(v * kv /
-   4096) = trunc(v * (kv >> 6) / 64), one multiply); SMALL: |a_in| < 2^17 and u forgets, so
-   that none of the wraps of a_in and u can fire (u = 64 a_in exactly). */
+/* Lava's LIF step of n neurons in a flat loop (lif_neuron), the spikes as bytes 0 / -1 in sb.
+   AIN: a_in of neuron i, UDEC its decayed current; KV, KU: its decay factors (constants when
+   all channels share them); KV_LOW, SMALL: see lif_neuron; STORE_U: whether u is written;
+   BIAS: whether there is a bias to add. */
 #define LIF_FLAT(AIN, UDEC, KV, KV_LOW, SMALL, STORE_U, BIAS)                                  \
     for (int64_t i = 0; i < n; i++) {                                                          \
-        int32_t un;                                                                            \
-        if (SMALL) {                                                                           \
-            un = (int32_t)(AIN) * 64;                                                          \
-        } else {                                                                               \
-            const int32_t act = (int32_t)((uint32_t)wrap24((AIN)) << 6);                       \
-            const int32_t x = add32((UDEC), act);                                              \
-            un = x > 0x800000 ? x - 0x1000000 : (x <= -0x800000 ? x + 0x1000000 : x);          \
-        }                                                                                      \
-        const int32_t vi = v[i], kvi = (KV);                                                   \
-        int32_t q;                                                                             \
-        if (KV_LOW) {                                                                          \
-            const int32_t ax = vi < 0 ? -vi : vi;                                              \
-            q = (ax * (kvi >> 6) + ((ax * (kvi & 63)) >> 6)) >> 6;                             \
-            q = vi < 0 ? -q : q;                                                               \
-        } else {                                                                               \
-            const int32_t p = vi * (kvi >> 6); /* |p| < 2^29; >> of a negative: arithmetic */ \
-            q = (p + ((p >> 31) & 63)) >> 6;                                                   \
-        }                                                                                      \
-        int32_t y = add32(add32(q, un), (BIAS) ? bias[i] : 0);                                 \
-        y = y > 0x7FFFFF ? 0x7FFFFF : (y < -0x7FFFFF ? -0x7FFFFF : y);                        \
-        const int32_t s = y > vth;                                                             \
+        int32_t un, vn;                                                                        \
+        const int32_t s = lif_neuron((AIN), (UDEC), v[i], (KV), (BIAS) ? bias[i] : 0, vth, 1,  \
+                                     (SMALL), (KV_LOW), &un, &vn);                             \
         if (STORE_U) u[i] = un;                                                                \
-        v[i] = s ? 0 : y;                                                                      \
+        v[i] = vn;                                                                             \
         sb[i] = (int8_t)-s;                                                                    \
     }
 

@@ -335,13 +335,5 @@ def _step_chunk(emu, i: int, layer, seq: Sequence | None, t0: int, steps: int, r
                 layer.buffer = SynapseOutput(value, computed.kind, computed.bound, computed.wrap24)
             s = neurons.step(syn_in, t0 + k + 1)
             outs.append(s)
-            t = t0 + k
-            if "s" in rec:
-                s_l = lava_view(s)
-                rec["s"][..., t] = s_l if emu.batch is not None else s_l[0]
-            if "u" in rec or "v" in rec:
-                u, v = emu.state(i)
-                for name, val in (("u", u), ("v", v)):
-                    if name in rec:
-                        rec[name][..., t] = val
+            emu._record_step(rec, i, t0 + k, s)
     return Sequence(layer.spec.shape, batch, steps, 1.0, tensors=outs)

@@ -356,16 +356,20 @@ class Emulator:
                 x_t = None if self.specs[0].kind == "input" else zeros
             out = self._advance(x_t, x_max)
             for i in range(len(self.layers)):
-                rec = records[i]
-                if "s" in rec:
-                    s = lava_view(out[i])
-                    rec["s"][..., t] = s if self.batch is not None else s[0]
-                if "u" in rec or "v" in rec:
-                    u, v = self.state(i)
-                    if "u" in rec:
-                        rec["u"][..., t] = u
-                    if "v" in rec:
-                        rec["v"][..., t] = v
+                self._record_step(records[i], i, t, out[i])
+
+    def _record_step(self, rec: dict, i: int, t: int, spikes: torch.Tensor) -> None:
+        """Layer ``i``'s recorded variables after (0-based) step ``t``: its ``spikes``
+        (internal layout) and the state it holds now."""
+        if "s" in rec:
+            s = lava_view(spikes)
+            rec["s"][..., t] = s if self.batch is not None else s[0]
+        if "u" in rec or "v" in rec:
+            u, v = self.state(i)
+            if "u" in rec:
+                rec["u"][..., t] = u
+            if "v" in rec:
+                rec["v"][..., t] = v
 
     def _allocate(self, record, num_steps: int) -> list[dict[str, torch.Tensor]]:
         dtypes = {"u": torch.int32, "v": torch.int32, "s": torch.int8}
