@@ -42,24 +42,18 @@ class LavaRun:
 
 
 def _lava_imports():
-    """Import what a netx run needs.
+    """Import what a netx run needs (after :func:`snn_deploy.lava_env.prepare_lava`, which lets
+    Lava set its multiprocessing start method whatever ran before)."""
+    from snn_deploy.lava_env import prepare_lava
 
-    Lava's multiprocessing module calls ``multiprocessing.set_start_method("fork")`` when it is
-    first imported, which raises once anything (a tqdm bar's lock, for one) has fixed the start
-    method; on that first import the call is made with ``force=True`` instead."""
-    lava_mp = "lava.magma.runtime.message_infrastructure.multiprocessing"
-    original = multiprocessing.set_start_method
-    if lava_mp not in sys.modules and multiprocessing.get_start_method(allow_none=True):
-        multiprocessing.set_start_method = lambda method, force=False: original(method, True)
-    try:
-        # netx prints a banner about an optional dataset toolbox while importing
-        with contextlib.redirect_stdout(io.StringIO()):
-            from lava.lib.dl import netx
-        from lava.magma.core.run_conditions import RunSteps
-        from lava.magma.core.run_configs import Loihi2SimCfg
-        from lava.proc import io as lava_io
-    finally:
-        multiprocessing.set_start_method = original
+    prepare_lava()
+    # netx prints a banner about an optional dataset toolbox while importing
+    with contextlib.redirect_stdout(io.StringIO()):
+        from lava.lib.dl import netx
+    from lava.magma.core.run_conditions import RunSteps
+    from lava.magma.core.run_configs import Loihi2SimCfg
+    from lava.proc import io as lava_io
+
     return netx, RunSteps, Loihi2SimCfg, lava_io
 
 
