@@ -2,9 +2,11 @@
 
 Network: 5 conv layers, 3x3, stride 1, padding 1, 64 x 64 x 16 each (CUBA: iDecay 4096, vDecay
 1024, random even weights), fed binary input spikes of the given sparsity. Lava runs it on
-``Loihi2SimCfg(select_tag="fixed_pt")``; the emulator in dense and sparse mode, one stream and
+``Loihi2SimCfg(select_tag="fixed_pt")``; the emulator in dense mode (step schedule), sparse mode
+on the step schedule and sparse mode on the layer-major one (the default), one stream and
 ``--batch`` streams. Build / compile / start-up times are excluded from the ratios and printed
-separately. The spikes of every layer are checked equal between Lava and the emulator.
+separately. The spikes of every layer are checked equal between Lava and every evaluation of
+the emulator.
 
     .venv/bin/python scripts/bench_emulator.py [--steps 20] [--batch 64] [--sparsity 0.97]
         [--threads 2] [--device cpu|cuda] [--vth 70] [--json]
@@ -100,12 +102,15 @@ def main() -> None:
         t0 = time.perf_counter()
         emu = Emulator.from_netx(path, input_shape=shape, device=args.device)
         build_s = time.perf_counter() - t0
-        trace = emu.run(args.steps, input_spikes=single, record=("s",))
-        equal = all(np.array_equal(a.s, b.s) for a, b in zip(checked.trace.layers, trace.layers))
-        activity = [float(np.mean(layer.s)) for layer in trace.layers]
-        rows = {}
-        for mode in ("dense", "sparse"):
-            emu.mode = mode
+        rows, equal, activity = {}, True, None
+        # the step schedule's sparse mode is the layer-major one's baseline (same integers)
+        for mode, schedule in (("dense", "auto"), ("sparse", "step"), ("sparse", "auto")):
+            emu.mode, emu.schedule = mode, schedule
+            mode = f"{mode}/{'layer' if emu._layer_major() else 'step'}"
+            trace = emu.run(args.steps, input_spikes=single, record=("s",))
+            pairs = zip(checked.trace.layers, trace.layers)
+            equal = equal and all(np.array_equal(a.s, b.s) for a, b in pairs)
+            activity = [float(np.mean(layer.s)) for layer in trace.layers]
             log(f"emulator {mode}: single stream")
             t1 = timed_run(emu, args.steps, single, args.repeats) / args.steps
             log(f"emulator {mode}: batch {args.batch}")
@@ -141,7 +146,7 @@ def main() -> None:
           f"build+compile+start {lava.build_seconds:.1f} s; emulator build {build_s:.3f} s; "
           f"spikes equal: {equal}")  # fmt: skip
     for mode, r in rows.items():
-        print(f"emulator {mode:6s}: single {r['single_ms_per_step']:.3f} ms/step "
+        print(f"emulator {mode:12s}: single {r['single_ms_per_step']:.3f} ms/step "
               f"({r['single_ratio']:.0f}x), batch {args.batch}: "
               f"{r['batched_ms_per_stream_step']:.4f} ms/stream-step "
               f"({r['batched_ratio']:.0f}x)")  # fmt: skip
