@@ -303,6 +303,15 @@ void masks_time_last(int64_t f0, int64_t f1, int64_t pixels, int64_t channels, i
     }
 }
 
+/* The inverse of the masks: out[r][c] = bit c of row r's words (0 / 1 bytes). */
+void masks_unpack(int64_t rows, int64_t channels, const uint64_t *restrict masks,
+                  uint8_t *restrict out) {
+    const int64_t words = (channels + 63) / 64;
+    for (int64_t r = 0; r < rows; r++)
+        for (int64_t c = 0; c < channels; c++)
+            out[r * channels + c] = (uint8_t)((masks[r * words + (c >> 6)] >> (c & 63)) & 1);
+}
+
 /* Masks of a channels-last int32 array x [rows][channels] (the graded input). */
 void masks_i32(int64_t r0, int64_t r1, int64_t channels, const int32_t *restrict x,
                uint64_t *restrict masks) {

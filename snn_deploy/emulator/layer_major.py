@@ -50,6 +50,10 @@ def pack_masks(spikes: torch.Tensor) -> torch.Tensor:
 
 def unpack_masks(masks: torch.Tensor, channels: int) -> torch.Tensor:
     """Inverse of :func:`pack_masks`: (..., words) -> (..., channels) bool."""
+    from snn_deploy.emulator import native
+
+    if masks.device.type == "cpu" and native.available():
+        return native.masks_unpack(masks.contiguous(), channels)
     c = torch.arange(channels, device=masks.device)
     return ((masks.index_select(-1, c // 64) >> (c % 64)) & 1).bool()
 

@@ -114,6 +114,8 @@ def _compile() -> ctypes.CDLL | None:
                                    ctypes.c_void_p, ctypes.c_int, ctypes.c_int]  # fmt: skip
     handle.masks_time_last.restype = None
     handle.masks_time_last.argtypes = [i64, i64, i64, i64, i64, ctypes.c_void_p, ctypes.c_void_p]
+    handle.masks_unpack.restype = None
+    handle.masks_unpack.argtypes = [i64, i64, ctypes.c_void_p, ctypes.c_void_p]
     handle.masks_i32.restype = None
     handle.masks_i32.argtypes = [i64, i64, i64, ctypes.c_void_p, ctypes.c_void_p]
     handle.conv_lif_run.restype = None
@@ -355,6 +357,16 @@ def masks_i32(x: torch.Tensor) -> torch.Tensor:
     out = torch.empty((*x.shape[:-1], mask_words(channels)), dtype=torch.int64)
     library().masks_i32(0, rows, channels, x.data_ptr(), out.data_ptr())
     return out
+
+
+def masks_unpack(masks: torch.Tensor, channels: int) -> torch.Tensor:
+    """(..., words) int64 spike masks -> (..., channels) bool."""
+    if masks.dtype != torch.int64 or not masks.is_contiguous() or masks.device.type != "cpu":
+        raise ValueError("native masks_unpack: contiguous int64 CPU masks")
+    out = torch.empty((*masks.shape[:-1], channels), dtype=torch.uint8)
+    rows = masks.numel() // max(masks.shape[-1], 1)
+    library().masks_unpack(rows, channels, masks.data_ptr(), out.data_ptr())
+    return out.view(torch.bool)
 
 
 def conv_lif_run(args: ConvLifArgs, items: int, scratch_neurons: int) -> None:
