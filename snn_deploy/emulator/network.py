@@ -81,7 +81,8 @@ class Emulator:
 
     Build with :meth:`from_netx`; run a whole input with :meth:`run`, or stream with
     :meth:`reset_state` and :meth:`step`. ``mode``: "dense" (convolutions / matmuls) or "sparse"
-    (scatter-add of the active inputs' weights); both give the same integers.
+    (scatter-add of the active inputs' weights); ``schedule`` (of :meth:`run`): "step", "layer"
+    or "auto" (see :meth:`_layer_major`). Every choice gives the same integers.
     """
 
     def __init__(
