@@ -19,11 +19,14 @@ import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from snn_deploy.errors import UserError
+
+if TYPE_CHECKING:  # torch is imported where it is used (start-up of the CLI)
+    import torch
 
 
 @dataclass(frozen=True)
@@ -80,13 +83,28 @@ def target_config(recipe):
     )
 
 
+def cosine_lr(base: float, progress: float) -> float:
+    """Cosine decay from ``base`` to ``base / 1000`` as ``progress`` goes from 0 to 1."""
+    progress = min(1.0, progress)
+    return base * (1e-3 + (1 - 1e-3) * 0.5 * (1 + math.cos(math.pi * progress)))
+
+
 def lr_at(step: int, total: int, cfg) -> float:
     """One-cycle: linear warm-up from lr/10 over ``warmup_fraction``, then cosine to lr/1000."""
     warm = max(1, int(round(cfg.warmup_fraction * total)))
     if step < warm:
         return cfg.lr * (0.1 + 0.9 * step / warm)
-    progress = min(1.0, (step - warm) / max(1, total - warm))
-    return cfg.lr * (1e-3 + (1 - 1e-3) * 0.5 * (1 + math.cos(math.pi * progress)))
+    return cosine_lr(cfg.lr, (step - warm) / max(1, total - warm))
+
+
+def clipped_backward(loss: torch.Tensor, params, optimizer, grad_clip: float) -> torch.Tensor:
+    """Gradients of ``loss`` into ``params`` (previous ones cleared), clipped to ``grad_clip``
+    in norm; returns the norm before clipping. The caller steps the optimizer."""
+    from torch.nn.utils import clip_grad_norm_
+
+    optimizer.zero_grad(set_to_none=True)
+    loss.backward()
+    return clip_grad_norm_(params, float(grad_clip))
 
 
 def _param_groups(model, weight_decay: float):
@@ -241,9 +259,7 @@ def _train(
             loss, parts = loss_fn(outputs, targets, spikes)
             if not torch.isfinite(loss):
                 raise RuntimeError(f"loss became {float(loss)} at epoch {epoch + 1}, step {s}")
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip)
+            clipped_backward(loss, model.parameters(), optimizer, cfg.grad_clip)
             optimizer.step()
             step += 1
             parts["total"] = float(loss.detach())

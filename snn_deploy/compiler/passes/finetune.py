@@ -268,11 +268,6 @@ class FinetuneResult:
     history: list
 
 
-def _lr(step: int, total: int, base: float) -> float:
-    progress = min(1.0, step / max(1, total))
-    return base * (1e-3 + (1 - 1e-3) * 0.5 * (1 + math.cos(math.pi * progress)))
-
-
 def finetune(
     quantised: Graph, mapped: Graph, model, ctx: DataContext, target, epochs: int
 ) -> FinetuneResult:
@@ -281,7 +276,7 @@ def finetune(
 
     from snn_deploy.training.data import collate
     from snn_deploy.training.loss import SpikeCloudLoss
-    from snn_deploy.training.trainer import target_config
+    from snn_deploy.training.trainer import clipped_backward, cosine_lr, target_config
 
     recipe = ctx.recipe
     cfg = recipe.train
@@ -324,14 +319,12 @@ def finetune(
             idx = order[s * batch : (s + 1) * batch]
             x, targets = collate([frames.sample(int(i), epoch) for i in idx], tcfg, device=device)
             for group in optimizer.param_groups:
-                group["lr"] = _lr(step, total, base_lr)
+                group["lr"] = cosine_lr(base_lr, step / max(1, total))
             outputs, spikes = net(x, return_spikes=True)
             loss, _ = loss_fn(outputs, targets, spikes)
             if not torch.isfinite(loss):
                 raise UserError(f"finetuning diverged (loss {float(loss)}) at epoch {epoch + 1}")
-            optimizer.zero_grad(set_to_none=True)
-            loss.backward()
-            norm = torch.nn.utils.clip_grad_norm_(net.parameters(), float(cfg.grad_clip))
+            norm = clipped_backward(loss, net.parameters(), optimizer, cfg.grad_clip)
             if not torch.isfinite(norm):
                 raise UserError(
                     f"finetuning got non-finite gradients at epoch {epoch + 1}, step {s + 1}"
