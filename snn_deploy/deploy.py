@@ -1,46 +1,373 @@
-"""Load and validate a DEPLOY directory written by ``snn-deploy compile``.
+"""The deployment contract: a DEPLOY directory's typed manifest, written once and read once.
 
-``load_deployment(path)`` checks that the manifest is there and is a deployment manifest of a
-version this code reads, that every file it lists exists and that each file's sha256 matches the
-manifest's ``hashes``; any failure is a ``UserError`` naming the file. The runtime, verify and
-energy stages start here.
+``snn-deploy compile`` builds a :class:`Manifest` and writes it as ``manifest.json`` beside the
+files it lists (``backbone.net``, ``host.onnx``, ``report.md``, optionally ``backbone.nir``);
+:func:`load_deployment` parses it once, checks every field (a ``UserError`` names the field), that
+every listed file is a plain name inside DEPLOY, exists and has the recorded sha256, and reads
+``backbone.net`` with the one netx reader. The emulator, ``verify``, the runtime backends and the
+cost model take the :class:`Deployment` it returns, never a path plus a dict.
+
+The scanline :class:`Schedule` (one scanline per Lava time step):
+
+Steps are counted from 0 (Lava's ``time_step`` is this + 1). Frame ``f`` occupies steps
+``[f R, (f + 1) R)`` with ``R = reset_interval = num_steps``; its scanline ``t`` is sent at step
+``f R + t``, followed by ``flush_steps`` steps of no input. A Lava Conv synapse sends, at each
+step, the sum it computed from the previous step's input, so netx layer ``k`` integrates scanline
+``t`` at step ``t + k + 1``: its delay is ``k + 1`` and its tap window ``[k + 1, k + 1 + T)``.
+``Network(reset_interval=R, reset_offset=1)`` makes layer ``k`` zero ``u`` and ``v`` at step
+``f R + k + 1``, right before it integrates its first input of the frame, so every frame starts
+from rest like the torch model.
 """
 
 from __future__ import annotations
 
-import hashlib
 import json
+import math
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
+from typing import Any, Literal
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from snn_deploy.errors import UserError
+from snn_deploy.netx import NetxNetwork, read_netx
 
 MANIFEST = "manifest.json"
 FORMAT = "snn-deploy.deployment"
 FORMAT_VERSION = 1
 REQUIRED_FILES = ("backbone.net", "host.onnx", "report.md")
-REQUIRED_KEYS = (
-    "target",
-    "checkpoint",
-    "recipe",
-    "input_shape",
-    "input_message_bits",
-    "input_quantisation",
-    "layers",
-    "taps",
-    "schedule",
-    "host",
-    "core_map",
-    "hashes",
-)
+SYNAPSE_DELAY = 1  # steps a Lava Conv synapse adds
+RESET_OFFSET = 1  # netx reset_offset that puts layer k's reset at step k + 1
+
+PositiveInt = Field(ge=1)
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+def _positive_shape(shape: tuple[int, ...]) -> tuple[int, ...]:
+    if min(shape) < 1:
+        raise ValueError(f"every size must be >= 1, got {list(shape)}")
+    return shape
+
+
+class Checkpoint(_Model):
+    name: str
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+
+
+class InputQuantisation(_Model):
+    """Encoding payload floats -> the first layer's graded spikes:
+    ``min(floor(payload * scale + 1/2), clip)`` per channel (negative payloads become 0)."""
+
+    encoding: str
+    scale: tuple[float, ...] = Field(min_length=1)
+    clip: int = Field(ge=1, le=2**24 - 1)
+    rounding: str = "floor(payload * scale + 0.5), then min(., clip)"
+    layout: str = "payload [T, C, X, Y] -> Lava input [X, Y, C] per step"
+
+    @field_validator("scale")
+    @classmethod
+    def _finite(cls, scale):
+        if not all(math.isfinite(s) and s > 0 for s in scale):
+            raise ValueError(f"scales must be finite and > 0, got {list(scale)}")
+        return scale
+
+    def quantise(self, payload):
+        """``payload`` [..., C, X, Y] (numpy or torch) -> integer graded spikes (same type)."""
+        return quantise_payload(payload, self.scale, self.clip)
+
+
+def quantise_payload(payload, scale, clip):
+    """``min(floor(payload * scale + 1/2), clip)`` with ``scale`` per channel of
+    ``payload`` [..., C, X, Y] (numpy or torch); negative payloads become 0."""
+    import torch
+
+    is_torch = isinstance(payload, torch.Tensor)
+    p = payload if is_torch else torch.as_tensor(np.asarray(payload))
+    s = torch.as_tensor(scale, dtype=torch.float64, device=p.device).view(-1, 1, 1)
+    q = torch.floor(p.double() * s + 0.5).clamp(0, clip)
+    return q if is_torch else q.numpy()
+
+
+class BiasStats(_Model):
+    min: int
+    max: int
+    mean: float
+
+
+class LayerEntry(_Model):
+    """One netx layer of the backbone as compiled (shapes in netx (x, y, f) order)."""
+
+    index: int = Field(ge=0)
+    name: str
+    kind: Literal["conv"]
+    in_shape: tuple[int, int, int]
+    out_shape: tuple[int, int, int]
+    torch_out_shape: tuple[int, int, int]
+    kernel: tuple[int, int]
+    stride: tuple[int, int]
+    padding: tuple[int, int]
+    weight_bits: int = Field(ge=1, le=8)
+    weight_exp: int
+    scale: float
+    vth: int = Field(ge=0)
+    du: int = Field(ge=-1, le=4095)
+    dv: int = Field(ge=0, le=4096)
+    bias_exp: int
+    bias: BiasStats
+    num_message_bits: int = Field(ge=0, le=24)
+    output_message_bits: int = Field(ge=0, le=24)
+    input_max: float
+    saturation: dict[str, Any]
+    neurons: int = Field(ge=1)
+    fan_in: int = Field(ge=1)
+    synapses: int = Field(ge=0)
+    cores: int = Field(ge=1)
+
+    _shapes = field_validator("in_shape", "out_shape", "torch_out_shape", "kernel", "stride")(
+        classmethod(lambda cls, v: _positive_shape(v))
+    )
+
+
+class Tap(_Model):
+    """A backbone layer whose spikes the host sums."""
+
+    layer: int = Field(ge=0)
+    name: str
+    shape: tuple[int, int, int]
+    torch_shape: tuple[int, int, int]
+    stride: int = Field(ge=1)
+    delay: int = Field(ge=0)
+
+    _shapes = field_validator("shape", "torch_shape")(
+        classmethod(lambda cls, v: _positive_shape(v))
+    )
+
+
+class Schedule(_Model):
+    """Per-frame timing of the deployed backbone (see the module docstring)."""
+
+    num_scanlines: int = Field(ge=1)
+    steps_per_scanline: int = Field(ge=1, default=1)
+    flush_steps: int = Field(ge=0)
+    num_steps: int = Field(ge=1)
+    reset_interval: int = Field(ge=1)
+    reset_offset: int = Field(ge=0)
+    input_steps: tuple[int, int]
+    tap_windows: tuple[tuple[int, int], ...]
+    layer_delays: tuple[int, ...] = Field(min_length=1)
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        want = self.num_scanlines * self.steps_per_scanline + self.flush_steps
+        if self.num_steps != want:
+            raise ValueError(
+                f"num_steps {self.num_steps} != num_scanlines x steps_per_scanline + flush_steps "
+                f"= {want}"
+            )
+        for start, stop in self.tap_windows:
+            if not 0 <= start < stop <= self.num_steps:
+                raise ValueError(f"tap window [{start}, {stop}) outside [0, {self.num_steps})")
+        if min(self.layer_delays) < 0:
+            raise ValueError("layer_delays must be >= 0")
+        return self
+
+    @classmethod
+    def for_layers(cls, num_scanlines: int, num_layers: int, taps: tuple[int, ...]) -> Schedule:
+        """The schedule of a conv-only netx file of ``num_layers`` layers (no input layer)."""
+        delays = tuple(SYNAPSE_DELAY * (k + 1) for k in range(num_layers))
+        flush = max(delays[t] for t in taps)
+        steps = num_scanlines + flush
+        return cls(
+            num_scanlines=num_scanlines,
+            flush_steps=flush,
+            num_steps=steps,
+            reset_interval=steps,
+            reset_offset=RESET_OFFSET,
+            input_steps=(0, num_scanlines),
+            tap_windows=tuple((delays[t], delays[t] + num_scanlines) for t in taps),
+            layer_delays=delays,
+        )
+
+    @property
+    def delays(self) -> tuple[int, ...]:
+        return self.layer_delays
+
+    def window(self, layer: int) -> tuple[int, int]:
+        """Steps ``[start, stop)`` of a frame over which ``layer``'s spikes are summed."""
+        d = self.layer_delays[layer]
+        return d, d + self.num_scanlines
+
+    def input_step(self, scanline: int) -> int:
+        """The time step that carries scanline ``scanline``'s packet (the first of its steps)."""
+        return scanline * self.steps_per_scanline
+
+
+def _plain_name(name: str, field: str) -> str:
+    p = PurePosixPath(name)
+    if not name or p.is_absolute() or len(p.parts) != 1 or p.name in (".", "..") or "\\" in name:
+        raise ValueError(f"{field}: {name!r} must be a plain file name inside DEPLOY")
+    return name
+
+
+class HostInput(_Model):
+    name: str
+    shape: tuple[int | str, ...]
+    dtype: Literal["float32"]
+
+
+class Host(_Model):
+    """``host.onnx``: the bridge, neck and head on the host; inputs are the taps' spike sums."""
+
+    file: str
+    opset: int = Field(ge=7)
+    inputs: tuple[HostInput, ...] = Field(min_length=1)
+    outputs: tuple[str, ...] = Field(min_length=1)
+
+    _file = field_validator("file")(classmethod(lambda cls, v: _plain_name(v, "host.file")))
+
+
+class CoreMapLayer(BaseModel):
+    """One layer's placement (the partitioner's record; further keys are its report)."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    name: str
+    cores: int = Field(ge=1)
+
+
+class CoreMapDoc(BaseModel):
+    """The compiler's core map as stored; the partitioner's :class:`CoreMap` reads it."""
+
+    model_config = ConfigDict(extra="allow", frozen=True)
+    target: str
+    total_cores: int = Field(ge=1)
+    chips_used: int = Field(ge=1)
+    layers: tuple[CoreMapLayer, ...] = Field(min_length=1)
+
+
+class Manifest(_Model):
+    """``manifest.json`` (``docs/compiler.md`` lists the fields); written with a fixed key order
+    and no timestamps, so the same compile gives the same bytes."""
+
+    format: Literal["snn-deploy.deployment"] = FORMAT
+    format_version: Literal[1] = FORMAT_VERSION
+    target: str
+    checkpoint: Checkpoint
+    recipe: dict[str, Any]
+    input_shape: tuple[int, int, int]
+    input_message_bits: int = Field(ge=0, le=24)
+    input_quantisation: InputQuantisation
+    layers: tuple[LayerEntry, ...] = Field(min_length=1)
+    taps: tuple[Tap, ...] = Field(min_length=1)
+    schedule: Schedule
+    host: Host
+    core_map: CoreMapDoc
+    metrics: dict[str, Any]
+    versions: dict[str, str]
+    hashes: dict[str, str]
+
+    _shape = field_validator("input_shape")(classmethod(lambda cls, v: _positive_shape(v)))
+
+    @field_validator("hashes")
+    @classmethod
+    def _hashes(cls, hashes: dict[str, str]) -> dict[str, str]:
+        for name, digest in hashes.items():
+            _plain_name(name, "hashes")
+            if not isinstance(digest, str) or len(digest) != 64:
+                raise ValueError(f"hashes[{name!r}] must be a sha256 hex digest")
+        for name in REQUIRED_FILES:
+            if name not in hashes:
+                raise ValueError(f"hashes lists no {name}")
+        return hashes
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        n = len(self.layers)
+        for i, layer in enumerate(self.layers):
+            if layer.index != i:
+                raise ValueError(f"layers[{i}].index is {layer.index}")
+        for k, tap in enumerate(self.taps):
+            if tap.layer >= n:
+                raise ValueError(f"taps[{k}].layer {tap.layer} names no layer (there are {n})")
+        if len(self.schedule.tap_windows) != len(self.taps):
+            raise ValueError(
+                f"schedule.tap_windows has {len(self.schedule.tap_windows)} windows for "
+                f"{len(self.taps)} taps"
+            )
+        if len(self.schedule.layer_delays) != n:
+            raise ValueError(f"schedule.layer_delays has {len(self.schedule.layer_delays)} for {n}")
+        if len(self.host.inputs) != len(self.taps):
+            raise ValueError(f"host.inputs has {len(self.host.inputs)} for {len(self.taps)} taps")
+        if self.host.file not in self.hashes:
+            raise ValueError(f"host.file {self.host.file!r} is not listed in hashes")
+        if len(self.input_quantisation.scale) != self.input_shape[2]:
+            raise ValueError(
+                f"input_quantisation.scale has {len(self.input_quantisation.scale)} values for "
+                f"{self.input_shape[2]} input channels"
+            )
+        return self
+
+    def dumps(self) -> str:
+        return json.dumps(self.model_dump(mode="json"), indent=2, allow_nan=False) + "\n"
+
+
+def _field_errors(exc: ValidationError) -> str:
+    parts = []
+    for err in exc.errors()[:4]:
+        loc = ".".join(str(p) for p in err["loc"]) or "manifest"
+        parts.append(f"{loc}: {err['msg']}")
+    more = len(exc.errors()) - 4
+    return "; ".join(parts) + (f" (and {more} more)" if more > 0 else "")
+
+
+def parse_manifest(text: str, where: str | Path) -> Manifest:
+    """``manifest.json`` text -> :class:`Manifest`; any bad field is a UserError naming it."""
+    try:
+        doc = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{where}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise UserError(f"{where}: not a snn-deploy deployment manifest (format != {FORMAT!r})")
+    if doc.get("format_version") != FORMAT_VERSION:
+        raise UserError(
+            f"{where}: format_version {doc.get('format_version')!r}, this snn-deploy reads "
+            f"{FORMAT_VERSION}"
+        )
+    try:
+        return Manifest.model_validate(doc)
+    except ValidationError as exc:
+        raise UserError(f"{where}: {_field_errors(exc)}") from None
+
+
+def read_manifest(root: str | Path) -> Manifest:
+    path = Path(root) / MANIFEST
+    if not path.is_file():
+        raise UserError(f"{path}: missing; {root} is not a complete deployment")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise UserError(f"{path}: not UTF-8 text") from None
+    return parse_manifest(text, path)
+
+
+def manifest_input_shape(root: str | Path) -> tuple[int, int, int] | None:
+    """The input shape of the deployment in ``root``, if ``root`` holds a valid manifest."""
+    if not (Path(root) / MANIFEST).is_file():
+        return None
+    return read_manifest(root).input_shape
 
 
 @dataclass(frozen=True)
 class Deployment:
-    """A validated DEPLOY directory."""
+    """A validated DEPLOY directory: its manifest and its backbone as the netx reader read it
+    (with the manifest's input shape and message bits, geometry only)."""
 
     path: Path
-    manifest: dict
+    manifest: Manifest
+    network: NetxNetwork
 
     @property
     def backbone(self) -> Path:
@@ -48,43 +375,50 @@ class Deployment:
 
     @property
     def host(self) -> Path:
-        return self.path / self.manifest["host"].get("file", "host.onnx")
+        return self.path / self.manifest.host.file
 
     @property
     def nir(self) -> Path | None:
-        p = self.path / "backbone.nir"
-        return p if "backbone.nir" in self.manifest["hashes"] else None
+        return self.path / "backbone.nir" if "backbone.nir" in self.manifest.hashes else None
 
     @property
     def input_shape(self) -> tuple[int, int, int]:
-        return tuple(int(v) for v in self.manifest["input_shape"])
+        return self.manifest.input_shape
 
     @property
     def input_message_bits(self) -> int:
-        return int(self.manifest["input_message_bits"])
+        return self.manifest.input_message_bits
 
     @property
-    def schedule(self) -> dict:
-        return self.manifest["schedule"]
+    def schedule(self) -> Schedule:
+        return self.manifest.schedule
 
     @property
-    def taps(self) -> list[dict]:
-        return self.manifest["taps"]
+    def taps(self) -> tuple[Tap, ...]:
+        return self.manifest.taps
 
     def netx_network_kwargs(self, reset: bool = True) -> dict:
-        """Keyword arguments for ``lava.lib.dl.netx.hdf5.Network`` that run this deployment."""
+        """Keywords for ``lava.lib.dl.netx.hdf5.Network`` (and ``read_netx`` /
+        ``Emulator.from_netx`` without ``net_config``) that run this deployment."""
         kw = {
             "net_config": str(self.backbone),
             "input_shape": self.input_shape,
             "input_message_bits": self.input_message_bits,
         }
         if reset:
-            kw["reset_interval"] = int(self.schedule["reset_interval"])
-            kw["reset_offset"] = int(self.schedule["reset_offset"])
+            kw["reset_interval"] = self.schedule.reset_interval
+            kw["reset_offset"] = self.schedule.reset_offset
         return kw
+
+    def read_backbone(self, params: bool = True) -> NetxNetwork:
+        """``backbone.net`` read as Lava runs this deployment (with the schedule's reset)."""
+        kw = self.netx_network_kwargs()
+        return read_netx(kw.pop("net_config"), params=params, **kw)
 
 
 def sha256_of(path: Path) -> str:
+    import hashlib
+
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
@@ -97,31 +431,27 @@ def load_deployment(path: str | Path, check_hashes: bool = True) -> Deployment:
     root = Path(path)
     if not root.is_dir():
         raise UserError(f"{root}: not a deployment directory (run snn-deploy compile first)")
-    mpath = root / MANIFEST
-    if not mpath.is_file():
-        raise UserError(f"{mpath}: missing; {root} is not a complete deployment")
-    try:
-        manifest = json.loads(mpath.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise UserError(f"{mpath}: not valid JSON ({exc})") from None
-    if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
-        raise UserError(f"{mpath}: not a snn-deploy deployment manifest (format != {FORMAT!r})")
-    if manifest.get("format_version") != FORMAT_VERSION:
-        raise UserError(
-            f"{mpath}: format_version {manifest.get('format_version')!r}, this snn-deploy reads "
-            f"{FORMAT_VERSION}"
-        )
-    missing = [k for k in REQUIRED_KEYS if k not in manifest]
-    if missing:
-        raise UserError(f"{mpath}: missing field(s) {', '.join(missing)}")
-    hashes = manifest["hashes"]
-    for name in REQUIRED_FILES:
-        if name not in hashes:
-            raise UserError(f"{mpath}: hashes lists no {name}")
-    for name, digest in hashes.items():
+    manifest = read_manifest(root)
+    for name, digest in manifest.hashes.items():
         fpath = root / name
-        if not fpath.is_file():
+        if fpath.is_symlink() or not fpath.is_file():
             raise UserError(f"{fpath}: missing (listed in {MANIFEST})")
         if check_hashes and sha256_of(fpath) != digest:
             raise UserError(f"{fpath}: sha256 does not match {MANIFEST}; the file was changed")
-    return Deployment(path=root, manifest=manifest)
+    network = read_netx(
+        root / "backbone.net",
+        input_shape=manifest.input_shape,
+        input_message_bits=manifest.input_message_bits,
+    )
+    if len(network.layers) != len(manifest.layers):
+        raise UserError(
+            f"{root / 'backbone.net'}: {len(network.layers)} layers, {MANIFEST} lists "
+            f"{len(manifest.layers)}"
+        )
+    for entry, layer in zip(manifest.layers, network.layers, strict=True):
+        if tuple(layer.shape) != entry.out_shape:
+            raise UserError(
+                f"{root / 'backbone.net'}: layer {entry.index} has shape {layer.shape}, "
+                f"{MANIFEST} says {entry.out_shape}"
+            )
+    return Deployment(path=root, manifest=manifest, network=network)

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from snn_deploy.deploy import Manifest
 from snn_deploy.errors import UserError
 
 DEPLOY_FILES = ("backbone.net", "host.onnx", "report.md", "manifest.json")
@@ -42,26 +43,26 @@ class CompileResult:
     """What a compile produced: the DEPLOY path, the manifest and seconds per pass."""
 
     out_dir: Path
-    manifest: dict
+    manifest: Manifest
     timings: dict[str, float] = field(default_factory=dict)
 
     def summary(self) -> dict:
         m = self.manifest
         return {
             "deploy": str(self.out_dir),
-            "target": m["target"],
-            "checkpoint": m["checkpoint"],
-            "layers": len(m["layers"]),
-            "cores": m["core_map"]["total_cores"],
-            "chips": m["core_map"]["chips_used"],
-            "input_shape": m["input_shape"],
-            "input_message_bits": m["input_message_bits"],
-            "num_steps": m["schedule"]["num_steps"],
+            "target": m.target,
+            "checkpoint": m.checkpoint.model_dump(),
+            "layers": len(m.layers),
+            "cores": m.core_map.total_cores,
+            "chips": m.core_map.chips_used,
+            "input_shape": list(m.input_shape),
+            "input_message_bits": m.input_message_bits,
+            "num_steps": m.schedule.num_steps,
             "overflow_risk_layers": [
-                layer["index"] for layer in m["layers"] if layer["saturation"]["overflow_risk"]
+                layer.index for layer in m.layers if layer.saturation["overflow_risk"]
             ],
-            "metrics": m["metrics"],
-            "files": m["hashes"],
+            "metrics": m.metrics,
+            "files": m.hashes,
             "timings_s": {k: round(v, 3) for k, v in self.timings.items()},
         }
 
@@ -181,7 +182,7 @@ def emit_deployment(
         hashes,
         metrics,
     )
-    (tmp / "manifest.json").write_text(man.dumps(manifest))
+    (tmp / "manifest.json").write_text(manifest.dumps())
     return manifest
 
 

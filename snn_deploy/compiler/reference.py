@@ -89,7 +89,7 @@ def float_forward(graph: Graph, x: torch.Tensor, inputs: list[torch.Tensor] | No
 
 def quantised_input(graph: Graph, payload: torch.Tensor) -> torch.Tensor:
     """Payload floats [B, T, C, X, Y] -> the integer graded spikes Lava's layer 0 receives."""
-    from snn_deploy.compiler.passes.quantise import quantise_payload
+    from snn_deploy.deploy import quantise_payload
 
     inp = graph.input
     return quantise_payload(payload, inp.payload_scale, inp.payload_clip).long()

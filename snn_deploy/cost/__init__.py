@@ -1,6 +1,6 @@
 """Cost model: operation counts from real activity, per-target time and energy, Tables VI / VII.
 
-``netx_layers`` reads a netx file's geometry (shapes, kernels, strides) without importing Lava;
+Geometry comes from :mod:`snn_deploy.netx` (the one netx reader);
 ``coremap`` holds where every layer's neurons sit on the neuro cores; ``counts`` turns spikes
 observed step by step into SynOps, neuron updates, messages and tile hops per layer and core;
 ``schedule`` is the scan's time line (scanline slots, the final update); ``estimate`` prices the

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snn_deploy.cost.netx_layers import LayerGeometry
 from snn_deploy.errors import UserError
+from snn_deploy.netx import LayerGeometry
 
 
 def box_shape(shape: Sequence[int]) -> tuple[int, int, int]:

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snn_deploy.cost.coremap import CoreMap, hops_between
-from snn_deploy.cost.netx_layers import LayerGeometry
+from snn_deploy.netx import LayerGeometry
 
 
 @dataclass

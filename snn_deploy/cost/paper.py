@@ -50,10 +50,10 @@ def edge_geometry(recipe_path: str | Path):
     """SCNet's layers on the recipe's grid, as netx (x, y, c) geometries."""
     import yaml
 
-    from snn_deploy.cost.netx_layers import LayerGeometry
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.models.backbone import block_strides, strided_size
     from snn_deploy.models.config import ModelConfig
+    from snn_deploy.netx import LayerGeometry
 
     recipe = yaml.safe_load(Path(recipe_path).read_text())
     enc = EncodingConfig.model_validate(recipe["encoding"])

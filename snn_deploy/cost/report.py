@@ -30,10 +30,10 @@ from snn_deploy.cost.estimate import (
     estimate_host_streaming,
     estimate_neuromorphic,
 )
-from snn_deploy.cost.netx_layers import LayerGeometry, read_netx_layers
 from snn_deploy.cost.schedule import Schedule
 from snn_deploy.cost.tables import build_report
 from snn_deploy.errors import UserError
+from snn_deploy.netx import LayerGeometry, read_netx
 from snn_deploy.targets import Target, load_target
 
 DEFAULT_TARGETS = ("loihi2", "agx-orin-15w", "rtx2080", "cpu")
@@ -123,7 +123,9 @@ def deployment_report(
     dt, dt_source = scanline_period_s(ds.sensor, spec.num_scanlines)
     schedule = Schedule(spec.num_scanlines, spec.steps_per_scanline, spec.flush_steps, dt)
 
-    geometry = read_netx_layers(spec.netx_path, spec.input_shape, spec.input_message_bits)
+    geometry = read_netx(
+        spec.netx_path, input_shape=spec.input_shape, input_message_bits=spec.input_message_bits
+    ).geometry
     core_map = CoreMap.from_partition(spec.core_map, geometry)
     emu = Emulator.from_netx(spec.netx_path, mode=spec.emulator_mode, **spec.netx_kwargs)
 
@@ -192,7 +194,7 @@ def deployment_report(
     network = {
         "name": Path(deploy_dir).name,
         "deploy": str(deploy_dir),
-        "checkpoint": dep.manifest.get("checkpoint"),
+        "checkpoint": dep.manifest.checkpoint.model_dump(),
         "frames": counts.frames,
         "frame_ids": ids,
         "steps_per_frame": counts.steps,
@@ -314,7 +316,7 @@ def netx_report(
 def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerGeometry]:
     """Geometry of ``net``; a first conv/dense layer takes its input shape from the spikes."""
     try:
-        geometry = read_netx_layers(net, None, input_message_bits)
+        geometry = read_netx(net, input_message_bits=input_message_bits).geometry
     except UserError as exc:
         if "input shape" not in str(exc):
             raise
@@ -322,5 +324,7 @@ def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerG
             raise UserError(
                 f"input spikes need a trailing time axis, got shape {arr.shape}"
             ) from None
-        geometry = read_netx_layers(net, tuple(arr.shape[:-1]), input_message_bits)
+        geometry = read_netx(
+            net, input_shape=tuple(arr.shape[:-1]), input_message_bits=input_message_bits
+        ).geometry
     return geometry

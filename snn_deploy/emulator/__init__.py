@@ -2,7 +2,7 @@
 
 - :mod:`.cuba`: the integer CUBA-LIF step of Lava's ``fixed_pt`` LIF model (``cuba_step``).
 - :mod:`.synapse`: Lava's fixed-point Conv and Dense synapse ops, netx's dense weight handling.
-- :mod:`.netx_reader`: netx HDF5 -> typed layer records, as ``netx.hdf5.Network`` builds them.
+- the network comes from :func:`snn_deploy.netx.read_netx` (``params=True``).
 - :mod:`.network`: :class:`Emulator` (``from_netx``, ``run``, ``reset_state`` / ``step``).
 - :mod:`.sparse`: the event-driven (scatter-add) synapses of ``mode="sparse"``.
 

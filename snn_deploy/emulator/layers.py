@@ -30,7 +30,6 @@ import torch
 import torch.nn.functional as F
 
 from snn_deploy.emulator import cuba
-from snn_deploy.emulator.netx_reader import LayerSpec, NeuronSpec
 from snn_deploy.emulator.synapse import (
     FLOAT32_EXACT,
     conv_output,
@@ -39,6 +38,7 @@ from snn_deploy.emulator.synapse import (
     exact_float_ops,
     netx_dense_weights,
 )
+from snn_deploy.netx import NetxLayer, NeuronParams
 
 FAST_A_LIMIT = 1 << 17  # |a_in| below this: 64 * a_in stays inside u's 24 bits
 U_LIMIT = float(cuba.UV_MAX)  # |u| < 2**23: Lava's single wrap of u cannot fire
@@ -109,7 +109,7 @@ class Neurons:
 
     def __init__(
         self,
-        spec: NeuronSpec,
+        spec: NeuronParams,
         lava_shape: tuple[int, ...],
         device: torch.device,
         native: bool = False,
@@ -283,7 +283,7 @@ class Neurons:
 class ConvSynapse:
     """Lava's fixed-point Conv on the internal (B, C, x, y) layout."""
 
-    def __init__(self, spec: LayerSpec, device: torch.device):
+    def __init__(self, spec: NetxLayer, device: torch.device):
         self.spec = spec
         # HDF5 (out, in, ky, kx) -> (out, in, kx, ky): correlation over the internal (x, y) axes
         w = torch.as_tensor(spec.weight.transpose(0, 1, 3, 2).copy(), dtype=torch.int64)
@@ -357,7 +357,7 @@ class ConvSynapse:
 class DenseSynapse:
     """Lava's fixed-point Dense after netx's weight re-quantisation, on (B, n) inputs."""
 
-    def __init__(self, spec: LayerSpec, device: torch.device):
+    def __init__(self, spec: NetxLayer, device: torch.device):
         self.spec = spec
         prepared = netx_dense_weights(spec.weight)
         w = torch.as_tensor(prepared.weights.astype(np.int64))

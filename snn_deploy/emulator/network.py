@@ -35,8 +35,8 @@ from snn_deploy.emulator.layers import (
     internal_from_lava,
     lava_view,
 )
-from snn_deploy.emulator.netx_reader import LayerSpec, read_netx
 from snn_deploy.errors import UserError
+from snn_deploy.netx import NetxLayer, NetxNetwork, read_netx
 
 RECORDABLE = ("u", "v", "s")
 SCHEDULES = ("auto", "layer", "step")
@@ -61,7 +61,7 @@ class Trace:
 
 
 class _Layer:
-    def __init__(self, spec: LayerSpec, device: torch.device, native: bool):
+    def __init__(self, spec: NetxLayer, device: torch.device, native: bool):
         self.spec = spec
         self.neurons = Neurons(spec.neuron, spec.shape, device, native=native)
         try:
@@ -87,7 +87,7 @@ class Emulator:
 
     def __init__(
         self,
-        specs: list[LayerSpec],
+        specs: list[NetxLayer],
         device: str | torch.device = "cpu",
         mode: str = "dense",
         native: bool | None = None,
@@ -129,14 +129,43 @@ class Emulator:
         """Read ``path`` as ``lava.lib.dl.netx.hdf5.Network`` would, with the same keywords and
         meanings (``input_shape`` in (x, y, f) order for a conv first layer; ``reset_interval``
         None = no reset; ``input_message_bits`` 0 = binary input spikes)."""
-        specs = read_netx(
+        network = read_netx(
             path,
             input_shape=input_shape,
             reset_interval=reset_interval,
             reset_offset=reset_offset,
             input_message_bits=input_message_bits,
+            params=True,
         )
-        return cls(specs, device=device, mode=mode, native=native, schedule=schedule)
+        return cls.from_network(network, device=device, mode=mode, native=native, schedule=schedule)
+
+    @classmethod
+    def from_network(
+        cls,
+        network: NetxNetwork,
+        device: str | torch.device = "cpu",
+        mode: str = "dense",
+        native: bool | None = None,
+        schedule: str = "auto",
+    ) -> Emulator:
+        """An emulator of a netx network read with ``params=True``; what the emulator cannot
+        run (non-CUBA neurons, recurrent or delayed dense synapses) is a UserError naming it."""
+        if not network.has_params:
+            raise ValueError("Emulator.from_network needs read_netx(..., params=True)")
+        for layer in network.layers:
+            where = f"{network.path}: layer {layer.group}"
+            if layer.neuron is None:
+                raise UserError(
+                    f"{where}: {layer.neuron_type} neurons are not supported by the emulator "
+                    "(only CUBA/LOIHI)"
+                )
+            if layer.recurrent:
+                raise UserError(
+                    f"{where}: recurrent dense (dense_rec) is not supported by the emulator"
+                )
+            if layer.has_delay:
+                raise UserError(f"{where}: dense synaptic delays are not supported by the emulator")
+        return cls(list(network.layers), device=device, mode=mode, native=native, schedule=schedule)
 
     # ---- properties -------------------------------------------------------------------------
     @property

@@ -16,10 +16,10 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from snn_deploy.emulator.netx_reader import LayerSpec
+from snn_deploy.netx import NetxLayer
 
 
-def _tap_rows(spec: LayerSpec, kx: int, ky: int) -> np.ndarray:
+def _tap_rows(spec: NetxLayer, kx: int, ky: int) -> np.ndarray:
     """(x_in * y_in, kx * ky) output row ``xo * y_out + yo`` of each input pixel and tap, or the
     dummy row ``x_out * y_out`` where the tap misses."""
     x_in, y_in, _ = spec.input_shape
@@ -41,7 +41,7 @@ def _tap_rows(spec: LayerSpec, kx: int, ky: int) -> np.ndarray:
 class SparseConv:
     """Scatter form of one conv synapse (weights (out, in/groups, kx, ky), internal layout)."""
 
-    def __init__(self, weight: torch.Tensor, spec: LayerSpec, device: torch.device):
+    def __init__(self, weight: torch.Tensor, spec: NetxLayer, device: torch.device):
         out, per_group, kx, ky = weight.shape
         c_in = spec.input_shape[2]
         groups = spec.groups

@@ -1,21 +1,20 @@
-"""What the runtime needs from a deployment, read once from its validated manifest.
+"""What the runtime needs from a deployment, taken from its typed manifest.
 
-``StreamSpec.from_deployment`` takes what ``snn_deploy.deploy.load_deployment`` returns (files
-present, hashes checked; the keys are ``snn_deploy.compiler.emit.manifest``'s and the schedule is
-``snn_deploy.compiler.schedule``'s) and pulls out the input (shape in netx (x, y, c) order,
-graded-spike width, payload quantisation), the scan schedule (steps per scanline, flush steps, tap
-windows, netx reset) and the taps. ``frame_payloads`` lays a SpikeCloud out on the schedule's
-time steps; ``graded_input`` gives the first layer's integer input for a whole frame.
+``StreamSpec.from_deployment`` takes what ``snn_deploy.deploy.load_deployment`` returns (every
+field validated, files present, hashes checked) and pulls out the input (shape in netx (x, y, c)
+order, graded-spike width, payload quantisation), the scan schedule (steps per scanline, flush
+steps, tap windows, netx reset) and the taps. ``frame_payloads`` lays a SpikeCloud out on the
+schedule's time steps; ``graded_input`` gives the first layer's integer input for a whole frame.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from snn_deploy.deploy import Manifest
 from snn_deploy.errors import UserError
 
 
@@ -51,7 +50,7 @@ class StreamSpec:
     recipe: dict
     checkpoint: dict
     core_map: dict | None
-    manifest: dict
+    manifest: Manifest
     emulator_mode: str = "dense"
 
     @property
@@ -76,10 +75,8 @@ class StreamSpec:
 
     def quantise(self, payload: np.ndarray) -> np.ndarray:
         """Payload floats (x, y, c) -> the integer graded spikes of the first layer."""
-        from snn_deploy.compiler.passes.quantise import quantise_payload
-
         p = np.asarray(payload, dtype=np.float32).transpose(2, 0, 1)
-        q = quantise_payload(p, self.payload_scale, self.payload_clip)
+        q = self.manifest.input_quantisation.quantise(p)
         return np.ascontiguousarray(np.asarray(q).transpose(1, 2, 0)).astype(np.int64)
 
     def frame_payloads(self, cloud) -> list[np.ndarray | None]:
@@ -141,52 +138,36 @@ class StreamSpec:
     # -------------------------------------------------------------------------------------
     @classmethod
     def from_deployment(cls, deployment) -> StreamSpec:
-        """From ``snn_deploy.deploy.load_deployment(...)`` (files and hashes already checked)."""
-        root, manifest = Path(deployment.path), deployment.manifest
-        where = f"{root}/manifest.json"
-
-        def need(d: dict, key: str, what: str) -> Any:
-            if not isinstance(d, dict) or key not in d:
-                raise UserError(f"{where}: missing field '{what}.{key}'")
-            return d[key]
-
-        sched = need(manifest, "schedule", "manifest")
-        quant = need(manifest, "input_quantisation", "manifest")
-        windows = need(sched, "tap_windows", "schedule")
-        taps = []
-        for n, t in enumerate(need(manifest, "taps", "manifest")):
-            if n >= len(windows):
-                raise UserError(f"{where}: schedule.tap_windows has no window for taps[{n}]")
-            taps.append(
-                TapSpec(
-                    layer=int(need(t, "layer", f"taps[{n}]")),
-                    shape=tuple(int(v) for v in need(t, "shape", f"taps[{n}]")),
-                    torch_shape=tuple(int(v) for v in need(t, "torch_shape", f"taps[{n}]")),
-                    stride=int(t.get("stride", 1)),
-                    window=(int(windows[n][0]), int(windows[n][1])),
-                )
+        """From ``snn_deploy.deploy.load_deployment(...)`` (fields, files and hashes checked)."""
+        m = deployment.manifest
+        sched = m.schedule
+        taps = tuple(
+            TapSpec(
+                layer=t.layer,
+                shape=tuple(t.shape),
+                torch_shape=tuple(t.torch_shape),
+                stride=t.stride,
+                window=tuple(sched.tap_windows[n]),
             )
-        layers = need(manifest, "layers", "manifest")
+            for n, t in enumerate(m.taps)
+        )
         return cls(
-            root=root,
+            root=Path(deployment.path),
             netx_path=deployment.backbone,
             host_path=deployment.host,
-            input_shape=tuple(int(v) for v in deployment.input_shape),
-            input_message_bits=int(deployment.input_message_bits),
-            payload_scale=tuple(float(v) for v in need(quant, "scale", "input_quantisation")),
-            payload_clip=int(need(quant, "clip", "input_quantisation")),
-            num_scanlines=int(need(sched, "num_scanlines", "schedule")),
-            steps_per_scanline=int(sched.get("steps_per_scanline", 1)),
-            flush_steps=int(need(sched, "flush_steps", "schedule")),
-            reset_interval=sched.get("reset_interval"),
-            reset_offset=int(sched.get("reset_offset", 0)),
-            taps=tuple(taps),
-            layer_shapes=tuple(
-                tuple(int(v) for v in need(e, "out_shape", f"layers[{i}]"))
-                for i, e in enumerate(layers)
-            ),
-            recipe=need(manifest, "recipe", "manifest"),
-            checkpoint=manifest.get("checkpoint", {}),
-            core_map=manifest.get("core_map"),
-            manifest=manifest,
+            input_shape=tuple(m.input_shape),
+            input_message_bits=m.input_message_bits,
+            payload_scale=tuple(m.input_quantisation.scale),
+            payload_clip=m.input_quantisation.clip,
+            num_scanlines=sched.num_scanlines,
+            steps_per_scanline=sched.steps_per_scanline,
+            flush_steps=sched.flush_steps,
+            reset_interval=sched.reset_interval,
+            reset_offset=sched.reset_offset,
+            taps=taps,
+            layer_shapes=tuple(tuple(e.out_shape) for e in m.layers),
+            recipe=m.recipe,
+            checkpoint=m.checkpoint.model_dump(),
+            core_map=m.core_map.model_dump(),
+            manifest=m,
         )

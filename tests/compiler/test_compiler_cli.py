@@ -136,7 +136,7 @@ def test_partition_bad_files(tmp_path, capsys):
         f.create_dataset("layer/0/type", (1,), "S10", [b"pool"])
         f.create_dataset("layer/0/shape", data=np.array([1, 2, 2]))
     code, _, err = run(capsys, "partition", str(bad))
-    assert code == 1 and "type 'pool' is not supported by netx" in err
+    assert code == 1 and "type 'pool' is not implemented by netx" in err
 
 
 @pytest.mark.slow

@@ -52,7 +52,7 @@ def test_netx_file_has_even_integer_weights_and_lava_loads_it(tiny_deploy):
     net = netx.hdf5.Network(**dep.netx_network_kwargs())
     assert len(net) == 5
     assert tuple(net.layers[0].inp.shape) == (16, 12, 1)
-    assert tuple(net.layers[3].out.shape) == tuple(dep.taps[0]["shape"])
+    assert tuple(net.layers[3].out.shape) == tuple(dep.taps[0].shape)
 
 
 def test_netx_weights_are_the_ir_weights_in_lava_order(tiny_deploy):
@@ -114,8 +114,8 @@ def test_onnx_host_agrees_with_torch(tiny_checkpoint, tiny_deploy):
     host = load_checkpoint(str(tiny_checkpoint)).model.host
     g = torch.Generator().manual_seed(0)
     feeds = {
-        i["name"]: torch.randint(0, 7, [2, *i["shape"][1:]], generator=g).float()
-        for i in man["host"]["inputs"]
+        i.name: torch.randint(0, 7, [2, *i.shape[1:]], generator=g).float()
+        for i in man.host.inputs
     }
     sess = onnxruntime.InferenceSession(str(tiny_deploy / "host.onnx"))
     got = sess.run(None, {k: v.numpy() for k, v in feeds.items()})
@@ -134,7 +134,7 @@ def test_nir_graph_reads_back(tiny_deploy):
     w = g.nodes["conv1"].weight
     assert np.all(np.mod(w, 2) == 0)
     man = load_deployment(tiny_deploy).manifest
-    assert float(g.nodes["lif2"].v_threshold.flat[0]) == man["layers"][2]["vth"]
+    assert float(g.nodes["lif2"].v_threshold.flat[0]) == man.layers[2].vth
 
 
 def test_report_has_the_per_layer_table(tiny_deploy):

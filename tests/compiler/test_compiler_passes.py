@@ -14,9 +14,9 @@ from snn_deploy.compiler.passes.quantise import (
     input_quantisation,
     quantise,
     quantise_layer,
-    quantise_payload,
 )
 from snn_deploy.compiler.reference import fixed_forward, float_forward
+from snn_deploy.deploy import quantise_payload
 from snn_deploy.errors import UserError
 from snn_deploy.targets import load_target
 

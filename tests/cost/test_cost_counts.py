@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 from snn_deploy.cost.coremap import CoreMap, CoreSlice, box_shape
 from snn_deploy.cost.counts import ActivityCounter
-from snn_deploy.cost.netx_layers import LayerGeometry, read_netx_layers
 from snn_deploy.errors import UserError
+from snn_deploy.netx import LayerGeometry, read_netx
 
 
 def conv(index, in_shape, out_c, k=3, s=1, p=1, bits=0):
@@ -173,14 +173,14 @@ def test_core_synops_match_brute_force(x, y, cin, cout, k, s, cuts, seed):
     assert lc.synops[0, 0] == lc.synops_core[0, 0].sum()
 
 
-def test_read_netx_layers(small_net):
-    layers = read_netx_layers(small_net, input_shape=(8, 6, 1), input_message_bits=7)
+def test_read_netx_geometry(small_net):
+    layers = read_netx(small_net, input_shape=(8, 6, 1), input_message_bits=7).geometry
     assert [g.out_shape for g in layers] == [(8, 6, 4), (4, 3, 4)]
     assert layers[0].in_message_bits == 7 and layers[1].in_message_bits == 0
     assert layers[1].stride == (2, 2) and layers[1].kernel == (3, 3)
     assert layers[1].dense_macs == 4 * 3 * 4 * 9 * 4
     with pytest.raises(UserError, match="input shape"):
-        read_netx_layers(small_net)
+        read_netx(small_net)
 
 
 def test_core_map_must_tile_the_neurons():

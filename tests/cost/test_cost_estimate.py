@@ -12,9 +12,9 @@ from snn_deploy.cost.estimate import (
     estimate_host_streaming,
     estimate_neuromorphic,
 )
-from snn_deploy.cost.netx_layers import LayerGeometry
 from snn_deploy.cost.schedule import Schedule, full_scan_pipeline, streaming_pipeline
 from snn_deploy.errors import UserError
+from snn_deploy.netx import LayerGeometry
 from snn_deploy.targets import load_target
 
 

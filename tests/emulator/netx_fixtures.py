@@ -1,16 +1,15 @@
 """Tiny netx HDF5 networks for the emulator and verify tests.
 
-``write_netx`` writes the layout lava-dl's slayer ``export_hdf5`` writes (and netx reads):
-``layer/<i>/type`` (1,) S10, ``shape`` (f, y, x) or (n,), conv ``weight`` (out, in, ky, kx) float32,
-``stride`` / ``padding`` / ``dilation`` in (y, x), ``groups``, ``bias``, ``neuron/{type, iDecay,
-vDecay, vThMant, refDelay, gradedSpike}``. ``random_layers`` draws small random networks with
+``write_netx`` writes them with the project's netx writer (:mod:`snn_deploy.netx.writer`, the
+layout lava-dl's slayer ``export_hdf5`` writes). ``random_layers`` draws small random networks with
 integer parameters that include the saturating ends of every range.
 """
 
 from __future__ import annotations
 
-import h5py
 import numpy as np
+
+from snn_deploy import netx
 
 
 def neuron(i_decay=4096, v_decay=1024, vth=25, message_bits=None) -> dict:
@@ -50,49 +49,51 @@ def dense_layer(weight, bias=None, neuron_cfg=None, flatten=False) -> dict:
     }
 
 
+def _neuron_block(cfg: dict | None) -> netx.CubaNeuron | None:
+    if cfg is None:
+        return None
+    return netx.CubaNeuron(
+        i_decay=int(cfg["iDecay"]), v_decay=int(cfg["vDecay"]), vth=int(cfg["vThMant"]),
+        ref_delay=int(cfg.get("refDelay", 1)), message_bits=cfg.get("messageBits"),
+        type=cfg.get("type", "CUBA"),
+    )  # fmt: skip
+
+
+def to_blocks(layers: list[dict]) -> list:
+    """The dicts of the helpers above as :mod:`snn_deploy.netx` writer blocks."""
+    blocks = []
+    for layer in layers:
+        neuron_block = _neuron_block(layer.get("neuron"))
+        if layer["type"] == "input":
+            blocks.append(netx.InputBlock(tuple(layer["shape"]), neuron_block))
+        elif layer["type"] == "conv":
+            blocks.append(
+                netx.ConvBlock(
+                    tuple(layer["shape"]),
+                    np.asarray(layer["weight"]),
+                    neuron_block,
+                    stride=tuple(layer["stride"]),
+                    padding=tuple(layer["padding"]),
+                    dilation=tuple(layer["dilation"]),
+                    groups=int(layer["groups"]),
+                    bias=layer.get("bias"),
+                )  # fmt: skip
+            )
+        else:
+            blocks.append(
+                netx.DenseBlock(
+                    np.asarray(layer["weight"]),
+                    neuron_block,
+                    bias=layer.get("bias"),
+                    flatten=bool(layer.get("flatten")),
+                )  # fmt: skip
+            )
+    return blocks
+
+
 def write_netx(path, layers: list[dict]) -> None:
     """Write ``layers`` (dicts from the helpers above) as a netx HDF5 file."""
-    with h5py.File(path, "w") as f:
-        root = f.create_group("layer")
-        i = 0
-        for layer in layers:
-            if layer["type"] == "dense" and layer.get("flatten"):
-                g = root.create_group(str(i))
-                g.create_dataset("type", (1,), "S10", [b"flatten"])
-                i += 1
-            g = root.create_group(str(i))
-            i += 1
-            g.create_dataset("type", (1,), "S10", [layer["type"].encode("ascii")])
-            if layer["type"] == "input":
-                x, y, c = layer["shape"] if len(layer["shape"]) == 3 else (0, 0, 0)
-                shape = [c, y, x] if len(layer["shape"]) == 3 else list(layer["shape"])
-                g.create_dataset("shape", data=np.array(shape, np.int64))
-            elif layer["type"] == "conv":
-                x, y, c = layer["shape"]
-                g.create_dataset("shape", data=np.array([c, y, x], np.int64))
-                w = layer["weight"]
-                g.create_dataset("weight", data=w.astype(np.float32))
-                g.create_dataset("inChannels", data=np.int64(w.shape[1] * layer["groups"]))
-                g.create_dataset("outChannels", data=np.int64(w.shape[0]))
-                g.create_dataset("kernelSize", data=np.array(w.shape[2:4], np.int64))
-                for key in ("stride", "padding", "dilation"):
-                    g.create_dataset(key, data=np.array(layer[key][::-1], np.int64))
-                g.create_dataset("groups", data=np.int64(layer["groups"]))
-            else:
-                w = layer["weight"]
-                g.create_dataset("shape", data=np.array([w.shape[0]], np.int64))
-                g.create_dataset("inFeatures", data=np.int64(w.shape[1]))
-                g.create_dataset("outFeatures", data=np.int64(w.shape[0]))
-                g.create_dataset("weight", data=w.astype(np.float32))
-            if layer.get("bias") is not None:
-                g.create_dataset("bias", data=np.asarray(layer["bias"], np.float32))
-            if layer.get("neuron") is not None:
-                for key, value in layer["neuron"].items():
-                    if key == "type":
-                        g.create_dataset("neuron/type", data=np.bytes_(value))
-                    else:
-                        g.create_dataset(f"neuron/{key}", data=np.int64(value))
-                g.create_dataset("neuron/gradedSpike", data=False)
+    netx.write_netx(path, to_blocks(layers))
 
 
 def _extreme(rng, lo, hi, size=None, p_edge=0.2):

@@ -15,7 +15,7 @@ from netx_fixtures import conv_layer, dense_layer, neuron, random_case, write_ne
 
 import snn_deploy.emulator.layer_major as lm
 from snn_deploy.emulator import Emulator, native
-from snn_deploy.emulator.netx_reader import read_netx
+from snn_deploy.netx import read_netx
 
 NATIVES = (False, True) if native.available() else (False,)
 
@@ -144,7 +144,7 @@ def test_masks_round_trip_and_tiles_cover_the_output(tmp_path):
                          padding=(1, 0), dilation=(1, 2))]  # fmt: skip
     path = tmp_path / "t.net"
     write_netx(path, layers)
-    spec = read_netx(path, input_shape=(11, 9, 2))[0]
+    spec = read_netx(path, input_shape=(11, 9, 2), params=True).layers[0]
     emu = Emulator.from_netx(path, input_shape=(11, 9, 2))
     rows, _ = emu.layers[0].synapse.sparse().native_tables()
     with mock.patch.object(lm, "TILE_NEURONS", 40):  # two output rows a tile

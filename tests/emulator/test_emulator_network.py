@@ -23,8 +23,8 @@ from netx_fixtures import (
 
 import snn_deploy.emulator.layers as layers_mod
 from snn_deploy.emulator import Emulator, native
-from snn_deploy.emulator.netx_reader import read_netx
 from snn_deploy.errors import UserError
+from snn_deploy.netx import read_netx
 
 NETX_TESTS = Path(__file__).resolve().parents[2] / (
     ".venv/lib/python3.10/site-packages/tests/lava/lib/dl/netx"
@@ -134,12 +134,12 @@ def test_input_layer_takes_bias_not_spikes(tmp_path):
 
 
 def test_reads_lava_dl_files_like_netx():
-    specs = read_netx(NETX_TESTS / "gts/pilotnet_lif/network.net")
+    specs = read_netx(NETX_TESTS / "gts/pilotnet_lif/network.net", params=True).layers
     assert [s.kind for s in specs] == ["input"] + ["conv"] * 5 + ["dense"] * 4
     assert specs[0].shape == (200, 66, 3) and specs[1].shape == (99, 32, 24)
     assert specs[6].flatten_input and specs[6].input_shape == (20, 2, 64)
     assert specs[1].neuron.du == 4095 and specs[1].neuron.dv == 1024 and specs[1].neuron.vth == 25
-    tiny = read_netx(NETX_TESTS / "tiny.net")
+    tiny = read_netx(NETX_TESTS / "tiny.net").layers
     assert tiny[1].stride == (2, 2) and tiny[2].shape == (1, 1, 36)
 
 
@@ -170,7 +170,7 @@ def test_pilotnet_matches_lava_dl_ground_truth():
     [
         ([dense_layer(np.zeros((2, 3)))], "all weights are zero"),
         ([conv_layer(np.ones((2, 1, 3, 3)), (5, 5, 2))], "input_shape"),
-        ([{"type": "pool"}], "not supported"),
+        ([{"type": "pool"}], "not implemented by netx"),
     ],
 )
 def test_bad_networks_are_user_errors(tmp_path, layers, message):

@@ -32,7 +32,7 @@ def test_dense_reference_runs_on_the_recipe(tiny_recipe, sim_data):
 
 
 def test_dense_netx_update_times_every_layer_kind():
-    from snn_deploy.cost.netx_layers import LayerGeometry
+    from snn_deploy.netx import LayerGeometry
     from snn_deploy.runtime.full_scan import time_dense_netx_update
 
     layers = [

@@ -1,15 +1,10 @@
-"""``manifest.json``: everything the verify, runtime and energy stages need to run a DEPLOY dir.
-
-Keys (stable contract, see ``docs/compiler.md``): ``format``, ``format_version``, ``target``,
-``checkpoint`` {name, sha256}, ``recipe``, ``input_shape`` [X, Y, C] (netx order),
-``input_message_bits``, ``input_quantisation``, ``layers`` (per netx layer index), ``taps``,
-``schedule``, ``host``, ``core_map``, ``metrics``, ``versions``, ``hashes``. Written with a fixed
-key order and no timestamps, so the same compile gives the same bytes.
+"""``manifest.json``: the compiler builds the deployment contract's typed
+:class:`snn_deploy.deploy.Manifest` (fields in ``docs/compiler.md``); ``Manifest.dumps`` writes
+it with a fixed key order and no timestamps, so the same compile gives the same bytes.
 """
 
 from __future__ import annotations
 
-import json
 import platform
 from importlib import metadata
 
@@ -18,10 +13,8 @@ import numpy as np
 from snn_deploy.compiler.emit.netx import netx_shape
 from snn_deploy.compiler.ir import Graph
 from snn_deploy.compiler.partition import CoreMap
-from snn_deploy.compiler.schedule import Schedule
+from snn_deploy.deploy import Manifest, Schedule
 
-FORMAT = "snn-deploy.deployment"
-FORMAT_VERSION = 1
 VERSIONED = ("snn-deploy", "lava-nc", "lava-dl", "torch", "numpy", "h5py", "onnx", "nir")
 
 
@@ -88,7 +81,7 @@ def build_manifest(
     checkpoint: dict,
     hashes: dict,
     metrics: dict,
-) -> dict:
+) -> Manifest:
     inp = graph.input
     taps = []
     strides = np.cumprod([layer.stride[0] for layer in graph.layers])
@@ -104,9 +97,7 @@ def build_manifest(
                 "delay": schedule.delays[t],
             }
         )
-    return {
-        "format": FORMAT,
-        "format_version": FORMAT_VERSION,
+    doc = {
         "target": target,
         "checkpoint": checkpoint,
         "recipe": recipe,
@@ -121,14 +112,11 @@ def build_manifest(
         },
         "layers": layer_entries(graph, core_map),
         "taps": taps,
-        "schedule": schedule.as_dict(),
+        "schedule": schedule,
         "host": host,
         "core_map": core_map.as_dict(),
         "metrics": metrics,
         "versions": library_versions(),
         "hashes": hashes,
     }
-
-
-def dumps(manifest: dict) -> str:
-    return json.dumps(manifest, indent=2, allow_nan=False) + "\n"
+    return Manifest.model_validate(doc)

@@ -80,21 +80,6 @@ def input_quantisation(inp: InputLayer, message_bits: int) -> tuple[tuple[float,
     return tuple(scales), full, max(1, int(reach))
 
 
-def quantise_payload(payload, scale, clip):
-    """Encoding payload floats -> integer graded spikes: ``min(floor(p * scale + 1/2), clip)``.
-
-    ``payload`` [..., C, X, Y] (numpy or torch), ``scale`` per channel. Negative payloads (none of
-    the encodings has them) become 0.
-    """
-    import torch
-
-    is_torch = isinstance(payload, torch.Tensor)
-    p = payload if is_torch else torch.as_tensor(np.asarray(payload))
-    s = torch.as_tensor(scale, dtype=torch.float64, device=p.device).view(-1, 1, 1)
-    q = torch.floor(p.double() * s + 0.5).clamp(0, clip)
-    return q if is_torch else q.numpy()
-
-
 def _scale_limit(values: np.ndarray, lo: int, hi: int) -> float:
     """The largest R with ``lo <= values * R <= hi``."""
     pos, neg = float(np.max(values, initial=0.0)), float(-np.min(values, initial=0.0))

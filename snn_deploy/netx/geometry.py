@@ -1,32 +1,21 @@
-"""The geometry of a netx network (lava-dl HDF5), read with h5py alone.
+"""One layer's geometry as every stage sees it: shapes, kernel, fan-in/out, footprints.
 
-``read_netx_layers`` walks ``layer/0, layer/1, ...`` the way ``lava.lib.dl.netx.hdf5.Network``
-builds its ``layers`` list (an ``input`` entry without a neuron only sets the input shape, a
-``flatten`` entry only reshapes), so index ``i`` here is ``Network(...).layers[i]``. Shapes are in
-netx's (x, y, c) order: the file stores them reversed (c, y, x), like its conv weights
-``(out, in/groups, ky, kx)`` and its strides, paddings and dilations ``(y, x)``.
-
-It never imports Lava (``import lava.lib.dl.netx`` costs seconds and pulls in torch), so the cost
-model can size any netx file that lava-dl exports.
+A ``LayerGeometry`` is what :func:`snn_deploy.netx.reader.read_netx` gives for each layer of
+``lava.lib.dl.netx.hdf5.Network(...).layers`` (index ``i`` here is ``layers[i]``), and what the
+partitioner, the cost model and the compile report compute with. Shapes are in netx's (x, y, c)
+order for input and conv layers and ``(n,)`` for dense ones.
 """
 
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.errors import UserError
+from snn_deploy.netx.format import conv_output_size
 
 LAYER_KINDS = ("input", "conv", "dense")
-
-
-def conv_output_size(n: int, kernel: int, stride: int, padding: int, dilation: int) -> int:
-    """Lava's conv output length: ``(n + 2p - d(k - 1) - 1) // s + 1``."""
-    return (n + 2 * padding - dilation * (kernel - 1) - 1) // stride + 1
 
 
 @dataclass(frozen=True)
@@ -56,6 +45,7 @@ class LayerGeometry:
     groups: int = 1
     in_message_bits: int = 0
     out_message_bits: int = 0
+    recurrent: bool = False
 
     def __post_init__(self) -> None:
         if self.kind not in LAYER_KINDS:
@@ -93,12 +83,25 @@ class LayerGeometry:
 
     @property
     def fan_in(self) -> int:
-        """Synapses per output neuron (inside the borders)."""
+        """Synapses per output neuron (inside the borders); a recurrent dense layer also hears
+        its own outputs."""
         if self.kind == "conv":
             return self.kernel[0] * self.kernel[1] * self.in_shape[2] // self.groups
         if self.kind == "dense":
-            return self.inputs
+            return self.inputs + (self.neurons if self.recurrent else 0)
         return 1
+
+    @property
+    def synapses(self) -> int:
+        """Connections (neurons x fan-in): the synaptic ops of one step at full input activity."""
+        return self.neurons * self.fan_in if self.kind != "input" else 0
+
+    @property
+    def stored_weights(self) -> int:
+        """Weights the file stores: a conv kernel once, a dense matrix whole."""
+        if self.kind == "conv":
+            return self.fan_in * self.out_shape[2]
+        return self.synapses
 
     @property
     def dense_macs(self) -> int:
@@ -172,137 +175,3 @@ class LayerGeometry:
                 oky = (iy >= 0) & (iy < yi)
                 out[np.ix_(ix[okx], iy[oky])] |= out_positions[np.ix_(okx, oky)]
         return out
-
-
-def _pair(value, name: str, where: str) -> tuple[int, int]:
-    arr = np.asarray(value).reshape(-1)
-    if arr.size == 1:
-        return int(arr[0]), int(arr[0])
-    if arr.size != 2:
-        raise UserError(f"{where}: '{name}' must be a scalar or a pair, got {arr.tolist()}")
-    return int(arr[1]), int(arr[0])  # stored (y, x)
-
-
-def _text(ds) -> str:
-    value = ds[()]
-    if isinstance(value, np.ndarray):
-        value = value.reshape(-1)[0]
-    return value.decode("ascii") if isinstance(value, bytes) else str(value)
-
-
-def _message_bits(group, where: str) -> int:
-    if "neuron" not in group:
-        return 0
-    neuron = group["neuron"]
-    if "messageBits" in neuron:
-        return int(np.asarray(neuron["messageBits"][()]).reshape(-1)[0])
-    kind = _text(neuron["type"]) if "type" in neuron else "CUBA"
-    if kind == "SDNN":
-        return 16  # netx's default for sigma-delta neurons
-    return 0
-
-
-def read_netx_layers(
-    path: str | os.PathLike,
-    input_shape: tuple[int, ...] | None = None,
-    input_message_bits: int = 0,
-) -> list[LayerGeometry]:
-    """The layers of ``Network(net_config=path, input_shape=..., input_message_bits=...)``."""
-    import h5py
-
-    path = Path(path)
-    if not path.is_file():
-        raise UserError(f"netx file not found: {path}")
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise UserError(f"{path}: not an HDF5 netx file ({exc})") from None
-    with f:
-        if "layer" not in f:
-            raise UserError(f"{path}: no 'layer' group, not a netx network")
-        cfg = f["layer"]
-        keys = sorted((k for k in cfg.keys() if k.isdigit()), key=int)
-        shape = tuple(int(v) for v in input_shape) if input_shape is not None else None
-        bits = int(input_message_bits)
-        layers: list[LayerGeometry] = []
-        for key in keys:
-            g = cfg[key]
-            where = f"{path}: layer {key}"
-            if "type" not in g:
-                raise UserError(f"{where}: no 'type'")
-            kind = _text(g["type"])
-            name = f"layer{key}"
-            if kind == "input":
-                own = tuple(int(v) for v in np.asarray(g["shape"][()]).reshape(-1)[::-1])
-                if "neuron" in g:
-                    out_bits = _message_bits(g, where)
-                    layers.append(
-                        LayerGeometry(
-                            len(layers),
-                            name,
-                            "input",
-                            own,
-                            own,
-                            in_message_bits=bits,
-                            out_message_bits=out_bits,
-                        )  # fmt: skip
-                    )
-                    bits = out_bits
-                shape = own
-            elif kind == "conv":
-                if shape is None:
-                    raise UserError(
-                        f"{where}: conv layer without an input shape; give input_shape (x, y, c)"
-                    )
-                w = g["weight"]
-                if len(w.shape) < 4:
-                    raise UserError(f"{where}: conv weight must be (out, in, ky, kx)")
-                out = tuple(int(v) for v in np.asarray(g["shape"][()]).reshape(-1)[::-1])
-                groups = int(np.asarray(g["groups"][()]).reshape(-1)[0]) if "groups" in g else 1
-                out_bits = _message_bits(g, where)
-                try:
-                    layer = LayerGeometry(
-                        index=len(layers),
-                        name=name,
-                        kind="conv",
-                        in_shape=shape,
-                        out_shape=out,
-                        kernel=(int(w.shape[3]), int(w.shape[2])),
-                        stride=_pair(g["stride"][()], "stride", where) if "stride" in g else (1, 1),
-                        padding=_pair(g["padding"][()], "padding", where)
-                        if "padding" in g
-                        else (0, 0),
-                        dilation=_pair(g["dilation"][()], "dilation", where)
-                        if "dilation" in g
-                        else (1, 1),
-                        groups=groups,
-                        in_message_bits=bits,
-                        out_message_bits=out_bits,
-                    )
-                except ValueError as exc:
-                    raise UserError(f"{where}: {exc}") from None
-                layers.append(layer)
-                shape, bits = out, out_bits
-            elif kind in ("dense", "dense_rec"):
-                n_out = int(np.prod(np.asarray(g["shape"][()])))
-                n_in = int(np.prod(shape)) if shape is not None else int(g["weight"].shape[-1])
-                out_bits = _message_bits(g, where)
-                layers.append(
-                    LayerGeometry(
-                        len(layers),
-                        name,
-                        "dense",
-                        (n_in,),
-                        (n_out,),
-                        in_message_bits=bits,
-                        out_message_bits=out_bits,
-                    )  # fmt: skip
-                )
-                shape, bits = (n_out,), out_bits
-            elif kind == "flatten":
-                continue  # a reshape: the dense layer after it counts every input anyway
-            else:
-                raise UserError(f"{where}: layer type '{kind}' is not supported by netx")
-        if not layers:
-            raise UserError(f"{path}: the network has no layers")
-        return layers

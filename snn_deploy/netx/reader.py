@@ -1,0 +1,466 @@
+"""The one reader of lava-dl netx HDF5 files: what ``netx.hdf5.Network`` builds, as typed records.
+
+``read_netx(path, ...)`` walks ``layer/0, layer/1, ...`` exactly as
+``lava.lib.dl.netx.hdf5.Network._create`` does (lava-dl 0.6) and returns a :class:`NetxNetwork`
+whose ``layers[i]`` is ``Network(...).layers[i]``: an ``input`` entry without a neuron only sets
+the input shape, ``flatten`` marks the next dense layer's input as flattened in (f, y, x) order,
+``messageBits`` of a layer's neuron is the next layer's input width. It is netx-strict: a file
+netx would not build (a missing ``stride``/``padding``/``dilation``/``groups``, a type netx does
+not implement, a conv first layer without an input shape, shapes that do not chain) is a
+``UserError`` naming the file, layer and field. Geometry is always read; the integer parameters
+(weights, biases, CUBA neuron variables as Lava's process models hold them) only with
+``params=True``. Only h5py and numpy: reading a file never imports Lava.
+
+CUBA/LOIHI neurons as netx maps them: ``vth = vThMant``, ``du = iDecay - 1``, ``dv = vDecay``,
+``bias_exp = 6``; a dense layer without a neuron gets netx's non-leaky default; the bias is
+broadcast per neuron and stored in Lava's int16 Var. With ``reset_interval``, layer ``i`` (input
+layer included) resets at steps ``t`` (1-based) where ``t % R == (reset_offset + 1 + i) % R``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from snn_deploy.errors import UserError
+from snn_deploy.netx import format as fmt
+from snn_deploy.netx.geometry import LayerGeometry
+
+
+@dataclass(frozen=True)
+class NeuronParams:
+    """Lava LIF variables of one CUBA layer (Lava axis order).
+
+    ``du`` / ``dv``: int or per-channel arrays (broadcast along the last axis); the current keeps
+    ``(4096 - (du + 1)) / 4096`` of itself per step, the voltage ``(4096 - dv) / 4096``.
+    ``bias_mant``: int16 values in the layer's Lava shape; ``bias_exp`` 6 (netx's constant).
+    ``vth``: threshold mantissa (spike when ``v > vth << 6``). ``message_bits``: the neuron's
+    ``messageBits`` (0 = binary spikes). ``reset_offset``: phase of the LIFReset, or None.
+    """
+
+    du: np.ndarray
+    dv: np.ndarray
+    vth: int
+    bias_mant: np.ndarray
+    bias_exp: int
+    message_bits: int
+    reset_interval: int | None
+    reset_offset: int | None
+
+    def __post_init__(self) -> None:
+        if np.any(self.du < -1) or np.any(self.du > 4095):
+            raise ValueError(f"du = iDecay - 1 must be in [-1, 4095] (12-bit decay), got {self.du}")
+        if np.any(self.dv < 0) or np.any(self.dv > 4096):
+            raise ValueError(f"dv = vDecay must be in [0, 4096] (12-bit decay), got {self.dv}")
+        if self.bias_mant.dtype != np.int16:
+            raise ValueError("bias_mant must be int16, as Lava stores it")
+        if (self.reset_interval is None) != (self.reset_offset is None):
+            raise ValueError("reset_interval and reset_offset go together")
+
+
+@dataclass(frozen=True)
+class NetxLayer:
+    """One block of ``Network.layers``: ``kind`` 'input' | 'conv' | 'dense'.
+
+    ``shape``: the block's Lava shape; ``input_shape``: what its synapse receives (Lava order;
+    None for an input layer); ``input_message_bits`` / ``message_bits``: payload bits of the
+    spikes arriving / leaving (0 = binary). Conv: ``kernel``, ``stride``, ``padding``,
+    ``dilation`` in (x, y) order (Lava's), ``groups``; ``weight`` (out, in/groups, ky, kx) int64 as
+    stored. Dense: ``weight`` (out, in) int64 as stored, ``flatten_input`` when the input is a 3-D
+    layer flattened in (f, y, x) order, ``recurrent`` for ``dense_rec`` (``weight_rec``),
+    ``has_delay`` for synaptic delays. ``weight``, ``weight_rec`` and ``neuron`` are None unless
+    the file was read with ``params=True`` (``neuron`` stays None for non-CUBA neurons).
+    """
+
+    index: int
+    group: str
+    kind: str
+    shape: tuple[int, ...]
+    input_shape: tuple[int, ...] | None
+    input_message_bits: int
+    message_bits: int
+    neuron_type: str
+    kernel: tuple[int, int] = (1, 1)
+    stride: tuple[int, int] = (1, 1)
+    padding: tuple[int, int] = (0, 0)
+    dilation: tuple[int, int] = (1, 1)
+    groups: int = 1
+    flatten_input: bool = False
+    recurrent: bool = False
+    has_delay: bool = False
+    weight: np.ndarray | None = None
+    weight_rec: np.ndarray | None = None
+    neuron: NeuronParams | None = None
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("input", "conv", "dense"):
+            raise ValueError(f"unknown layer kind {self.kind!r}")
+
+    @property
+    def num_neurons(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def geometry(self) -> LayerGeometry:
+        in_shape = self.shape if self.kind == "input" else self.input_shape
+        if self.kind == "dense":
+            in_shape = (int(np.prod(in_shape)),)
+        return LayerGeometry(
+            index=self.index,
+            name=f"layer{self.group}",
+            kind=self.kind,
+            in_shape=tuple(in_shape),
+            out_shape=tuple(self.shape),
+            kernel=self.kernel,
+            stride=self.stride,
+            padding=self.padding,
+            dilation=self.dilation,
+            groups=self.groups,
+            in_message_bits=self.input_message_bits,
+            out_message_bits=self.message_bits,
+            recurrent=self.recurrent,
+        )
+
+
+@dataclass(frozen=True)
+class NetxNetwork:
+    """A netx file as ``netx.hdf5.Network`` builds it, with the keywords it was read with."""
+
+    path: Path
+    layers: tuple[NetxLayer, ...]
+    input_shape: tuple[int, ...] | None
+    input_message_bits: int
+    reset_interval: int | None
+    reset_offset: int
+    has_params: bool
+
+    @property
+    def geometry(self) -> list[LayerGeometry]:
+        return [layer.geometry for layer in self.layers]
+
+    def __len__(self) -> int:
+        return len(self.layers)
+
+
+def _need(group, key: str, where: str):
+    if key not in group:
+        raise UserError(f"{where}: no '{key}' (netx needs it)")
+    return group[key]
+
+
+def _int_array(group, key: str, where: str) -> np.ndarray:
+    value = np.asarray(_need(group, key, where)[()])
+    if not np.issubdtype(value.dtype, np.number) or not np.all(np.isfinite(value)):
+        raise UserError(f"{where}: '{key}' must be numeric, found {value!r}")
+    if not np.issubdtype(value.dtype, np.integer):
+        if not np.all(np.mod(value, 1) == 0):
+            raise UserError(f"{where}: '{key}' must hold integers, found {value!r}")
+    return value.astype(np.int64)
+
+
+def _shape(group, where: str) -> tuple[int, ...]:
+    shape = fmt.lava_shape(_int_array(group, fmt.SHAPE, where))
+    if not shape or min(shape) < 1:
+        raise UserError(f"{where}: 'shape' must be positive, found {shape}")
+    return shape
+
+
+def _xy(group, key: str, where: str) -> tuple[int, int]:
+    try:
+        return fmt.xy_pair(_int_array(group, key, where))
+    except ValueError as exc:
+        raise UserError(f"{where}: '{key}': {exc}") from None
+
+
+def _type(group, where: str) -> str:
+    try:
+        return fmt.decode_str(_need(group, fmt.TYPE, where)[()])
+    except UnicodeDecodeError:
+        raise UserError(f"{where}: 'type' is not an ASCII string") from None
+
+
+def _message_bits(neuron_group, neuron_type: str, where: str) -> int:
+    if neuron_group is not None and "messageBits" in neuron_group:
+        return int(_int_array(neuron_group, "messageBits", where).reshape(-1)[0])
+    return fmt.SDNN_MESSAGE_BITS if neuron_type == "SDNN" else 0
+
+
+def _neuron_type(neuron_group, where: str) -> str:
+    if neuron_group is None:
+        return fmt.DEFAULT_DENSE_NEURON["type"]
+    return _type(neuron_group, f"{where}: neuron")
+
+
+def _cuba_params(neuron_group, shape, bias, where: str, reset) -> NeuronParams:
+    reset_interval, reset_offset = reset
+    if neuron_group is None:
+        cfg = fmt.DEFAULT_DENSE_NEURON
+        i_decay, v_decay, vth = (
+            np.asarray(cfg[k], np.int64) for k in ("iDecay", "vDecay", "vThMant")
+        )
+    else:
+        i_decay, v_decay, vth = (
+            _int_array(neuron_group, k, f"{where}: neuron") for k in ("iDecay", "vDecay", "vThMant")
+        )
+    if vth.size != 1:
+        raise UserError(f"{where}: neuron/vThMant must be one value, found shape {vth.shape}")
+    for name, value in (("iDecay", i_decay), ("vDecay", v_decay)):
+        if value.size not in (1, shape[-1]):
+            raise UserError(
+                f"{where}: neuron/{name} has {value.size} values for {shape[-1]} channels"
+            )
+    try:
+        return NeuronParams(
+            du=(i_decay - 1).reshape(-1) if i_decay.size > 1 else (i_decay - 1).reshape(()),
+            dv=v_decay.reshape(-1) if v_decay.size > 1 else v_decay.reshape(()),
+            vth=int(vth.reshape(-1)[0]),
+            bias_mant=_bias(bias, shape, where),
+            bias_exp=6,
+            message_bits=_message_bits(neuron_group, "CUBA", where),
+            reset_interval=reset_interval,
+            reset_offset=None if reset_interval is None else reset_offset % reset_interval,
+        )
+    except ValueError as exc:
+        raise UserError(f"{where}: {exc}") from None
+
+
+def _bias(bias, shape: tuple[int, ...], where: str) -> np.ndarray:
+    """netx's AbstractBlock bias broadcast, then Lava's int32 then int16 Var storage."""
+    if bias is None:
+        return np.zeros(shape, np.int16)
+    bias = np.asarray(bias).astype(int)
+    if len(shape) == 1:
+        if bias.size not in (1, shape[0]):
+            raise UserError(f"{where}: bias of shape {bias.shape} does not fit {shape}")
+        full = np.broadcast_to(bias.reshape(-1), shape)
+    elif list(bias.shape) == list(shape):
+        full = bias
+    elif bias.ndim >= 1 and shape[-1] == bias.shape[0]:
+        full = np.zeros(shape, int)
+        full[:, :] = bias
+    else:
+        raise UserError(f"{where}: bias of shape {bias.shape} cannot be broadcast to {shape}")
+    return np.asarray(full).astype(np.int32).astype(np.int16)
+
+
+def _check_conv(layer: NetxLayer, c_per_group: int, where: str) -> None:
+    x_in, y_in, c_in = layer.input_shape
+    out = layer.shape[2]
+    if c_in % layer.groups or out % layer.groups or c_per_group * layer.groups != c_in:
+        raise UserError(
+            f"{where}: weight of {c_per_group} input channels per group with groups "
+            f"{layer.groups} does not fit {c_in} input channels"
+        )
+    sizes = tuple(
+        fmt.conv_output_size(n, k, s, p, d)
+        for n, k, s, p, d in zip(
+            (x_in, y_in), layer.kernel, layer.stride, layer.padding, layer.dilation, strict=True
+        )
+    )
+    if sizes + (out,) != layer.shape:
+        raise UserError(
+            f"{where}: conv output would be {sizes + (out,)} but the layer shape is {layer.shape}"
+        )
+
+
+def _open(path: Path):
+    import h5py
+
+    if not path.is_file():
+        raise UserError(f"{path}: no such netx file")
+    try:
+        return h5py.File(path, "r")
+    except OSError as exc:
+        raise UserError(f"{path}: not a readable netx HDF5 file ({exc})") from None
+
+
+def _layer_groups(handle, path: Path):
+    if fmt.LAYER_GROUP not in handle:
+        raise UserError(f"{path}: no '{fmt.LAYER_GROUP}' group; not a netx network file")
+    groups = handle[fmt.LAYER_GROUP]
+    for i in range(len(groups)):
+        if str(i) not in groups:
+            raise UserError(f"{path}: layer groups are not numbered 0..{len(groups) - 1}")
+    return groups
+
+
+def read_netx(
+    path: str | Path,
+    input_shape: tuple[int, ...] | None = None,
+    input_message_bits: int = 0,
+    reset_interval: int | None = None,
+    reset_offset: int = 0,
+    params: bool = False,
+) -> NetxNetwork:
+    """The layers ``netx.hdf5.Network(path, input_shape=..., input_message_bits=...,
+    reset_interval=..., reset_offset=...)`` builds (see the module docstring)."""
+    path = Path(path)
+    if reset_interval is not None and reset_interval < 1:
+        raise UserError(f"reset_interval must be >= 1, got {reset_interval}")
+    if input_shape is not None and (len(input_shape) == 0 or min(int(v) for v in input_shape) < 1):
+        raise UserError(f"{path}: input shape must be positive, got {tuple(input_shape)}")
+    handle = _open(path)
+    try:
+        with handle:
+            return _read(path, _layer_groups(handle, path), input_shape, input_message_bits,
+                         reset_interval, reset_offset, params)  # fmt: skip
+    except KeyError as exc:  # h5py: a dataset that cannot be opened (damaged file)
+        raise UserError(f"{path}: damaged netx file ({exc})") from None
+
+
+def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_offset, params):
+    layers: list[NetxLayer] = []
+    bits = int(input_message_bits)
+    shape_in = tuple(int(n) for n in input_shape) if input_shape is not None else None
+    first_input = shape_in
+    flatten_next = False
+    offset = reset_offset + 1  # hardware time starts at 1
+    for i in range(len(groups)):
+        g = groups[str(i)]
+        where = f"{path}: layer {i}"
+        kind = _type(g, where)
+        reset = (reset_interval, offset)
+        if kind in fmt.UNBUILT_TYPES:
+            raise UserError(f"{where}: layer type '{kind}' is not implemented by netx")
+        if kind not in fmt.BUILT_TYPES:
+            raise UserError(f"{where}: unknown layer type '{kind}'")
+        if kind == "flatten":
+            flatten_next = True
+            continue
+        if kind == "input":
+            if fmt.NEURON not in g:
+                if fmt.SHAPE in g:
+                    shape_in = _shape(g, where)
+                    first_input = shape_in
+                continue
+            shape = _shape(g, where)
+            ntype = _neuron_type(g[fmt.NEURON], where)
+            out_bits = _message_bits(g[fmt.NEURON], ntype, where)
+            neuron = None
+            if params and ntype in fmt.CUBA_TYPES:
+                neuron = _cuba_params(g[fmt.NEURON], shape, None, where, reset)
+            layer = NetxLayer(len(layers), str(i), "input", shape, None, bits, out_bits, ntype,
+                              neuron=neuron)  # fmt: skip
+        elif kind == "conv":
+            for key in fmt.CONV_REQUIRED:
+                _need(g, key, where)
+            if layers:
+                shape_in = layers[-1].shape
+            elif shape_in is None:
+                raise UserError(
+                    f"{where}: a conv first layer needs an input shape (x, y, f), as netx does "
+                    "(give input_shape, or add an input layer to the file)"
+                )
+            if len(shape_in) != 3:
+                raise UserError(f"{where}: conv input must be 3-D (x, y, f), got {shape_in}")
+            shape = _shape(g, where)
+            if len(shape) != 3:
+                raise UserError(f"{where}: conv shape must be 3-D (f, y, x), got {shape[::-1]}")
+            wds = g[fmt.WEIGHT]
+            if len(wds.shape) < 4:
+                raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {wds.shape}")
+            ntype = _neuron_type(g[fmt.NEURON], where)
+            weight = neuron = None
+            if params:
+                weight = np.asarray(wds[()]).astype(int)
+                weight = weight.reshape(weight.shape[:4])
+                if ntype in fmt.CUBA_TYPES:
+                    bias = g[fmt.BIAS][()] if fmt.BIAS in g else None
+                    neuron = _cuba_params(g[fmt.NEURON], shape, bias, where, reset)
+            layer = NetxLayer(
+                len(layers), str(i), "conv", shape, tuple(shape_in), bits,
+                _message_bits(g[fmt.NEURON], ntype, where), ntype,
+                kernel=(int(wds.shape[3]), int(wds.shape[2])),
+                stride=_xy(g, fmt.STRIDE, where),
+                padding=_xy(g, fmt.PADDING, where),
+                dilation=_xy(g, fmt.DILATION, where),
+                groups=int(_int_array(g, fmt.GROUPS, where).reshape(-1)[0]),
+                weight=weight, neuron=neuron,
+            )  # fmt: skip
+            if layer.groups < 1 or min(layer.stride) < 1 or min(layer.dilation) < 1:
+                raise UserError(f"{where}: stride, dilation and groups must be >= 1")
+            _check_conv(layer, int(wds.shape[1]), where)
+        else:  # dense, dense_rec
+            recurrent = kind == "dense_rec"
+            n_out = int(np.prod(_shape(g, where)))
+            wds = _need(g, fmt.WEIGHT, where)
+            n_in_w = int(wds.shape[-1]) if len(wds.shape) == 2 else int(np.prod(wds.shape)) // n_out
+            prev = layers[-1].shape if layers else (first_input or (n_in_w,))
+            if int(np.prod(prev)) != n_in_w or (len(prev) > 1 and not flatten_next):
+                raise UserError(
+                    f"{where}: dense weight takes {n_in_w} inputs but the previous layer has "
+                    f"shape {prev}{'' if flatten_next or len(prev) == 1 else ' (no flatten block)'}"
+                )
+            if recurrent:
+                rds = _need(g, fmt.WEIGHT_REC, where)
+                if int(np.prod(rds.shape)) != n_out * n_out:
+                    raise UserError(f"{where}: weight_rec must be {n_out}x{n_out}, got {rds.shape}")
+            ngroup = g[fmt.NEURON] if fmt.NEURON in g else None
+            ntype = _neuron_type(ngroup, where)
+            weight = weight_rec = neuron = None
+            if params:
+                weight = np.asarray(wds[()]).astype(int).reshape(n_out, -1)
+                if recurrent:
+                    weight_rec = np.asarray(g[fmt.WEIGHT_REC][()]).astype(int).reshape(n_out, -1)
+                if ntype in fmt.CUBA_TYPES:
+                    bias = g[fmt.BIAS][()] if fmt.BIAS in g else None
+                    neuron = _cuba_params(ngroup, (n_out,), bias, where, reset)
+            layer = NetxLayer(
+                len(layers), str(i), "dense", (n_out,), tuple(prev), bits,
+                _message_bits(ngroup, ntype, where), ntype,
+                flatten_input=len(prev) > 1, recurrent=recurrent, has_delay=fmt.DELAY in g,
+                weight=weight, weight_rec=weight_rec, neuron=neuron,
+            )  # fmt: skip
+            flatten_next = False
+        layers.append(layer)
+        bits = layer.message_bits
+        offset += 1
+    if not layers:
+        raise UserError(f"{path}: the network has no layers")
+    return NetxNetwork(
+        path=path,
+        layers=tuple(layers),
+        input_shape=first_input,
+        input_message_bits=int(input_message_bits),
+        reset_interval=reset_interval,
+        reset_offset=reset_offset,
+        has_params=params,
+    )
+
+
+def infer_input_shape(path: str | Path) -> tuple[tuple[int, ...], str] | None:
+    """For a file whose first layer is a conv with no input layer: the smallest (x, y, f) input
+    that yields its output shape, and a note saying so. None when the file sets its own input."""
+    path = Path(path)
+    handle = _open(path)
+    with handle:
+        groups = _layer_groups(handle, path)
+        for i in range(len(groups)):
+            g = groups[str(i)]
+            where = f"{path}: layer {i}"
+            kind = _type(g, where)
+            if kind == "input":
+                return None
+            if kind != "conv":
+                return None
+            for key in fmt.CONV_REQUIRED:
+                _need(g, key, where)
+            wds = g[fmt.WEIGHT]
+            if len(wds.shape) < 4:
+                raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {wds.shape}")
+            out = _shape(g, where)
+            kernel = (int(wds.shape[3]), int(wds.shape[2]))
+            stride, padding = _xy(g, fmt.STRIDE, where), _xy(g, fmt.PADDING, where)
+            dilation = _xy(g, fmt.DILATION, where)
+            groups_n = int(_int_array(g, fmt.GROUPS, where).reshape(-1)[0])
+            xy = tuple(
+                fmt.smallest_conv_input(o, k, s, p, d)
+                for o, k, s, p, d in zip(out[:2], kernel, stride, padding, dilation, strict=True)
+            )
+            if min(xy) < 1:
+                raise UserError(f"{where}: no input size yields the output shape {out}")
+            shape = xy + (int(wds.shape[1]) * groups_n,)
+            return shape, f"input shape {shape} inferred from layer {i} (the smallest that fits)"
+    return None
