@@ -40,8 +40,8 @@ def main() -> None:
     from snn_deploy.compiler.pipeline import emit_deployment, geometry_of
     from snn_deploy.errors import UserError
     from snn_deploy.models.checkpoint import build_model, load_checkpoint, save_checkpoint
+    from snn_deploy.recipe import load_recipe
     from snn_deploy.targets import load_target
-    from snn_deploy.training.recipe import load_recipe
 
     recipe = load_recipe(args.recipe)
     torch.manual_seed(0)

@@ -76,7 +76,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
 
     from snn_deploy.emulator import Emulator
-    from snn_deploy.verify.lava_run import run_netx
+    from snn_deploy.lava.run import run_netx
 
     def log(msg: str) -> None:
         if not args.json:

@@ -55,7 +55,7 @@ def main() -> None:
     scan_period, source = 0.1, "assumed 10 Hz scan"
     if args.data:
         from snn_deploy.data.kitti import read_sensor_meta
-        from snn_deploy.training.data import FrameSet
+        from snn_deploy.dataset import FrameSet
 
         frames = FrameSet(args.data, "all", recipe)
         x = spikeclouds_to_dense_tensor([frames.sample(0)[0]])

@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snn_deploy.cost.counts import RunCounts
-from snn_deploy.cost.schedule import Pipeline, Schedule, full_scan_pipeline, streaming_pipeline
 from snn_deploy.errors import UserError
 from snn_deploy.targets import Target
+from snn_deploy.timeline import Pipeline, ScanTiming, full_scan_pipeline, streaming_pipeline
 
 MODELLED = "modelled"
 MEASURED = "measured"
@@ -129,7 +129,7 @@ def _chip_link_time(counts: RunCounts, target: Target) -> np.ndarray:
 
 
 def estimate_neuromorphic(
-    counts: RunCounts, target: Target, schedule: Schedule, backbone: str = "SCNet (streaming)"
+    counts: RunCounts, target: Target, schedule: ScanTiming, backbone: str = "SCNet (streaming)"
 ) -> TargetResult:
     """Price a run's counts on a neuromorphic target (see the module docstring)."""
     if target.kind != "neuromorphic":
@@ -243,7 +243,7 @@ def _host_figures(target: Target) -> list[str]:
 def estimate_host_streaming(
     dense_macs: Sequence[float],
     target: Target,
-    schedule: Schedule,
+    schedule: ScanTiming,
     measured_update_s: float | None = None,
     backbone: str = "SCNet (streaming)",
     synops: float = 0.0,
@@ -283,7 +283,7 @@ def estimate_host_streaming(
 def estimate_host_full_scan(
     dense_macs: Sequence[float],
     target: Target,
-    schedule: Schedule,
+    schedule: ScanTiming,
     measured_forward_s: float | None = None,
     backbone: str = "dense full-scan reference",
 ) -> TargetResult:

@@ -52,8 +52,8 @@ def edge_geometry(recipe_path: str | Path):
 
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.models.backbone import block_strides, strided_size
-    from snn_deploy.models.config import ModelConfig
     from snn_deploy.netx import LayerGeometry
+    from snn_deploy.recipe import ModelConfig
 
     recipe = yaml.safe_load(Path(recipe_path).read_text())
     enc = EncodingConfig.model_validate(recipe["encoding"])
@@ -124,11 +124,11 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     """Our Table VII rows for the edge configuration at each Table VI sparsity; see above."""
     from snn_deploy.cost.coremap import CoreMap
     from snn_deploy.cost.estimate import estimate_host_streaming, estimate_neuromorphic
-    from snn_deploy.cost.schedule import KITTI_SCAN_PERIOD_S, Schedule
     from snn_deploy.data.kitti import KittiDataset
     from snn_deploy.data.simulator import simulate_dataset
     from snn_deploy.encoding.spikecloud import encode_points
     from snn_deploy.targets import load_target
+    from snn_deploy.timeline import KITTI_SCAN_PERIOD_S, ScanTiming
 
     root = Path(__file__).resolve().parents[2]
     recipe, enc, layers = edge_geometry(root / "recipes" / "edge.yaml")
@@ -153,7 +153,7 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
             clouds.append(encode_points(f.points, enc, f.scanline))
     k = enc.num_scanlines
     flush = len(layers)  # one step of delay per layer, as the compiler schedules it
-    schedule = Schedule(k, 1, flush, KITTI_SCAN_PERIOD_S / k)
+    schedule = ScanTiming(k, 1, flush, KITTI_SCAN_PERIOD_S / k)
     out = {
         "chips": int(board.value("chip.max_chips")),
         "chips_note": ""

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 
-from snn_deploy.evaluation.kitti_ap import evaluate
+from snn_deploy.evaluation.kitti_ap import evaluate, ground_truth_from_frame
 
 
 def predict(model, frames, batch_size: int = 4, device: str = "cpu", score_threshold=None):
@@ -32,7 +32,7 @@ def predict(model, frames, batch_size: int = 4, device: str = "cpu", score_thres
 def evaluate_model(model, frames, batch_size: int = 4, device: str = "cpu", score_threshold=None):
     """KITTI AP dict of ``model`` on ``frames`` (see ``kitti_ap.evaluate``)."""
     dets = predict(model, frames, batch_size, device, score_threshold)
-    gts = [r.ground_truth for r in frames.records]
+    gts = [ground_truth_from_frame(r.frame, frames.bev_range) for r in frames.records]
     return evaluate(gts, dets, classes=frames.classes)
 
 
@@ -46,8 +46,8 @@ def evaluate_checkpoint(
     progress: bool = False,
 ):
     """Load a checkpoint (path or ``default``) and return its AP dict on ``data_root``/``split``."""
+    from snn_deploy.dataset import FrameSet
     from snn_deploy.models.checkpoint import load_checkpoint
-    from snn_deploy.training.data import FrameSet
 
     ckpt = load_checkpoint(checkpoint, architecture=None)
     frames = FrameSet(data_root, split, ckpt.recipe, augment=False, progress=progress)

@@ -33,8 +33,8 @@ import torch
 from torch import nn
 
 from snn_deploy.errors import UserError
-from snn_deploy.models.config import ModelConfig
 from snn_deploy.models.decode import DecodeConfig
+from snn_deploy.recipe import ModelConfig
 
 FORMAT = "snn-deploy.spikecloudnet"
 FORMAT_VERSION = 1
@@ -47,7 +47,7 @@ class Checkpoint:
     """A loaded, validated checkpoint: the model (eval mode, CPU), its recipe and metrics."""
 
     model: nn.Module
-    recipe: Any  # snn_deploy.training.recipe.Recipe
+    recipe: Any  # snn_deploy.recipe.Recipe
     metrics: dict
     raw: dict = field(repr=False)
     path: Path | None = None
@@ -74,7 +74,7 @@ def resolve_checkpoint_path(path_or_name: str | os.PathLike) -> Path:
 def build_model(recipe_or_model_config: Any, encoding: Any = None) -> nn.Module:
     """A fresh (untrained) model from a ``Recipe``, a recipe dict, or a ``ModelConfig`` plus
     ``encoding`` (an ``EncodingConfig``, for the input channels and the grid)."""
-    from snn_deploy.training.recipe import Recipe, load_recipe
+    from snn_deploy.recipe import Recipe, load_recipe
 
     if isinstance(recipe_or_model_config, ModelConfig):
         if encoding is None:
@@ -141,7 +141,7 @@ def save_checkpoint(
     Serialised in memory first, so the bytes do not depend on the file name: the same model,
     recipe and metrics give a byte-identical file.
     """
-    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe
 
     if isinstance(model, nn.parallel.DistributedDataParallel):
         model = model.module
@@ -229,7 +229,7 @@ def load_checkpoint(
     not a checkpoint, another architecture, invalid recipe, missing/unexpected/misshapen
     tensors, NaN or infinite weights.
     """
-    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe
 
     path, raw = read_raw_checkpoint(path_or_name)
     try:

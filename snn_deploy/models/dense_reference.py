@@ -13,9 +13,9 @@ import torch
 from torch import nn
 
 from snn_deploy.models.backbone import block_strides, cumulative_strides
-from snn_deploy.models.config import ModelConfig
 from snn_deploy.models.decode import HEAD_OUTPUTS, DecodeConfig, Detection, decode_head_outputs
 from snn_deploy.models.host import HostNet, conv_bn_relu
+from snn_deploy.recipe import ModelConfig
 
 
 class DenseBEVBackbone(nn.Module):

@@ -20,8 +20,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from snn_deploy.models.config import ModelConfig
 from snn_deploy.models.decode import HEAD_OUTPUTS, REGRESSION_CHANNELS
+from snn_deploy.recipe import ModelConfig
 
 HEATMAP_PRIOR_BIAS = -2.19
 """Initial heatmap logit, sigmoid(-2.19) ~ 0.1 (CenterNet), so focal loss starts stable."""

@@ -13,9 +13,9 @@ import torch
 from torch import nn
 
 from snn_deploy.models.backbone import SCNet
-from snn_deploy.models.config import ModelConfig
 from snn_deploy.models.decode import HEAD_OUTPUTS, DecodeConfig, Detection, decode_head_outputs
 from snn_deploy.models.host import HostNet
+from snn_deploy.recipe import ModelConfig
 
 
 class SpikeCloudNet(nn.Module):

@@ -187,7 +187,7 @@ class TorchFloatBackbone(Backbone):
 
 @register("lava")
 class LavaBackbone(Backbone):
-    """Lava's CPU simulation of ``backbone.net`` (``snn_deploy.verify.lava_run.run_netx``, which
+    """Lava's CPU simulation of ``backbone.net`` (``snn_deploy.lava.run.run_netx``, which
     always stops the Lava runtime): one Lava run per frame, so it cannot stream step by step
     (``streams = False``)."""
 
@@ -206,7 +206,7 @@ class LavaBackbone(Backbone):
         raise UserError("the lava backend runs whole frames only (run_frame)")
 
     def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
-        from snn_deploy.verify.lava_run import run_netx
+        from snn_deploy.lava.run import run_netx
 
         x, y, c = self.spec.input_shape
         graded = np.zeros((x, y, c, len(payloads)), dtype=np.int64)

@@ -43,7 +43,7 @@ def conv_macs(module, example) -> list[tuple[str, int]]:
 
 
 def _recipe_for(recipe: dict, architecture: str):
-    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe
 
     data = {k: v for k, v in recipe.items()}
     data["model"] = {**recipe["model"], "architecture": architecture}

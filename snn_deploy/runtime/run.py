@@ -22,8 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.cost.schedule import KITTI_SCAN_PERIOD_S
 from snn_deploy.errors import UserError
+from snn_deploy.timeline import KITTI_SCAN_PERIOD_S
 
 
 def scanline_period_s(sensor: dict | None, num_scanlines: int) -> tuple[float, str]:

@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from snn_deploy.cost.schedule import Pipeline, streaming_pipeline
 from snn_deploy.errors import UserError
 from snn_deploy.runtime.backends import Backbone, to_numpy
 from snn_deploy.runtime.spec import StreamSpec
+from snn_deploy.timeline import Pipeline, streaming_pipeline
 
 
 class HostNetwork:

@@ -146,7 +146,7 @@ def train(
     """
     import torch
 
-    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     recipe = load_recipe(recipe)
@@ -186,8 +186,9 @@ def _train(
 ) -> dict[str, Any]:
     import torch
 
+    from snn_deploy.dataset import FrameSet
     from snn_deploy.models.checkpoint import _build, read_raw_checkpoint, save_checkpoint
-    from snn_deploy.training.data import FrameSet, collate
+    from snn_deploy.training.data import collate
     from snn_deploy.training.loss import SpikeCloudLoss
 
     cfg = recipe.train
@@ -293,8 +294,8 @@ def _train(
 
 def _validate(model, data_root, recipe, device, progress, log) -> dict[str, Any]:
     """AP on the recipe's validation split, for the checkpoint's metrics (skipped if absent)."""
+    from snn_deploy.dataset import FrameSet
     from snn_deploy.evaluation.run import evaluate_model
-    from snn_deploy.training.data import FrameSet
 
     split_file = Path(data_root) / "ImageSets" / f"{recipe.train.val_split}.txt"
     if not split_file.exists():

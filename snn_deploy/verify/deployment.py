@@ -146,11 +146,11 @@ def verify_deployment(
     from snn_deploy.emulator import Emulator
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.encoding.spikecloud import encode_points
+    from snn_deploy.lava.run import run_netx
     from snn_deploy.models.decode import DecodeConfig, decode_head_outputs
     from snn_deploy.runtime.run import select_frames
     from snn_deploy.runtime.spec import StreamSpec
     from snn_deploy.runtime.stream import HostNetwork
-    from snn_deploy.verify.lava_run import run_netx
 
     if "s" not in variables:
         raise UserError("verify compares spikes at least: variables must include 's'")

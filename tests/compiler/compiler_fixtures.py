@@ -63,8 +63,8 @@ def compile_graph(model=None, stage: str = "quantised", target: str = "loihi2"):
     from snn_deploy.compiler.passes.fuse_bn import fuse_bn
     from snn_deploy.compiler.passes.map_neurons import map_neurons
     from snn_deploy.compiler.passes.quantise import quantise
+    from snn_deploy.recipe import load_recipe
     from snn_deploy.targets import load_target
-    from snn_deploy.training.recipe import load_recipe
 
     g = import_model(model or make_tiny_model(), load_recipe(TINY_RECIPE))
     for done, step in (("imported", fuse_bn), ("fused", map_neurons)):

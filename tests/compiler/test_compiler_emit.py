@@ -114,8 +114,7 @@ def test_onnx_host_agrees_with_torch(tiny_checkpoint, tiny_deploy):
     host = load_checkpoint(str(tiny_checkpoint)).model.host
     g = torch.Generator().manual_seed(0)
     feeds = {
-        i.name: torch.randint(0, 7, [2, *i.shape[1:]], generator=g).float()
-        for i in man.host.inputs
+        i.name: torch.randint(0, 7, [2, *i.shape[1:]], generator=g).float() for i in man.host.inputs
     }
     sess = onnxruntime.InferenceSession(str(tiny_deploy / "host.onnx"))
     got = sess.run(None, {k: v.numpy() for k, v in feeds.items()})

@@ -8,7 +8,7 @@ from compiler_fixtures import TINY_RECIPE, compile_graph, make_tiny_model, rando
 from snn_deploy.compiler.importer import import_checkpoint, import_model
 from snn_deploy.compiler.reference import float_forward
 from snn_deploy.errors import UserError
-from snn_deploy.training.recipe import load_recipe
+from snn_deploy.recipe import load_recipe
 
 
 def test_imported_graph_matches_model_forward():

@@ -12,10 +12,10 @@ from snn_deploy.cost.estimate import (
     estimate_host_streaming,
     estimate_neuromorphic,
 )
-from snn_deploy.cost.schedule import Schedule, full_scan_pipeline, streaming_pipeline
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry
 from snn_deploy.targets import load_target
+from snn_deploy.timeline import ScanTiming, full_scan_pipeline, streaming_pipeline
 
 
 def test_streaming_pipeline_hides_updates_inside_the_scan():
@@ -43,7 +43,7 @@ def test_full_scan_waits_for_the_whole_scan():
 
 
 def test_schedule_groups_steps_into_scanline_updates():
-    s = Schedule(num_scanlines=2, steps_per_scanline=2, flush_steps=1, scanline_period_s=0.01)
+    s = ScanTiming(num_scanlines=2, steps_per_scanline=2, flush_steps=1, scanline_period_s=0.01)
     assert s.num_steps == 5
     assert s.update_times([1, 2, 3, 4, 5]) == ([3.0, 7.0], 5.0)
     with pytest.raises(ValueError):
@@ -77,7 +77,7 @@ def test_neuromorphic_estimate_by_hand(toy_neuro_target):
         if pos:
             x[pos] = 1
         counter.observe(x, [np.zeros(g.out_shape)])
-    sched = Schedule(2, 1, 1, scanline_period_s=0.001)
+    sched = ScanTiming(2, 1, 1, scanline_period_s=0.001)
     r = estimate_neuromorphic(counter.result(), toy_neuro_target, sched)
     # step times: 18 synops x 1 us, 8 x 1 us, then the 5 us barrier (32 neurons x 10 ns < 5 us)
     assert r.t_bb_s == pytest.approx(31e-6)
@@ -95,7 +95,7 @@ def test_neuromorphic_estimate_rejects_a_schedule_of_another_length(toy_neuro_ta
     counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 2), (0, 1)),),)))
     counter.observe(np.zeros((2, 2, 1)), [np.zeros((2, 2, 1))])
     with pytest.raises(UserError, match="1 steps per frame"):
-        estimate_neuromorphic(counter.result(), toy_neuro_target, Schedule(3, 1, 0, 0.01))
+        estimate_neuromorphic(counter.result(), toy_neuro_target, ScanTiming(3, 1, 0, 0.01))
 
 
 @pytest.fixture
@@ -111,7 +111,7 @@ def toy_gpu(tmp_path):
 
 
 def test_host_streaming_and_full_scan_by_hand(toy_gpu):
-    sched = Schedule(2, 1, 3, scanline_period_s=0.01)  # flush steps do not exist on a host
+    sched = ScanTiming(2, 1, 3, scanline_period_s=0.01)  # flush steps do not exist on a host
     # per update: max(4 ms, 5 ms overhead) + max(12 ms, 5 ms) = 17 ms
     r = estimate_host_streaming([1e6, 3e6], toy_gpu, sched)
     assert r.t_bb_s == pytest.approx(0.034)
@@ -166,7 +166,7 @@ def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target,
     counter.observe(s, [s, np.zeros(2)])
     counts = counter.result()
     assert counts.layers[0].chip_crossings_out[0, 0].tolist() == [8, 1, 0]
-    r = estimate_neuromorphic(counts, target, Schedule(1, 1, 0, 0.001))
+    r = estimate_neuromorphic(counts, target, ScanTiming(1, 1, 0, 0.001))
     # chip 0 sends 8 messages over a 100 k/s link: 80 us, more than the barrier (5 us) and the
     # 18 synops x 1 us on the dense layer's core
     assert r.t_bb_s == pytest.approx(80e-6)

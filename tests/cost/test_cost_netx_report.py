@@ -9,7 +9,7 @@ from snn_deploy.errors import UserError
 
 
 def test_netx_report_from_input_spikes(small_net, tmp_path):
-    from snn_deploy.cost.report import netx_report
+    from snn_deploy.app.energy import netx_report
 
     rng = np.random.default_rng(1)
     spikes = (rng.random((8, 6, 1, 5)) < 0.4).astype(np.int64)
@@ -26,7 +26,7 @@ def test_netx_report_from_input_spikes(small_net, tmp_path):
 
 
 def test_netx_report_from_an_input_layer_bias(tmp_path, netx_writer):
-    from snn_deploy.cost.report import netx_report
+    from snn_deploy.app.energy import netx_report
 
     net = tmp_path / "biased.net"
     netx_writer(net, (6, 6, 2), [(3, 3, 1, 1)], input_layer=True)

@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 from netx_fixtures import random_input, random_layers, write_netx
 
 from snn_deploy.emulator import Emulator, native
-from snn_deploy.verify.lava_run import run_netx
+from snn_deploy.lava.run import run_netx
 
 NUM_STEPS = 8
 

@@ -26,7 +26,7 @@ def test_unknown_command_exits_1(capsys):
 
 @pytest.mark.lava
 def test_lava_smoke_network_spikes():
-    from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke
+    from snn_deploy.lava.smoke import run_conv_lif_smoke
 
     r = run_conv_lif_smoke(num_steps=8, size=6)
     assert r.num_steps == 8
@@ -40,7 +40,7 @@ def test_lava_runs_after_the_start_method_was_fixed():
         "import multiprocessing as mp\n"
         "mp.RLock()\n"  # what tqdm's first bar does
         "assert mp.get_start_method(allow_none=True) is not None\n"
-        "from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke\n"
+        "from snn_deploy.lava.smoke import run_conv_lif_smoke\n"
         "r = run_conv_lif_smoke(num_steps=8, size=6)\n"
         "assert sum(r.spikes_per_layer) > 0\n"
     )

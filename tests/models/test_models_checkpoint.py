@@ -14,7 +14,7 @@ from snn_deploy.models.checkpoint import (
     resolve_checkpoint_path,
     save_checkpoint,
 )
-from snn_deploy.training.recipe import load_recipe
+from snn_deploy.recipe import load_recipe
 
 RECIPE = {
     "encoding": {"grid": {"x_range": [0, 16], "y_range": [-8, 8], "dx": 0.5, "dy": 0.5}, "dz": 1.0},

@@ -8,7 +8,7 @@ import torch
 
 from snn_deploy.models.checkpoint import build_model
 from snn_deploy.models.decode import HEAD_OUTPUTS
-from snn_deploy.training.recipe import load_recipe
+from snn_deploy.recipe import load_recipe
 
 
 def _recipe(**model):

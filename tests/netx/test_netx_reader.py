@@ -32,7 +32,7 @@ def _lava_dl_netx_files() -> list[Path]:
 
 
 def _netx():
-    from snn_deploy.lava_env import prepare_lava
+    from snn_deploy.lava.env import prepare_lava
 
     prepare_lava()
     from lava.lib.dl import netx

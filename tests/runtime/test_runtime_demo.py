@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
+from snn_deploy.app.demo import MARKER, _claim_out_dir
 from snn_deploy.errors import UserError
-from snn_deploy.runtime.demo import MARKER, _claim_out_dir
 
 
 def test_a_previous_demo_output_is_replaced(tmp_path):

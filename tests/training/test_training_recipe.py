@@ -5,7 +5,7 @@ from pathlib import Path
 import pytest
 
 from snn_deploy.errors import UserError
-from snn_deploy.training.recipe import load_recipe
+from snn_deploy.recipe import load_recipe
 
 RECIPES = Path(__file__).resolve().parents[2] / "recipes"
 

@@ -65,7 +65,7 @@ def test_resume_refuses_another_recipe(tiny_kitti, tmp_path):
 
 
 def test_lr_schedule_warms_up_and_decays():
-    from snn_deploy.training.recipe import TrainConfig
+    from snn_deploy.recipe import TrainConfig
 
     cfg = TrainConfig(lr=1.0, warmup_fraction=0.1)
     values = [lr_at(s, 100, cfg) for s in range(100)]

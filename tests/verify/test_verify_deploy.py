@@ -13,7 +13,7 @@ import yaml
 from snn_deploy.cli.main import main
 from snn_deploy.emulator.network import LayerTrace, Trace
 from snn_deploy.errors import UserError
-from snn_deploy.verify import lava_run
+from snn_deploy.lava import run as lava_run
 from snn_deploy.verify.compare import compare_traces
 from snn_deploy.verify.deployment import describe_failure, verify_deployment
 
@@ -25,7 +25,7 @@ def deployment(tmp_path_factory):
 
     from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
-    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe
 
     root = tmp_path_factory.mktemp("verify")
     recipe = yaml.safe_load(open("recipes/synthetic-tiny.yaml"))

@@ -19,7 +19,7 @@ def command(out_dir, frames, seed, force) -> None:
     Leaves the PNGs (BEV boxes, latency pipeline, energy) in OUT."""
     import time
 
-    from snn_deploy.runtime.demo import run_demo
+    from snn_deploy.app.demo import run_demo
 
     t0 = time.perf_counter()
     r = run_demo(out_dir, frames=frames, seed=seed, force=force)

@@ -35,7 +35,7 @@ def command(steps: int) -> None:
         click.echo(f"cuda         error: {exc}")
         failed.append("torch")
 
-    from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke
+    from snn_deploy.lava.smoke import run_conv_lif_smoke
 
     try:
         result = run_conv_lif_smoke(num_steps=steps)

@@ -54,7 +54,7 @@ def command(network, data, frames, split, input_npy, steps, input_message_bits, 
     --input). Every figure says whether it was measured or modelled, and from what."""
     from pathlib import Path
 
-    from snn_deploy.cost.report import DEFAULT_TARGETS, deployment_report, netx_report
+    from snn_deploy.app.energy import DEFAULT_TARGETS, deployment_report, netx_report
     from snn_deploy.cost.tables import plot_report, render_csv, render_markdown
     from snn_deploy.errors import UserError
 

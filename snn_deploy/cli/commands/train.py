@@ -46,7 +46,7 @@ def command(
 
     import torch
 
-    from snn_deploy.training.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe
     from snn_deploy.training.trainer import train
 
     if threads is not None:

@@ -199,7 +199,7 @@ class DataContext:
         return cls(recipe=recipe, root=str(root), options=options)
 
     def frames(self, split: str, augment: bool):
-        from snn_deploy.training.data import FrameSet
+        from snn_deploy.dataset import FrameSet
 
         return FrameSet(
             self.root,

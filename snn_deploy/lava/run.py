@@ -5,7 +5,7 @@ This is the reference the emulator is verified against, and the runtime's "lava"
 ``io.source.RingBuffer`` (its column ``(t - 1) % T`` at step ``t``) connected to ``Network.inp``;
 an input layer is driven by replacing its neuron's ``bias_mant``. Every layer's ``s_out`` and its
 neuron's ``u`` and ``v`` (after each step) are written to files by the recorders of
-:mod:`snn_deploy.verify.recorders.process` (``Var.get()`` would move them one element per message).
+:mod:`snn_deploy.lava.recorders.process` (``Var.get()`` would move them one element per message).
 
 The runtime is always stopped: on success, on any exception and on KeyboardInterrupt, and any
 child process it leaves is ended by pid.
@@ -42,9 +42,9 @@ class LavaRun:
 
 
 def _lava_imports():
-    """Import what a netx run needs (after :func:`snn_deploy.lava_env.prepare_lava`, which lets
+    """Import what a netx run needs (after :func:`snn_deploy.lava.env.prepare_lava`, which lets
     Lava set its multiprocessing start method whatever ran before)."""
-    from snn_deploy.lava_env import prepare_lava
+    from snn_deploy.lava.env import prepare_lava
 
     prepare_lava()
     # netx prints a banner about an optional dataset toolbox while importing
@@ -107,7 +107,7 @@ def run_netx(
             raise UserError(f"{path}: input_bias needs a netx input layer")
         layers[0].neuron.bias_mant.init = np.asarray(input_bias).astype(int)
 
-    from snn_deploy.verify.recorders.process import (
+    from snn_deploy.lava.recorders.process import (
         SpikeRecorder,
         StateRecorder,
         create_record_file,

@@ -30,11 +30,11 @@ from snn_deploy.cost.estimate import (
     estimate_host_streaming,
     estimate_neuromorphic,
 )
-from snn_deploy.cost.schedule import Schedule
 from snn_deploy.cost.tables import build_report
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry, read_netx
 from snn_deploy.targets import Target, load_target
+from snn_deploy.timeline import ScanTiming
 
 DEFAULT_TARGETS = ("loihi2", "agx-orin-15w", "rtx2080", "cpu")
 
@@ -75,7 +75,7 @@ def count_emulated(
 def _host_rows(
     targets: Sequence[Target],
     dense_macs: list[int],
-    schedule: Schedule,
+    schedule: ScanTiming,
     measured_update_s: float | None,
     synops: float,
 ) -> list[TargetResult]:
@@ -121,7 +121,7 @@ def deployment_report(
     ids = select_frames(ds, frames)
     encoding = EncodingConfig.model_validate(spec.recipe["encoding"])
     dt, dt_source = scanline_period_s(ds.sensor, spec.num_scanlines)
-    schedule = Schedule(spec.num_scanlines, spec.steps_per_scanline, spec.flush_steps, dt)
+    schedule = ScanTiming(spec.num_scanlines, spec.steps_per_scanline, spec.flush_steps, dt)
 
     geometry = read_netx(
         spec.netx_path, input_shape=spec.input_shape, input_message_bits=spec.input_message_bits
@@ -285,7 +285,7 @@ def netx_report(
     counts = count_emulated(geometry, core_map, emu, frames_inputs, steps, input_bias=bias,
                             progress=progress)  # fmt: skip
     # No sensor: steps back to back (period 0), one "scanline" per step, no flush.
-    schedule = Schedule(steps, 1, 0, scanline_period_s=0.0)
+    schedule = ScanTiming(steps, 1, 0, scanline_period_s=0.0)
     rows = [estimate_neuromorphic(counts, t, schedule, backbone=Path(net).name) for t in neuro]
     measured = _measure_dense_update(geometry)
     for r in _host_rows(targets, [g.dense_macs for g in geometry], schedule, measured,

@@ -66,8 +66,8 @@ def run_demo(
     verify_frames: int = 1,
 ) -> DemoResult:
     """Run the five stages (see the module docstring); progress goes to stderr."""
+    from snn_deploy.app.energy import deployment_report
     from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
-    from snn_deploy.cost.report import deployment_report
     from snn_deploy.cost.tables import plot_report, render_markdown
     from snn_deploy.data.simulator import simulate_dataset
     from snn_deploy.runtime.run import run_deployment

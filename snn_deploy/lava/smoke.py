@@ -21,7 +21,7 @@ class SmokeResult:
 
 
 def run_conv_lif_smoke(num_steps: int = 16, size: int = 8) -> SmokeResult:
-    from snn_deploy.lava_env import prepare_lava
+    from snn_deploy.lava.env import prepare_lava
 
     prepare_lava()
     from lava.magma.core.run_conditions import RunSteps

@@ -25,8 +25,9 @@ KITTI_SCAN_PERIOD_S = 0.1
 
 
 @dataclass(frozen=True)
-class Schedule:
-    """How many steps a scan takes on the backbone.
+class ScanTiming:
+    """How long a scan takes on the backbone: the step counts of a deployment's
+    :class:`snn_deploy.deploy.Schedule` (or of a plain netx run) with the sensor's period.
 
     ``num_scanlines`` K updates of ``steps_per_scanline`` steps each, then ``flush_steps`` final
     steps; ``scanline_period_s`` dt between scanlines (0: inputs back to back, no sensor).
