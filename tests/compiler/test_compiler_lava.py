@@ -32,13 +32,13 @@ def test_lava_runs_backbone_net_bit_exactly(tiny_checkpoint, tiny_deploy):
         map_neurons(fuse_bn(import_checkpoint(str(tiny_checkpoint)).graph)), load_target("loihi2")
     )
     sch = dep.schedule
-    frames, steps = 2, sch["num_steps"]
-    payload = random_density((frames, sch["num_scanlines"], 1, 16, 12), seed=5, rate=0.3)
+    frames, steps = 2, sch.num_steps
+    payload = random_density((frames, sch.num_scanlines, 1, 16, 12), seed=5, rate=0.3)
     want = fixed_forward(graph, payload).spikes
     q = quantised_input(graph, payload).numpy()  # [F, T, C, X, Y]
     data = np.zeros((*dep.input_shape, frames * steps), dtype=np.int32)
     for f in range(frames):
-        for t in range(sch["num_scanlines"]):
+        for t in range(sch.num_scanlines):
             data[..., f * steps + t] = q[f, t].transpose(1, 2, 0)
 
     net = netx.hdf5.Network(**dep.netx_network_kwargs())
@@ -57,16 +57,16 @@ def test_lava_runs_backbone_net_bit_exactly(tiny_checkpoint, tiny_deploy):
         got = [s.data.get() for s in sinks]
     finally:
         net.stop()
-    delays = sch["layer_delays"]
+    delays = sch.layer_delays
     for k, spikes in enumerate(got):
         ref = want[k].numpy()  # [F, T, C, X, Y]
         assert ref.sum() > 0, f"layer {k} of the fixture never spikes"
         for f in range(frames):
             window = spikes[
-                ..., f * steps + delays[k] : f * steps + delays[k] + sch["num_scanlines"]
+                ..., f * steps + delays[k] : f * steps + delays[k] + sch.num_scanlines
             ]
             assert np.array_equal(window.astype(np.int64), ref[f].transpose(2, 3, 1, 0)), (k, f)
-    for tap, (start, stop) in zip(dep.taps, sch["tap_windows"]):
-        k = tap["layer"]
+    for tap, (start, stop) in zip(dep.taps, sch.tap_windows):
+        k = tap.layer
         sums = got[k][..., start:stop].sum(-1)  # frame 0 spike sums, Lava (x, y, f)
         assert np.array_equal(sums, want[k][0].sum(0).numpy().transpose(1, 2, 0))
