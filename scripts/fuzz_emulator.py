@@ -18,10 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "emulator"))
-from netx_fixtures import random_case  # noqa: E402
-
-from snn_deploy.emulator import Emulator, native  # noqa: E402
+from snn_deploy.emulator import Emulator, native
+from snn_deploy.netx.testing import random_case  # noqa: E402
 
 
 def main() -> None:

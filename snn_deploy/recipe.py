@@ -192,8 +192,30 @@ def _format_errors(exc: ValidationError, source: str) -> str:
     return f"{source}: invalid recipe: " + "; ".join(parts)
 
 
+def packaged_recipes() -> list[str]:
+    """Names of the recipes shipped inside the package (``snn_deploy/assets/recipes``; the
+    checkout's top-level ``recipes/`` is the same folder)."""
+    from importlib import resources
+
+    folder = resources.files("snn_deploy") / "assets" / "recipes"
+    return sorted(
+        f.name.removesuffix(".yaml") for f in folder.iterdir() if f.name.endswith(".yaml")
+    )
+
+
+def packaged_recipe(name: str) -> Path:
+    """The path of the packaged recipe ``name`` (e.g. ``edge``)."""
+    from importlib import resources
+
+    path = Path(str(resources.files("snn_deploy") / "assets" / "recipes" / f"{name}.yaml"))
+    if not path.is_file():
+        raise UserError(f"no packaged recipe {name!r} (packaged: {', '.join(packaged_recipes())})")
+    return path
+
+
 def load_recipe(path_or_dict: str | os.PathLike | dict | Recipe) -> Recipe:
-    """A validated ``Recipe`` from a YAML file, a dict (e.g. a checkpoint's) or a ``Recipe``."""
+    """A validated ``Recipe`` from a YAML file, a packaged recipe's name (``edge``), a dict (e.g.
+    a checkpoint's) or a ``Recipe``."""
     if isinstance(path_or_dict, Recipe):
         return path_or_dict
     if isinstance(path_or_dict, dict):
@@ -202,6 +224,8 @@ def load_recipe(path_or_dict: str | os.PathLike | dict | Recipe) -> Recipe:
         import yaml
 
         path = Path(path_or_dict)
+        if not path.exists() and str(path_or_dict) in packaged_recipes():
+            path = packaged_recipe(str(path_or_dict))
         try:
             text = path.read_text()
         except OSError as exc:

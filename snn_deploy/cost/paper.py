@@ -127,11 +127,11 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     from snn_deploy.data.kitti import KittiDataset
     from snn_deploy.data.simulator import simulate_dataset
     from snn_deploy.encoding.spikecloud import encode_points
+    from snn_deploy.recipe import packaged_recipe
     from snn_deploy.targets import load_target
     from snn_deploy.timeline import KITTI_SCAN_PERIOD_S, ScanTiming
 
-    root = Path(__file__).resolve().parents[2]
-    recipe, enc, layers = edge_geometry(root / "recipes" / "edge.yaml")
+    recipe, enc, layers = edge_geometry(packaged_recipe("edge"))
     loihi, orin = load_target("loihi2"), load_target("agx-orin-15w")
     with tempfile.TemporaryDirectory() as tmp:
         board = _board_for(layers, loihi, Path(tmp))

@@ -62,9 +62,7 @@ def test_lava_runs_backbone_net_bit_exactly(tiny_checkpoint, tiny_deploy):
         ref = want[k].numpy()  # [F, T, C, X, Y]
         assert ref.sum() > 0, f"layer {k} of the fixture never spikes"
         for f in range(frames):
-            window = spikes[
-                ..., f * steps + delays[k] : f * steps + delays[k] + sch.num_scanlines
-            ]
+            window = spikes[..., f * steps + delays[k] : f * steps + delays[k] + sch.num_scanlines]
             assert np.array_equal(window.astype(np.int64), ref[f].transpose(2, 3, 1, 0)), (k, f)
     for tap, (start, stop) in zip(dep.taps, sch.tap_windows):
         k = tap.layer

@@ -1,24 +1,11 @@
-"""A small netx file writer for the cost-model tests (lava-dl's export layout)."""
+"""Small netx files for the cost-model tests, written with the project's netx writer."""
 
 from __future__ import annotations
 
-import h5py
 import numpy as np
 import pytest
 
-
-def _text(group, name: str, value: str) -> None:
-    group.create_dataset(name, (1,), "S10", [value.encode("ascii")])
-
-
-def _neuron(group, vth: int = 80) -> None:
-    n = group.create_group("neuron")
-    _text(n, "type", "CUBA")
-    n.create_dataset("iDecay", data=4096)
-    n.create_dataset("vDecay", data=1024)
-    n.create_dataset("vThMant", data=vth)
-    n.create_dataset("refDelay", data=1)
-    n.create_dataset("gradedSpike", data=False)
+from snn_deploy import netx
 
 
 def write_netx(
@@ -32,36 +19,19 @@ def write_netx(
     """
     rng = np.random.default_rng(seed)
     x, y, c = input_shape
-    with h5py.File(path, "w") as f:
-        layers = f.create_group("layer")
-        i = 0
-        if input_layer:
-            g = layers.create_group("0")
-            _text(g, "type", "input")
-            g.create_dataset("shape", data=np.array([c, y, x]))
-            _neuron(g, vth=40)
-            i = 1
-        for out_c, k, s, p in convs:
-            g = layers.create_group(str(i))
-            _text(g, "type", "conv")
-            xo, yo = (x + 2 * p - k) // s + 1, (y + 2 * p - k) // s + 1
-            g.create_dataset("shape", data=np.array([out_c, yo, xo]))
-            g.create_dataset("weight", data=2 * rng.integers(-8, 8, (out_c, c, k, k)))
-            g.create_dataset("stride", data=np.array([s, s]))
-            g.create_dataset("padding", data=np.array([p, p]))
-            g.create_dataset("dilation", data=np.array([1, 1]))
-            g.create_dataset("groups", data=1)
-            _neuron(g)
-            x, y, c = xo, yo, out_c
-            i += 1
-        if dense is not None:
-            g = layers.create_group(str(i))
-            _text(g, "type", "flatten")
-            g = layers.create_group(str(i + 1))
-            _text(g, "type", "dense")
-            g.create_dataset("shape", data=np.array([dense]))
-            g.create_dataset("weight", data=2 * rng.integers(-8, 8, (dense, x * y * c)))
-            _neuron(g)
+    blocks = []
+    if input_layer:
+        blocks.append(netx.InputBlock((x, y, c), netx.CubaNeuron(4096, 1024, 40)))
+    for out_c, k, s, p in convs:
+        xo, yo = (x + 2 * p - k) // s + 1, (y + 2 * p - k) // s + 1
+        weight = 2 * rng.integers(-8, 8, (out_c, c, k, k))
+        blocks.append(netx.ConvBlock((xo, yo, out_c), weight, netx.CubaNeuron(4096, 1024, 80),
+                                     stride=(s, s), padding=(p, p)))  # fmt: skip
+        x, y, c = xo, yo, out_c
+    if dense is not None:
+        weight = 2 * rng.integers(-8, 8, (dense, x * y * c))
+        blocks.append(netx.DenseBlock(weight, netx.CubaNeuron(4096, 1024, 80), flatten=True))
+    netx.write_netx(path, blocks)
 
 
 @pytest.fixture

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from netx_fixtures import random_input, random_layers, write_netx
 
 from snn_deploy.emulator import Emulator, native
 from snn_deploy.lava.run import run_netx
+from snn_deploy.netx.testing import random_input, random_layers, write_netx
 
 NUM_STEPS = 8
 

@@ -11,11 +11,11 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from netx_fixtures import conv_layer, dense_layer, neuron, random_case, write_netx
 
 import snn_deploy.emulator.layer_major as lm
 from snn_deploy.emulator import Emulator, native
 from snn_deploy.netx import read_netx
+from snn_deploy.netx.testing import conv_layer, dense_layer, neuron, random_case, write_netx
 
 NATIVES = (False, True) if native.available() else (False,)
 

@@ -12,7 +12,12 @@ import pytest
 import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from netx_fixtures import (
+
+import snn_deploy.emulator.layers as layers_mod
+from snn_deploy.emulator import Emulator, native
+from snn_deploy.errors import UserError
+from snn_deploy.netx import read_netx
+from snn_deploy.netx.testing import (
     conv_layer,
     dense_layer,
     input_layer,
@@ -20,11 +25,6 @@ from netx_fixtures import (
     random_case,
     write_netx,
 )
-
-import snn_deploy.emulator.layers as layers_mod
-from snn_deploy.emulator import Emulator, native
-from snn_deploy.errors import UserError
-from snn_deploy.netx import read_netx
 
 NETX_TESTS = Path(__file__).resolve().parents[2] / (
     ".venv/lib/python3.10/site-packages/tests/lava/lib/dl/netx"

@@ -25,10 +25,10 @@ def deployment(tmp_path_factory):
 
     from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
-    from snn_deploy.recipe import load_recipe
+    from snn_deploy.recipe import load_recipe, packaged_recipe
 
     root = tmp_path_factory.mktemp("verify")
-    recipe = yaml.safe_load(open("recipes/synthetic-tiny.yaml"))
+    recipe = yaml.safe_load(packaged_recipe("synthetic-tiny").read_text())
     recipe["encoding"]["grid"].update(x_range=[0.0, 8.0], y_range=[-4.0, 4.0], dx=0.25, dy=0.25)
     recipe["model"].update(channels=4, neck_channels=8)
     recipe["model"]["head"]["channels"] = 8
@@ -118,7 +118,7 @@ def test_compare_traces_counts_and_locates():
 
 @pytest.mark.lava
 def test_lava_runtime_is_stopped_on_interrupt(tmp_path, monkeypatch):
-    from netx_fixtures import conv_layer, write_netx
+    from snn_deploy.netx.testing import conv_layer, write_netx
 
     path = tmp_path / "net.net"
     write_netx(path, [conv_layer(np.full((2, 1, 3, 3), 8), (4, 4, 2), padding=(1, 1))])

@@ -1,4 +1,4 @@
-"""Tiny netx HDF5 networks for the emulator and verify tests.
+"""Small netx networks for tests, fuzzing and benchmarks: builders and random cases.
 
 ``write_netx`` writes them with the project's netx writer (:mod:`snn_deploy.netx.writer`, the
 layout lava-dl's slayer ``export_hdf5`` writes). ``random_layers`` draws small random networks with
@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from snn_deploy import netx
+from snn_deploy.netx import writer as netx
 
 
 def neuron(i_decay=4096, v_decay=1024, vth=25, message_bits=None) -> dict:
