@@ -1,6 +1,7 @@
-#include <stdint.h>
+#include "kernels.h"
+
 #include <string.h>
-#ifdef __AVX2__
+#if defined(__AVX2__) || defined(__SSE2__)
 #include <immintrin.h>
 #endif
 
@@ -323,32 +324,7 @@ void masks_i32(int64_t r0, int64_t r1, int64_t channels, const int32_t *restrict
     }
 }
 
-typedef struct {
-    int64_t T, pixels_in, c_in, words_in, taps, pixels_out, c_out, words_out, frames;
-    const uint64_t *in_masks; /* [frames][T][pixels_in][words_in]: the input at steps 1..T */
-    const int32_t *in_vals;   /* NULL (binary) or [frames][T][pixels_in][c_in] graded values */
-    const int32_t *rows;      /* [pixels_in][taps]: output pixel of each tap, or -1 */
-    const int32_t *table;     /* [c_in][taps][c_out] */
-    const int16_t *table16;   /* NULL, or the table in int16: every sum fits int16 */
-    const int64_t *tiles;     /* [n_tiles][4]: output pixels [p0, p1) (whole rows), input
-                                 pixels [q0, q1) whose taps can land there */
-    int64_t n_tiles;
-    const int32_t *a0;        /* NULL or [frames][pixels_out][c_out]: a_in of step 1 */
-    int32_t *a_next;          /* NULL or [frames][pixels_out][c_out]: conv of the input at T */
-    int32_t *u, *v;           /* [frames][pixels_out][c_out], in and out */
-    int u_mode;               /* 1: u forgets, 2: u keeps, 0: per-channel keep_u */
-    int small;                /* every |a_in| < 2^17 (see LIF_FLAT) */
-    int bias_zero;            /* every bias is 0 */
-    const double *keep_u;     /* [c_out] */
-    const int32_t *keep_v;    /* [c_out] */
-    const int32_t *bias;      /* [bias_frames][pixels_out][c_out], Lava's effective bias */
-    int64_t bias_frames;
-    int32_t vth;              /* vth << 6 */
-    const uint8_t *resets;    /* [T]: LIFReset zeroes u and v before step k + 1 */
-    uint64_t *out_masks;      /* NULL or [frames][T][pixels_out][words_out] */
-    int8_t *rec_s;            /* NULL or [frames][T][pixels_out][c_out] */
-    int32_t *rec_u, *rec_v;   /* NULL or [frames][T][pixels_out][c_out] */
-} conv_lif_args;
+int64_t snn_conv_lif_args_size(void) { return (int64_t)sizeof(conv_lif_args); }
 
 /* acc[(r - p0) * c_out + k] += s * W[c][tap][k] for every input event (pixel q in [q0, q1),
    channel c, value s) whose tap lands on an output pixel r in [p0, p1) (input-stationary: one

@@ -11,12 +11,14 @@
 - ``conv_lif_run``: a conv layer and its neurons over T steps at once (the layer-major
   schedule of :mod:`snn_deploy.emulator.layer_major`), tile by tile with the state in cache.
 
-The C source (``kernels.c`` next to this file) is compiled (``cc -O3 -march=native``) once per
-source, compiler and CPU into the user's cache directory (a temporary one where that cannot be
-written) and loaded with ctypes; no Python or torch headers are needed. Work is split over
-``torch.get_num_threads()`` Python threads (ctypes releases the GIL). Without a working
-compiler ``available()`` is False and the emulator uses its pure torch paths, which give the
-same integers (the tests hold them to each other).
+The C source (``kernels.c`` next to this file, its ABI declared once in ``kernels.h``) is compiled
+(``cc -O3 -march=native``) once per source, compiler and CPU into the user's cache directory (a
+temporary one where that cannot be written) and loaded with ctypes; no Python or torch headers are
+needed. Work is split over ``torch.get_num_threads()`` Python threads (ctypes releases the GIL).
+Without a working compiler, with ``SNN_DEPLOY_NO_NATIVE`` set, or where the library's
+``conv_lif_args`` size differs from :class:`ConvLifArgs`, ``available()`` is False (``status()``
+says why, warned once) and the emulator uses its pure torch paths, which give the same integers
+(the tests hold them to each other, and the suite runs once with the kernels disabled).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import shutil
 import subprocess
 import tempfile
 import threading
+import warnings
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -37,11 +40,14 @@ import torch
 PARALLEL_MIN_WORK = 1 << 18  # neurons / input elements below which one thread does the step
 
 SOURCE_PATH = Path(__file__).with_name("kernels.c")
+HEADER_PATH = Path(__file__).with_name("kernels.h")
+DISABLE_ENV = "SNN_DEPLOY_NO_NATIVE"
 
 
 _LOCK = threading.Lock()
 _LIB: ctypes.CDLL | None = None
 _TRIED = False
+_REASON: str | None = None  # why the kernels are not in use (None: built and loaded)
 
 i64, i32p, f32p = ctypes.c_int64, ctypes.c_void_p, ctypes.c_void_p
 
@@ -54,7 +60,7 @@ def _cache_dir() -> Path:
 def _cache_key(cc: str) -> str:
     """Hash of what the built library depends on: the source, the compiler (path and version)
     and the CPU (``-march=native``: a library built on another CPU may not run here)."""
-    h = hashlib.sha256(SOURCE_PATH.read_bytes())
+    h = hashlib.sha256(SOURCE_PATH.read_bytes() + HEADER_PATH.read_bytes())
     version = subprocess.run([cc, "--version"], capture_output=True, text=True).stdout
     h.update(f"{cc}\n{version}\n{platform.machine()}\n".encode())
     try:
@@ -66,44 +72,69 @@ def _cache_key(cc: str) -> str:
     return h.hexdigest()[:20]
 
 
-def _build(cc: str, lib: str) -> bool:
+class BuildError(OSError):
+    """The C compiler failed; the message keeps its stderr."""
+
+
+def _build(cc: str, lib: str) -> None:
     with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
         src, out = os.path.join(tmp, "kernels.c"), os.path.join(tmp, "kernels.so")
         shutil.copyfile(SOURCE_PATH, src)
+        shutil.copyfile(HEADER_PATH, os.path.join(tmp, "kernels.h"))
         base = [cc, "-O3", "-shared", "-fPIC", src, "-o", out]
         # no OpenMP: a second OpenMP runtime next to torch's bundled one can crash the process;
         # threads come from Python (ctypes releases the GIL during the call)
+        stderr = ""
         for flags in (["-march=native"], []):
-            if subprocess.run(base + flags, capture_output=True).returncode == 0:
+            done = subprocess.run(base + flags, capture_output=True, text=True)
+            if done.returncode == 0:
                 part = f"{lib}.{os.getpid()}.part"
                 shutil.copyfile(out, part)
                 os.replace(part, lib)  # atomic: a parallel process sees all or nothing
-                return True
-    return False
+                return
+            stderr = done.stderr.strip()
+    raise BuildError(f"{cc} failed: {stderr[-2000:]}")
 
 
 def _compile() -> ctypes.CDLL | None:
     """Load the kernels, built once per source, compiler and CPU into the user's cache
     (``$XDG_CACHE_HOME/snn-deploy``, else ``~/.cache/snn-deploy``: the build takes about 5 s),
     or into a temporary directory where that cache cannot be written."""
-    if os.environ.get("SNN_DEPLOY_NO_NATIVE"):
+    global _REASON
+    if os.environ.get(DISABLE_ENV):
+        _REASON = f"disabled by {DISABLE_ENV}"
         return None
     cc = shutil.which(os.environ.get("CC", "cc")) or shutil.which("gcc")
     if cc is None:
+        _REASON = "no C compiler (cc or gcc) on PATH"
         return None
     try:
-        cache = _cache_dir()
-        cache.mkdir(parents=True, exist_ok=True)
-        lib = str(cache / f"kernels-{_cache_key(cc)}.so")
-        if not os.path.exists(lib) and not _build(cc, lib):
-            return None
-        handle = ctypes.CDLL(lib)
-    except OSError:  # no writable cache: build where we can and load from there
-        with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
-            lib = os.path.join(tmp, "kernels.so")
-            if not _build(cc, lib):
-                return None
-            handle = ctypes.CDLL(lib)  # the mapping outlives the deleted file
+        try:
+            cache = _cache_dir()
+            cache.mkdir(parents=True, exist_ok=True)
+            lib = str(cache / f"kernels-{_cache_key(cc)}.so")
+            if not os.path.exists(lib):
+                _build(cc, lib)
+            handle = ctypes.CDLL(lib)
+        except BuildError:
+            raise
+        except OSError:  # no writable cache: build where we can and load from there
+            with tempfile.TemporaryDirectory(prefix="snn-deploy-native-") as tmp:
+                lib = os.path.join(tmp, "kernels.so")
+                _build(cc, lib)
+                handle = ctypes.CDLL(lib)  # the mapping outlives the deleted file
+    except OSError as exc:
+        _REASON = f"build failed: {exc}"
+        return None
+    handle.snn_conv_lif_args_size.restype = ctypes.c_int64
+    handle.snn_conv_lif_args_size.argtypes = []
+    size = int(handle.snn_conv_lif_args_size())
+    if size != ctypes.sizeof(ConvLifArgs):
+        _REASON = (
+            f"ABI mismatch: the library's conv_lif_args is {size} bytes, ConvLifArgs "
+            f"{ctypes.sizeof(ConvLifArgs)} (kernels.h and native.py disagree)"
+        )
+        return None
     handle.lif_step.restype = None
     handle.lif_step.argtypes = [i64, i64, i64, ctypes.c_int, ctypes.c_void_p, ctypes.c_int,
                                 i32p, i32p, ctypes.c_int, ctypes.c_int, ctypes.c_void_p,
@@ -151,16 +182,29 @@ class ConvLifArgs(ctypes.Structure):
 
 
 def library() -> ctypes.CDLL | None:
-    """The compiled kernels, or None where no C compiler works (compiled on first call)."""
-    global _LIB, _TRIED
+    """The compiled kernels, or None (see :func:`status`); compiled on first call. A fallback
+    other than the user's own switch is warned once."""
+    global _LIB, _TRIED, _REASON
     with _LOCK:
         if not _TRIED:
             _TRIED = True
             try:
                 _LIB = _compile()
-            except OSError:
-                _LIB = None
+            except OSError as exc:
+                _LIB, _REASON = None, f"could not load: {exc}"
+            if _LIB is None and not os.environ.get(DISABLE_ENV):
+                warnings.warn(
+                    f"snn-deploy native kernels not used ({_REASON}); the emulator runs its "
+                    "torch paths (same results, slower)",
+                    RuntimeWarning,
+                    stacklevel=2,
+                )
     return _LIB
+
+
+def status() -> tuple[str, str | None]:
+    """``("built", None)`` or ``("fallback", reason)``."""
+    return ("built", None) if library() is not None else ("fallback", _REASON)
 
 
 def available() -> bool:

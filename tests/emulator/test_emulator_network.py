@@ -72,9 +72,39 @@ def test_dense_sparse_and_reference_paths_agree(tmp_path_factory, seed, first_bi
 
 
 def test_native_kernels_build_here():
-    """The CI image has a C compiler: the fused kernels must build (else the emulator would
-    silently fall back to the slower torch paths)."""
-    assert native.available()
+    """Where a C compiler exists the fused kernels must build (else the emulator would fall
+    back to the slower torch paths)."""
+    import os
+    import shutil
+
+    if os.environ.get(native.DISABLE_ENV):
+        pytest.skip(f"native kernels disabled by {native.DISABLE_ENV} (the torch-path run)")
+    if shutil.which(os.environ.get("CC", "cc")) is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler on PATH")
+    assert native.status() == ("built", None)
+
+
+def test_an_abi_mismatch_falls_back_with_the_reason(monkeypatch):
+    import ctypes
+
+    if not native.available():
+        pytest.skip("no native kernels here")
+
+    class Shorter(ctypes.Structure):
+        _fields_ = native.ConvLifArgs._fields_[:-1]
+
+    monkeypatch.setattr(native, "ConvLifArgs", Shorter)
+    assert native._compile() is None
+    assert "ABI mismatch" in native._REASON
+
+
+def test_a_failed_build_keeps_the_compilers_message(tmp_path, monkeypatch):
+    bad = tmp_path / "kernels.c"
+    bad.write_text("this is not C\n")
+    monkeypatch.setattr(native, "SOURCE_PATH", bad)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    assert native._compile() is None
+    assert native._REASON.startswith("build failed") and "error" in native._REASON
 
 
 def test_native_kernels_are_cached_per_source_and_cpu(tmp_path, monkeypatch):

@@ -1,0 +1,64 @@
+/* The native kernels' ABI: prototypes and the argument struct, declared once.
+
+   kernels.c implements them; snn_deploy/emulator/native.py mirrors them with ctypes and checks,
+   when it loads the library, that its ConvLifArgs has the size snn_conv_lif_args_size() reports
+   (a mismatch falls back to the torch path with a warning). Change both sides together. */
+#ifndef SNN_DEPLOY_KERNELS_H
+#define SNN_DEPLOY_KERNELS_H
+
+#include <stdint.h>
+
+typedef struct {
+    int64_t T, pixels_in, c_in, words_in, taps, pixels_out, c_out, words_out, frames;
+    const uint64_t *in_masks; /* [frames][T][pixels_in][words_in]: the input at steps 1..T */
+    const int32_t *in_vals;   /* NULL (binary) or [frames][T][pixels_in][c_in] graded values */
+    const int32_t *rows;      /* [pixels_in][taps]: output pixel of each tap, or -1 */
+    const int32_t *table;     /* [c_in][taps][c_out] */
+    const int16_t *table16;   /* NULL, or the table in int16: every sum fits int16 */
+    const int64_t *tiles;     /* [n_tiles][4]: output pixels [p0, p1) (whole rows), input
+                                 pixels [q0, q1) whose taps can land there */
+    int64_t n_tiles;
+    const int32_t *a0;        /* NULL or [frames][pixels_out][c_out]: a_in of step 1 */
+    int32_t *a_next;          /* NULL or [frames][pixels_out][c_out]: conv of the input at T */
+    int32_t *u, *v;           /* [frames][pixels_out][c_out], in and out */
+    int u_mode;               /* 1: u forgets, 2: u keeps, 0: per-channel keep_u */
+    int small;                /* every |a_in| < 2^17 (see LIF_FLAT) */
+    int bias_zero;            /* every bias is 0 */
+    const double *keep_u;     /* [c_out] */
+    const int32_t *keep_v;    /* [c_out] */
+    const int32_t *bias;      /* [bias_frames][pixels_out][c_out], Lava's effective bias */
+    int64_t bias_frames;
+    int32_t vth;              /* vth << 6 */
+    const uint8_t *resets;    /* [T]: LIFReset zeroes u and v before step k + 1 */
+    uint64_t *out_masks;      /* NULL or [frames][T][pixels_out][words_out] */
+    int8_t *rec_s;            /* NULL or [frames][T][pixels_out][c_out] */
+    int32_t *rec_u, *rec_v;   /* NULL or [frames][T][pixels_out][c_out] */
+} conv_lif_args;
+
+/* sizeof(conv_lif_args) as this library was compiled. */
+int64_t snn_conv_lif_args_size(void);
+
+void lif_step(int64_t r0, int64_t r1, int64_t channels, int a_kind, const void *a,
+              int do_wrap24, int32_t *restrict u, int32_t *restrict v, int u_mode, int uniform,
+              const double *restrict keep_u, const int32_t *restrict keep_v,
+              const int32_t *restrict bias, int64_t bias_len, int32_t vth,
+              float *restrict spikes, uint64_t *restrict masks);
+
+void sparse_conv(int64_t f0, int64_t f1, int64_t pixels_in, int64_t c_in,
+                 const float *restrict in, int64_t pixels_out, int64_t taps,
+                 const int32_t *restrict rows, const int32_t *restrict table, int64_t c_out,
+                 int32_t *restrict out, uint64_t *restrict masks, int masks_ready, int binary);
+
+void masks_time_last(int64_t f0, int64_t f1, int64_t pixels, int64_t channels, int64_t T,
+                     const uint8_t *restrict x, uint64_t *restrict masks);
+
+void masks_unpack(int64_t rows, int64_t channels, const uint64_t *restrict masks,
+                  uint8_t *restrict out);
+
+void masks_i32(int64_t r0, int64_t r1, int64_t channels, const int32_t *restrict x,
+               uint64_t *restrict masks);
+
+void conv_lif_run(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restrict acc,
+                  int8_t *restrict sb, int32_t *restrict kv_t, double *restrict ku_t);
+
+#endif
