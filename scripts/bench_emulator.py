@@ -108,7 +108,7 @@ def main() -> None:
             emu.mode, emu.schedule = mode, schedule
             mode = f"{mode}/{'layer' if emu._layer_major() else 'step'}"
             trace = emu.run(args.steps, input_spikes=single, record=("s",))
-            pairs = zip(checked.trace.layers, trace.layers)
+            pairs = zip(checked.trace.layers, trace.layers, strict=True)
             equal = equal and all(np.array_equal(a.s, b.s) for a, b in pairs)
             activity = [float(np.mean(layer.s)) for layer in trace.layers]
             log(f"emulator {mode}: single stream")

@@ -85,7 +85,9 @@ def main() -> None:
         last = x[:, t_steps - 1]
         t_step = _time(lambda: model.backbone.step(last, state), args.repeat * 4)
         t_full_bb = _time(lambda: model.backbone(x), args.repeat)
-        t_host = _time(lambda: model.decode(dict(zip(_names(), model.host(*sums)))), args.repeat)
+        t_host = _time(
+            lambda: model.decode(dict(zip(_names(), model.host(*sums), strict=True))), args.repeat
+        )
         t_dense = _time(lambda: dense.decode(dense(x)), args.repeat)
 
     # streaming pipeline: line t ready at (t+1)*period; each update waits for line and backbone

@@ -48,7 +48,7 @@ def main() -> None:
                         )
                         emu.chunk_steps = chunk
                         trace = emu.run(args.steps, **inputs)
-                        for i, (a, b) in enumerate(zip(base.layers, trace.layers)):
+                        for i, (a, b) in enumerate(zip(base.layers, trace.layers, strict=True)):
                             for name in ("u", "v", "s"):
                                 if not np.array_equal(getattr(a, name), getattr(b, name)):
                                     bad += 1

@@ -44,7 +44,7 @@ PositiveInt = Field(ge=1)
 
 
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 def _positive_shape(shape: tuple[int, ...]) -> tuple[int, ...]:

@@ -79,7 +79,7 @@ class Pipeline:
     @property
     def t_bb_s(self) -> float:
         """Isolated backbone latency: all update times plus the final one."""
-        busy = sum(f - s for s, f in zip(self.start_s, self.finish_s))
+        busy = sum(f - s for s, f in zip(self.start_s, self.finish_s, strict=True))
         return busy + (self.final_finish_s - self.final_start_s)
 
     @property

@@ -76,7 +76,7 @@ class Annotation:
         """The object as Table 1 lays it out."""
         return {
             "psr": {
-                name: dict(zip(_AXES, getattr(self, name)))
+                name: dict(zip(_AXES, getattr(self, name), strict=True))
                 for name in ("position", "scale", "rotation")
             },
             "obj_type": self.obj_type,

@@ -107,7 +107,8 @@ def _block_layer(i: int, block, in_shape: tuple[int, int, int]) -> ConvLayer:
     padding = tuple(int(p) for p in conv.padding)
     kx, ky = weight.shape[2:]
     out_xy = tuple(
-        (n + 2 * p - k) // s + 1 for n, p, k, s in zip(in_shape[1:], padding, (kx, ky), stride)
+        (n + 2 * p - k) // s + 1
+        for n, p, k, s in zip(in_shape[1:], padding, (kx, ky), stride, strict=True)
     )
     if min(out_xy) < 1:
         raise UserError(f"{name}.conv: the grid {in_shape[1:]} is too small for this block")

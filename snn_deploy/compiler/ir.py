@@ -240,7 +240,9 @@ class ConvLayer:
         _finite(f"layer {self.name} weight", self.weight)
         expect = tuple(
             (n + 2 * p - k) // s + 1
-            for n, p, k, s in zip(self.in_shape[1:], self.padding, (kx, ky), self.stride)
+            for n, p, k, s in zip(
+                self.in_shape[1:], self.padding, (kx, ky), self.stride, strict=True
+            )
         )
         if expect != tuple(self.out_shape[1:]):
             raise ValueError(

@@ -389,11 +389,11 @@ def partition(layers: list[LayerGeometry], target) -> CoreMap:
     tiles = [choose_tile(layer, model) for layer in layers]
     counts = [
         math.ceil(g.shape[0] / t[0]) * math.ceil(g.shape[1] / t[1]) * math.ceil(g.shape[2] / t[2])
-        for g, t in zip(layers, tiles)
+        for g, t in zip(layers, tiles, strict=True)
     ]
     capacity = model.usable_cores_per_chip * model.max_chips
     if sum(counts) > capacity:
-        worst = sorted(zip(counts, (g.name for g in layers)), reverse=True)[:3]
+        worst = sorted(zip(counts, (g.name for g in layers), strict=True), reverse=True)[:3]
         biggest = ", ".join(f"{n} ({c} cores)" for c, n in worst)
         raise UserError(
             f"the network needs {sum(counts)} neuro cores but target {target.name} has "
@@ -402,8 +402,8 @@ def partition(layers: list[LayerGeometry], target) -> CoreMap:
         )
     placements: list[LayerPlacement] = []
     next_core = 0
-    for geom, tile, n in zip(layers, tiles, counts):
-        grid = tuple(math.ceil(s / t) for s, t in zip(geom.shape, tile))
+    for geom, tile, n in zip(layers, tiles, counts, strict=True):
+        grid = tuple(math.ceil(s / t) for s, t in zip(geom.shape, tile, strict=True))
         positions = tuple(mesh_position(next_core + i, model) for i in range(n))
         next_core += n
         placements.append(

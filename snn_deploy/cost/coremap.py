@@ -72,7 +72,7 @@ class CoreMap:
         """Raise ``UserError`` unless each layer's boxes tile exactly its neurons."""
         if len(self.layers) != len(geometry):
             raise UserError(f"core map has {len(self.layers)} layers, the network {len(geometry)}")
-        for g, cores in zip(geometry, self.layers):
+        for g, cores in zip(geometry, self.layers, strict=True):
             if not cores:
                 raise UserError(f"core map: layer {g.name} has no cores")
             shape = box_shape(g.out_shape)
@@ -111,14 +111,17 @@ class CoreMap:
         if len(entries) != len(geometry):
             raise UserError(f"core map has {len(entries)} layers, the network {len(geometry)}")
         layers, core = [], 0
-        for g, e in zip(geometry, entries):
+        for g, e in zip(geometry, entries, strict=True):
             shape = box_shape(g.out_shape)
             try:
                 tile = [int(v) for v in e["tile"]]
                 positions = [tuple(int(v) for v in p) for p in e["positions"]]
             except (KeyError, TypeError, ValueError) as exc:
                 raise UserError(f"core map: layer {g.name}: malformed entry ({exc})") from None
-            ranges = [[(a, min(n, a + t)) for a in range(0, n, t)] for n, t in zip(shape, tile)]
+            ranges = [
+                [(a, min(n, a + t)) for a in range(0, n, t)]
+                for n, t in zip(shape, tile, strict=True)
+            ]
             boxes = [(rx, ry, rf) for rx in ranges[0] for ry in ranges[1] for rf in ranges[2]]
             if len(boxes) != len(positions):
                 raise UserError(
@@ -126,7 +129,7 @@ class CoreMap:
                     f"{len(positions)} positions"
                 )
             cores = []
-            for (rx, ry, rf), (chip, row, col) in zip(boxes, positions):
+            for (rx, ry, rf), (chip, row, col) in zip(boxes, positions, strict=True):
                 cores.append(CoreSlice(core, chip, (row, col), rx, ry, rf))
                 core += 1
             layers.append(tuple(cores))

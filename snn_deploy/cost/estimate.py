@@ -143,7 +143,9 @@ def estimate_neuromorphic(
     steps = np.maximum.reduce(list(step_parts.values()))
     stacked = np.stack(list(step_parts.values()))
     bound = np.bincount(stacked.argmax(axis=0).ravel(), minlength=len(step_parts))
-    bound_note = ", ".join(f"{name} {n}" for name, n in zip(step_parts, bound.tolist()) if n)
+    bound_note = ", ".join(
+        f"{name} {n}" for name, n in zip(step_parts, bound.tolist(), strict=True) if n
+    )
     pipes = [streaming_pipeline(*schedule.update_times(row), schedule.scanline_period_s)
              for row in steps]  # fmt: skip
     t_syn, t_upd = cost.time_synop_ns * 1e-9, cost.time_neuron_update_ns * 1e-9

@@ -61,7 +61,9 @@ def edge_geometry(recipe_path: str | Path):
     x, y = enc.grid.shape
     c = enc.num_channels
     layers = []
-    for i, (ch, s) in enumerate(zip(model.block_channels, block_strides(model.num_blocks))):
+    for i, (ch, s) in enumerate(
+        zip(model.block_channels, block_strides(model.num_blocks), strict=True)
+    ):
         xo, yo = strided_size(x, s), strided_size(y, s)
         layers.append(
             LayerGeometry(
@@ -113,7 +115,7 @@ def comparable_counts(
                 dense[t].transpose(1, 2, 0) if t < dense.shape[0] else np.zeros(layers[0].in_shape)
             )
             outs = []
-            for g, r in zip(layers, rates):
+            for g, r in zip(layers, rates, strict=True):
                 outs.append(rng.random(g.out_shape, dtype=np.float32) < r[:, :, None])
             counter.observe(inp, outs)
         counter.end_frame()
@@ -219,7 +221,7 @@ def _board_for(layers, target, tmp: Path):
         geom = part.LayerGeometry(g.name, g.kind, box_shape(g.out_shape), box_shape(g.in_shape),
                                   g.kernel, g.stride, g.padding, g.dilation, g.groups)  # fmt: skip
         tile = part.choose_tile(geom, model)
-        cores += math.prod(math.ceil(s / t) for s, t in zip(geom.shape, tile))
+        cores += math.prod(math.ceil(s / t) for s, t in zip(geom.shape, tile, strict=True))
     chips = math.ceil(cores / model.usable_cores_per_chip)
     if chips <= model.max_chips:
         return target

@@ -206,7 +206,7 @@ def plot_report(report: dict, path) -> None:
     for ax, key, unit in ((axes[0], "E_dyn", "mJ"), (axes[1], "T_BbTot", "ms")):
         vals = [max(r[key]["value"], 1e-9) for r in rows]
         bars = ax.bar(range(len(rows)), vals, color="tab:blue")
-        for bar, r in zip(bars, rows):
+        for bar, r in zip(bars, rows, strict=True):
             if r[key]["basis"] != "measured":
                 bar.set_hatch("//")
                 bar.set_facecolor("tab:orange")

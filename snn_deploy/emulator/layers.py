@@ -27,11 +27,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-import torch.nn.functional as F
 
 from snn_deploy.emulator import cuba
 from snn_deploy.emulator.synapse import (
     FLOAT32_EXACT,
+    conv2d_exact,
     conv_output,
     dense_output,
     exact_float_dtype,
@@ -333,12 +333,7 @@ class ConvSynapse:
         return SynapseOutput(conv_output(acc), "int", float(cuba.UV_MAX))
 
     def _conv(self, x: torch.Tensor, weight: torch.Tensor) -> torch.Tensor:
-        # oneDNN's channels-last convolution segfaults on some batched inputs with a spatial
-        # size of 1 (torch 2.3.1, e.g. (11, 4, 6, 1), stride 2, padding (0, 1)); the plain
-        # layout takes those (found by fuzzing layouts; channels-last is ~2x faster elsewhere)
-        if x.device.type == "cpu" and min(x.shape[2:]) == 1:
-            x, weight = x.contiguous(), weight.contiguous()
-        return F.conv2d(x, weight, **self.args)
+        return conv2d_exact(x, weight, **self.args)
 
     def _weight(self, dtype: torch.dtype) -> torch.Tensor:
         if dtype not in self._weights:

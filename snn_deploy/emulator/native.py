@@ -314,7 +314,7 @@ def _parallel(fn, count: int, work: int) -> None:
         return
     bounds = [count * j // threads for j in range(threads + 1)]
     pool = _pool(threads - 1)
-    futures = [pool.submit(fn, a, b) for a, b in zip(bounds[1:-1], bounds[2:])]
+    futures = [pool.submit(fn, a, b) for a, b in zip(bounds[1:-1], bounds[2:], strict=True)]
     try:
         fn(bounds[0], bounds[1])
     finally:

@@ -68,6 +68,27 @@ def exact_float_ops():
         torch.backends.cudnn.allow_tf32, torch.backends.cuda.matmul.allow_tf32 = conv, mm
 
 
+def conv2d_exact(x: torch.Tensor, weight: torch.Tensor, **args) -> torch.Tensor:
+    """``F.conv2d`` that stays correct on the CPU where oneDNN (torch 2.3.1) is not: batched
+    convolutions with a spatial size of 1 in the input or the output (it segfaults on some
+    channels-last inputs, e.g. (11, 4, 6, 1), stride 2, padding (0, 1), and leaves outputs
+    unwritten on others, e.g. (3, 1, 6, 3), 2x2 kernel, stride (1, 2) -> (3, 1, 5, 1); found by
+    fuzzing). Those take torch's own direct convolution; oneDNN's channels-last path is about
+    2x faster everywhere else."""
+    stride, padding = args.get("stride", (1, 1)), args.get("padding", (0, 0))
+    dilation = args.get("dilation", (1, 1))
+    sizes = [
+        (n + 2 * p - d * (k - 1) - 1) // s + 1
+        for n, k, s, p, d in zip(
+            x.shape[2:], weight.shape[2:], stride, padding, dilation, strict=True
+        )
+    ]
+    if x.device.type == "cpu" and min(*x.shape[2:], *sizes) == 1:
+        with torch.backends.mkldnn.flags(enabled=False):
+            return F.conv2d(x.contiguous(), weight.contiguous(), **args)
+    return F.conv2d(x, weight, **args)
+
+
 def conv_sum_bound(weight: torch.Tensor, input_max: float) -> float:
     """Worst |partial sum| of the correlation: the largest per-output-channel sum of |W|, times
     the largest |input|."""
@@ -111,7 +132,7 @@ def conv_synapse(
         input_max = float(s.abs().max()) if s.numel() else 0.0
     dtype = exact_float_dtype(conv_sum_bound(weight, input_max))
     with exact_float_ops():
-        acc = F.conv2d(
+        acc = conv2d_exact(
             s.to(dtype),
             weight.to(device=s.device, dtype=dtype),
             stride=tuple(stride),

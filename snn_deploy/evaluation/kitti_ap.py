@@ -150,7 +150,7 @@ def average_precision(
     if num_gt == 0:
         return None
     tp_scores: list[float] = []
-    for ov, gf, df, sc in zip(overlaps, gt_flags, det_flags, scores):
+    for ov, gf, df, sc in zip(overlaps, gt_flags, det_flags, scores, strict=True):
         tp_scores += _statistics(ov, gf, df, sc, min_overlap, 0.0, compute_fp=False)[3]
     thresholds = score_thresholds(tp_scores, num_gt)
     precision = np.zeros(NUM_SAMPLE_POINTS)
@@ -158,7 +158,7 @@ def average_precision(
     for t, thr in enumerate(thresholds):
         if thr not in at_threshold:
             tp = fp = 0
-            for ov, gf, df, sc in zip(overlaps, gt_flags, det_flags, scores):
+            for ov, gf, df, sc in zip(overlaps, gt_flags, det_flags, scores, strict=True):
                 s = _statistics(ov, gf, df, sc, min_overlap, thr, compute_fp=True)
                 tp += s[0]
                 fp += s[1]
@@ -186,7 +186,7 @@ def evaluate(
     for cls in classes:
         # per frame: this class's detections (score order) against all of the frame's GT
         frame_scores, frame_det_flags, frame_gts, overlap = [], [], [], {m: [] for m in METRICS}
-        for gts, ds in zip(gt, dets):
+        for gts, ds in zip(gt, dets, strict=True):
             own = sorted((d for d in ds if d.cls == cls), key=lambda d: -d.score)
             det_boxes = np.array([d.box for d in own]).reshape(-1, 7)
             gt_boxes = np.array([g.box for g in gts]).reshape(-1, 7)

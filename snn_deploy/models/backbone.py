@@ -105,7 +105,7 @@ class SCNet(nn.Module):
         strides = block_strides(len(channels))
         c_in = in_channels
         blocks = []
-        for c_out, stride in zip(channels, strides):
+        for c_out, stride in zip(channels, strides, strict=True):
             blocks.append(
                 SpikingConvBlock(c_in, c_out, stride, init_decay, threshold, surrogate_alpha)
             )
@@ -124,7 +124,7 @@ class SCNet(nn.Module):
     def output_shapes(self, x_size: int, y_size: int) -> list[tuple[int, int, int]]:
         """``(C, X, Y)`` of every block's output for an input grid of ``x_size`` x ``y_size``."""
         shapes = []
-        for c, stride in zip(self.channels, block_strides(len(self.channels))):
+        for c, stride in zip(self.channels, block_strides(len(self.channels)), strict=True):
             x_size, y_size = strided_size(x_size, stride), strided_size(y_size, stride)
             shapes.append((c, x_size, y_size))
         return shapes
@@ -162,7 +162,7 @@ class SCNet(nn.Module):
             raise ValueError(f"SCNet.step expects [B, C, X, Y], got shape {tuple(x_t.shape)}")
         state = self.initial_state() if state is None else state
         new_state, spikes = [], []
-        for block, v in zip(self.blocks, state):
+        for block, v in zip(self.blocks, state, strict=True):
             x_t, v = block.step(x_t, v)
             spikes.append(x_t)
             new_state.append(v)

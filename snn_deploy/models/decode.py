@@ -137,7 +137,7 @@ def _as_named(outputs: Mapping[str, Any] | Sequence[Any]) -> dict[str, np.ndarra
                 f"expected {len(HEAD_OUTPUTS)} head outputs {list(HEAD_OUTPUTS)}, got "
                 f"{len(outputs)}"
             )
-        items = list(zip(HEAD_OUTPUTS, outputs))
+        items = list(zip(HEAD_OUTPUTS, outputs, strict=True))
     named = {}
     for name, value in items:
         if hasattr(value, "detach"):  # a torch tensor

@@ -26,7 +26,7 @@ class DenseBEVBackbone(nn.Module):
         self.in_channels = int(in_channels)
         self.channels = [int(c) for c in channels]
         c_in, blocks = in_channels, []
-        for c_out, stride in zip(self.channels, block_strides(len(self.channels))):
+        for c_out, stride in zip(self.channels, block_strides(len(self.channels)), strict=True):
             blocks.append(conv_bn_relu(c_in, c_out, stride))
             c_in = c_out
         self.blocks = nn.ModuleList(blocks)
@@ -69,7 +69,7 @@ class DenseReference(nn.Module):
     ) -> dict[str, torch.Tensor] | tuple[dict[str, torch.Tensor], list[torch.Tensor]]:
         """Same signature as ``SpikeCloudNet.forward``; there are no spikes (empty list)."""
         taps = self.backbone(x.sum(1))
-        outputs = dict(zip(HEAD_OUTPUTS, self.host(*taps)))
+        outputs = dict(zip(HEAD_OUTPUTS, self.host(*taps), strict=True))
         return (outputs, []) if return_spikes else outputs
 
     def decode(

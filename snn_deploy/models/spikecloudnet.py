@@ -59,7 +59,7 @@ class SpikeCloudNet(nn.Module):
     ) -> dict[str, torch.Tensor] | tuple[dict[str, torch.Tensor], list[torch.Tensor]]:
         """``x`` [B, T, C, X, Y] -> dict of ``HEAD_OUTPUTS`` (and every block's spikes)."""
         taps, spikes = self.backbone(x, return_all=True)
-        outputs = dict(zip(HEAD_OUTPUTS, self.host(taps[0].sum(1), taps[1].sum(1))))
+        outputs = dict(zip(HEAD_OUTPUTS, self.host(taps[0].sum(1), taps[1].sum(1)), strict=True))
         return (outputs, spikes) if return_spikes else outputs
 
     def forward_streaming(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -68,8 +68,10 @@ class SpikeCloudNet(nn.Module):
         sums: list[torch.Tensor] | None = None
         for t in range(x.shape[1]):
             taps, state = self.backbone.step(x[:, t], state)
-            sums = list(taps) if sums is None else [s + tap for s, tap in zip(sums, taps)]
-        return dict(zip(HEAD_OUTPUTS, self.host(*sums)))
+            sums = (
+                list(taps) if sums is None else [s + tap for s, tap in zip(sums, taps, strict=True)]
+            )
+        return dict(zip(HEAD_OUTPUTS, self.host(*sums), strict=True))
 
     def decode(
         self, head_outputs: dict[str, torch.Tensor], score_threshold: float | None = None

@@ -139,7 +139,7 @@ def random_layers(rng, graded_bits: int = 0, first: str = "conv", depth: int = 3
             padding = (int(rng.integers(0, 2)), int(rng.integers(0, 2)))
             dilation = (1, 1) if rng.random() < 0.7 else (int(rng.integers(1, 3)), 1)
             sizes = []
-            for n, kk, s, p, d in zip((x, y), k, stride, padding, dilation):
+            for n, kk, s, p, d in zip((x, y), k, stride, padding, dilation, strict=True):
                 sizes.append((n + 2 * p - d * (kk - 1) - 1) // s + 1)
             if min(sizes) < 1:
                 stride, padding, dilation, k = (1, 1), (1, 1), (1, 1), (1, 1)

@@ -177,7 +177,7 @@ class TorchFloatBackbone(Backbone):
         state = self.backbone.initial_state() if self.state is None else self.state
         spikes, new_state = [], []
         with torch.no_grad():
-            for block, v in zip(self.backbone.blocks, state):
+            for block, v in zip(self.backbone.blocks, state, strict=True):
                 inp, v = block.step(inp, v)
                 spikes.append(inp[0].permute(1, 2, 0))  # [C, X, Y] -> (x, y, c)
                 new_state.append(v)

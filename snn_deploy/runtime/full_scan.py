@@ -168,7 +168,9 @@ class FullScanReference:
         macs = conv_macs(self.model.backbone, bev)
         from snn_deploy.models.decode import HEAD_OUTPUTS
 
-        outputs = {k: v.cpu().numpy() for k, v in zip(HEAD_OUTPUTS, taps_holder["head"])}
+        outputs = {
+            k: v.cpu().numpy() for k, v in zip(HEAD_OUTPUTS, taps_holder["head"], strict=True)
+        }
         nonzero = int(sum((t != 0).sum().item() for t in taps_holder["taps"]))
         timing = DenseTiming(t_bb, t_head, macs, self.device, torch.get_num_threads())
         return timing, outputs, nonzero

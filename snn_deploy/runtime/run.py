@@ -199,7 +199,8 @@ def run_deployment(
                     rows_first = [
                         LatencyRow(
                             f"SpikeCloudNet ({backend}, {device})", p.scan_time_s,
-                            list(zip(p.start_s, p.finish_s)), (p.final_start_s, p.final_finish_s),
+                            list(zip(p.start_s, p.finish_s, strict=True)),
+                            (p.final_start_s, p.final_finish_s),
                             (p.t_bbtot_s, p.t_bbtot_s + fr.head_s),
                         ),
                         LatencyRow(

@@ -53,9 +53,9 @@ class HostNetwork:
             raise UserError(f"host.onnx takes {len(self.inputs)} inputs, got {len(spike_sums)}")
         feeds = {
             name: np.ascontiguousarray(s, dtype=np.float32)[None]
-            for name, s in zip(self.inputs, spike_sums)
+            for name, s in zip(self.inputs, spike_sums, strict=True)
         }
-        return dict(zip(self.outputs, self.session.run(None, feeds)))
+        return dict(zip(self.outputs, self.session.run(None, feeds), strict=True))
 
 
 @dataclass
@@ -143,7 +143,7 @@ class SplitRuntime:
         def consume(t: int, outputs) -> None:
             if self.observer is not None:
                 self.observer(payloads[t], [to_numpy(o) for o in outputs])
-            for n, (tap, (a, b)) in enumerate(zip(self.spec.taps, self.windows)):
+            for n, (tap, (a, b)) in enumerate(zip(self.spec.taps, self.windows, strict=True)):
                 if a <= t < b:
                     sums[n] += to_numpy(outputs[tap.layer]).reshape(tap.shape).astype(np.int64)
             step_end[t] = time.perf_counter()
@@ -173,7 +173,10 @@ class SplitRuntime:
 
         h0 = time.perf_counter()
         head = self.host(
-            [s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)]
+            [
+                s.reshape(t.shape).transpose(2, 0, 1)
+                for s, t in zip(sums, self.spec.taps, strict=True)
+            ]
         )
         detections = decode_head_outputs(head, self.decode_config)[0]
         head_s = time.perf_counter() - h0
@@ -190,7 +193,8 @@ class SplitRuntime:
             frame_id=frame.frame_id,
             detections=detections,
             spike_sums=[
-                s.reshape(t.shape).transpose(2, 0, 1) for s, t in zip(sums, self.spec.taps)
+                s.reshape(t.shape).transpose(2, 0, 1)
+                for s, t in zip(sums, self.spec.taps, strict=True)
             ],
             update_s=update_s,
             final_s=final_s,

@@ -84,7 +84,7 @@ def build_targets(
     reg = np.zeros((cfg.max_objects, REG_DIM), dtype=np.float32)
     box_out = np.zeros((cfg.max_objects, 7), dtype=np.float32)
     slot = 0
-    for box, label in zip(boxes, labels):
+    for box, label in zip(boxes, labels, strict=True):
         if slot >= cfg.max_objects:
             break
         if not 0 <= label < cfg.num_classes:

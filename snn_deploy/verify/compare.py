@@ -73,7 +73,7 @@ def compare_traces(reference: Trace, candidate: Trace, variables=RECORDABLE) -> 
     if len(reference.layers) != len(candidate.layers):
         raise ValueError(f"traces have {len(reference.layers)} and {len(candidate.layers)} layers")
     layers, first = [], None
-    for i, (ref, cand) in enumerate(zip(reference.layers, candidate.layers)):
+    for i, (ref, cand) in enumerate(zip(reference.layers, candidate.layers, strict=True)):
         comp = LayerComparison(layer=i)
         if ref.s is not None and cand.s is not None:
             comp.spikes_reference = int(np.count_nonzero(ref.s))

@@ -56,7 +56,9 @@ class FrameReport:
             "num_steps": self.num_steps,
             "layers": [
                 {"layer": i, "mismatches": m, **s}
-                for i, (m, s) in enumerate(zip(self.layer_mismatches, self.layer_spikes))
+                for i, (m, s) in enumerate(
+                    zip(self.layer_mismatches, self.layer_spikes, strict=True)
+                )
             ],
             "spike_sum_mismatches": self.spike_sum_mismatches,
             "box_mismatches": self.box_mismatches,
@@ -122,7 +124,7 @@ def tap_sums(trace: Trace, spec) -> list[np.ndarray]:
 
 def _box_mismatches(ref: list, cand: list) -> int:
     count = abs(len(ref) - len(cand))
-    for d1, d2 in zip(ref, cand):
+    for d1, d2 in zip(ref, cand, strict=True):
         same = d1.cls == d2.cls and d1.score == d2.score and np.array_equal(d1.box, d2.box)
         count += 0 if same else 1
     return count
@@ -183,7 +185,9 @@ def verify_deployment(
         t2 = time.perf_counter()
         comp = compare_traces(lava.trace, emu, variables)
         sums_lava, sums_emu = tap_sums(lava.trace, spec), tap_sums(emu, spec)
-        sum_mismatch = [int(np.count_nonzero(a != b)) for a, b in zip(sums_lava, sums_emu)]
+        sum_mismatch = [
+            int(np.count_nonzero(a != b)) for a, b in zip(sums_lava, sums_emu, strict=True)
+        ]
         dets = {}
         for name, sums in (("lava", sums_lava), ("emulator", sums_emu)):
             head = host([s.transpose(2, 0, 1) for s in sums])  # (x, y, c) -> host (C, X, Y)

@@ -46,7 +46,8 @@ def test_kitti_conversion_both_ways_keeps_the_box():
         [[8.0, 1.5, -0.8, 0.7, 0.6, 1.8, 0.4], [20.0, -4.0, -0.9, 4.0, 1.7, 1.5, -2.0]]
     )
     objects = [
-        Object3D.from_lidar_box(b, calib, cls_name=c) for b, c in zip(boxes, ["Pedestrian", "Car"])
+        Object3D.from_lidar_box(b, calib, cls_name=c)
+        for b, c in zip(boxes, ["Pedestrian", "Car"], strict=True)
     ]
     objects.append(Object3D.dont_care(np.array([0, 0, 10, 10])))
     anns = kitti_to_annotations(objects, calib)

@@ -42,7 +42,7 @@ def test_eigen_descriptors_of_line_plane_and_blob():
     plane = np.column_stack([gx.ravel(), gy.ravel(), np.zeros(gx.size)])
     blob = rng.normal(size=(5000, 3))
     d = {
-        name: dict(zip(EIGEN, eigen_descriptors(x)))
+        name: dict(zip(EIGEN, eigen_descriptors(x), strict=True))
         for name, x in [("line", line), ("plane", plane), ("blob", blob)]
     }
     assert d["line"]["linearity"] > 0.99 and d["line"]["eigentropy"] < 0.05

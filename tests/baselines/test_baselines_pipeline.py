@@ -97,7 +97,7 @@ def test_experiment_on_synthetic_tree_and_cpu_cost(tmp_path, scene_factory):
     assert measured.model == "rfc" and measured.num_frames == 6 and measured.ms_per_frame > 0
     # Same input, same features: the cached stages are deterministic.
     again = load_frames(root, FAST, progress=False)
-    assert all(np.array_equal(a.features, b.features) for a, b in zip(frames, again))
+    assert all(np.array_equal(a.features, b.features) for a, b in zip(frames, again, strict=True))
 
 
 def test_single_class_training_split_is_a_user_error(scene_factory):

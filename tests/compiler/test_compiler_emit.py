@@ -121,7 +121,7 @@ def test_onnx_host_agrees_with_torch(tiny_checkpoint, tiny_deploy):
     with torch.no_grad():
         want = host(feeds["fine"], feeds["coarse"])
     assert [o.name for o in sess.get_outputs()] == list(HEAD_OUTPUTS)
-    for a, b in zip(got, want):
+    for a, b in zip(got, want, strict=True):
         assert np.max(np.abs(a - b.numpy())) < 1e-4
 
 

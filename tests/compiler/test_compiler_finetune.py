@@ -29,12 +29,14 @@ def test_qat_forward_is_the_integer_network():
     q, mapped = compile_graph(model, "quantised"), compile_graph(model, "mapped")
     backbone = FixedPointBackbone(q, mapped, TARGET)
     start = backbone.to_graph()
-    for a, b in zip(start.layers, q.layers):  # the latent floats round to the compiler's integers
+    for a, b in zip(
+        start.layers, q.layers, strict=True
+    ):  # the latent floats round to the compiler's integers
         assert np.array_equal(a.weight, b.weight) and np.array_equal(a.bias, b.bias)
     x = random_density((2, 6, 1, 16, 12), seed=2)
     got = backbone(x)
     want = fixed_forward(q, x).spikes
-    for a, b in zip(got, want):
+    for a, b in zip(got, want, strict=True):
         assert torch.equal(a.detach().long(), b)
     # gradients reach every layer's weights through the straight-through estimators
     sum(s.sum() for s in got[3:]).backward()
@@ -53,7 +55,7 @@ def test_to_graph_follows_the_trained_weights():
     assert np.all(w % 2 == 0) and w.min() >= -256 and w.max() <= 254
     assert not np.array_equal(w, q.layers[1].weight)
     x = random_density((1, 6, 1, 16, 12), seed=3)
-    for a, b in zip(backbone(x), fixed_forward(g, x).spikes):
+    for a, b in zip(backbone(x), fixed_forward(g, x).spikes, strict=True):
         assert torch.equal(a.detach().long(), b)
 
 

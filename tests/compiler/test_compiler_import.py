@@ -22,7 +22,7 @@ def test_imported_graph_matches_model_forward():
     with torch.no_grad():
         want = model.backbone(x, return_all=True)[1]
     got = float_forward(g, x.double()).spikes
-    for a, b in zip(got, want):
+    for a, b in zip(got, want, strict=True):
         assert a.shape == b.shape
         # float64 reference vs the float32 model: only threshold ties may differ
         assert float((a.float() != b).float().mean()) < 1e-3

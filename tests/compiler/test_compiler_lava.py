@@ -64,7 +64,7 @@ def test_lava_runs_backbone_net_bit_exactly(tiny_checkpoint, tiny_deploy):
         for f in range(frames):
             window = spikes[..., f * steps + delays[k] : f * steps + delays[k] + sch.num_scanlines]
             assert np.array_equal(window.astype(np.int64), ref[f].transpose(2, 3, 1, 0)), (k, f)
-    for tap, (start, stop) in zip(dep.taps, sch.tap_windows):
+    for tap, (start, stop) in zip(dep.taps, sch.tap_windows, strict=True):
         k = tap.layer
         sums = got[k][..., start:stop].sum(-1)  # frame 0 spike sums, Lava (x, y, f)
         assert np.array_equal(sums, want[k][0].sum(0).numpy().transpose(1, 2, 0))

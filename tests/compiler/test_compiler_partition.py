@@ -56,14 +56,14 @@ def test_neuron_bound_layer_uses_the_fewest_cores():
 
 
 def test_every_tile_respects_every_limit():
-    for layer, place in zip(PILOTNET, partition(PILOTNET, TARGET).layers):
+    for layer, place in zip(PILOTNET, partition(PILOTNET, TARGET).layers, strict=True):
         load = tile_load(layer, place.tile, MODEL)
         assert load.neurons <= MODEL.max_neurons
         assert load.memory_bytes <= MODEL.memory_bytes
         assert load.axons_in <= MODEL.max_fan_in_axons
         assert load.axons_out <= MODEL.max_fan_out_axons
         # and the tiles cover the layer
-        assert all(g * t >= s for g, t, s in zip(place.grid, place.tile, layer.shape))
+        assert all(g * t >= s for g, t, s in zip(place.grid, place.tile, layer.shape, strict=True))
 
 
 def test_dense_layer_is_memory_bound():

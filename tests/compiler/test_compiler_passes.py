@@ -35,9 +35,9 @@ def test_fuse_bn_agrees_to_1e5(x):
     ref = float_forward(imported, x)
     # teacher forcing: both graphs see the same input spikes at every layer
     got = float_forward(fused, x, inputs=[x] + ref.spikes[:-1])
-    for a, b in zip(ref.currents, got.currents):
+    for a, b in zip(ref.currents, got.currents, strict=True):
         assert float((a - b).abs().max()) < 1e-5
-    for a, b in zip(ref.spikes, got.spikes):
+    for a, b in zip(ref.spikes, got.spikes, strict=True):
         assert torch.equal(a, b)
 
 
@@ -49,7 +49,7 @@ def test_fuse_bn_needs_imported_graph():
 def _with_decays(graph, decays):
     layers = tuple(
         layer.replace(neuron=PLIFNeuron(decay=a, threshold=layer.neuron.threshold))
-        for layer, a in zip(graph.layers, decays)
+        for layer, a in zip(graph.layers, decays, strict=True)
     )
     return graph.replace(layers=layers)
 
@@ -64,10 +64,10 @@ def test_mapping_is_exact_for_representable_decays(x):
     assert all(l.neuron.du == 4095 for l in mapped.layers)
     ref = float_forward(fused, x)
     got = float_forward(mapped, x, inputs=[x] + ref.spikes[:-1])
-    for layer, a, b in zip(mapped.layers, ref.currents, got.currents):
+    for layer, a, b in zip(mapped.layers, ref.currents, got.currents, strict=True):
         # the mapped input is (1 - a) times the PLIF input
         assert float((a * layer.neuron.dv / DECAY_UNITY - b).abs().max()) < 1e-12
-    for a, b in zip(ref.spikes, got.spikes):
+    for a, b in zip(ref.spikes, got.spikes, strict=True):
         assert torch.equal(a, b)
 
 
@@ -86,7 +86,7 @@ def test_decay_too_close_to_one_is_an_error():
 def test_quantised_fields_are_loihi_fields():
     q = compile_graph(stage="quantised")
     mapped = compile_graph(stage="mapped")
-    for layer, m in zip(q.layers, mapped.layers):
+    for layer, m in zip(q.layers, mapped.layers, strict=True):
         w = layer.weight
         assert np.array_equal(w, np.round(w)) and np.all(w % 2 == 0)
         assert w.min() >= -256 and w.max() <= 254
@@ -171,7 +171,7 @@ def test_quantised_network_tracks_the_float_one(x):
     got = fixed_forward(q, x)
     # layer 0 sees identical inputs: only weight/bias rounding separates the two
     assert float((ref.spikes[0] == got.spikes[0].double()).double().mean()) > 0.99
-    for a, b in zip(ref.spikes, got.spikes):
+    for a, b in zip(ref.spikes, got.spikes, strict=True):
         assert float((a == b.double()).double().mean()) > 0.9  # differences compound with depth
         assert abs(float(a.mean()) - float(b.double().mean())) < 0.1 * float(a.mean()) + 1e-3
 

@@ -141,7 +141,7 @@ def brute_force_core_synops(g: LayerGeometry, active: np.ndarray, cores) -> list
 
 def _cuts(n: int, fractions) -> list[tuple[int, int]]:
     edges = sorted({0, n, *(int(f * n) for f in fractions)})
-    return list(zip(edges[:-1], edges[1:]))
+    return list(zip(edges[:-1], edges[1:], strict=True))
 
 
 @settings(max_examples=25, deadline=None)

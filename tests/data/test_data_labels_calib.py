@@ -101,7 +101,7 @@ def test_labels_survive_write_read(tmp_path_factory, cls, nums, occ, score):
     write_label_file(path, objs)
     back = parse_label_file(path)
     assert len(back) == 2
-    for a, b in zip(objs, back):
+    for a, b in zip(objs, back, strict=True):
         assert a.to_kitti_line() == b.to_kitti_line()
         assert a.cls == b.cls and a.occlusion == b.occlusion
         assert np.array_equal(a.location_cam, b.location_cam)

@@ -52,6 +52,6 @@ def test_emulator_equals_lava_bit_for_bit(tmp_path_factory, seed, first, bits, r
         for mode in ("dense", "sparse"):
             emu = Emulator.from_netx(path, mode=mode, native=use_native, **kw)
             trace = emu.run(NUM_STEPS, **inputs)
-            for i, (a, b) in enumerate(zip(lava.layers, trace.layers)):
+            for i, (a, b) in enumerate(zip(lava.layers, trace.layers, strict=True)):
                 for name in ("u", "v", "s"):
                     assert np.array_equal(getattr(a, name), getattr(b, name)), (mode, i, name)

@@ -21,7 +21,7 @@ NATIVES = (False, True) if native.available() else (False,)
 
 
 def _same(a, b, where=""):
-    for i, (la, lb) in enumerate(zip(a.layers, b.layers)):
+    for i, (la, lb) in enumerate(zip(a.layers, b.layers, strict=True)):
         for k in ("u", "v", "s"):
             assert np.array_equal(getattr(la, k), getattr(lb, k)), (where, i, k)
 
@@ -94,10 +94,10 @@ def test_streaming_after_a_layer_major_run_continues_the_state(tmp_path):
     (t0, s0, st0), *rest = outs
     for t1, s1, st1 in rest:
         _same(t0, t1)
-        for a, b in zip(s0, s1):
-            for x, y in zip(a, b):
+        for a, b in zip(s0, s1, strict=True):
+            for x, y in zip(a, b, strict=True):
                 assert np.array_equal(x, y)
-        for (u0, v0), (u1, v1) in zip(st0, st1):
+        for (u0, v0), (u1, v1) in zip(st0, st1, strict=True):
             assert torch.equal(u0, u1) and torch.equal(v0, v1)
 
 
@@ -113,7 +113,7 @@ def test_batched_runs_reuse_buffers_without_leaking_state(tmp_path):
     emu.run(9, input_spikes=b)
     _same(first, emu.run(9, input_spikes=a))
     single = emu.run(9, input_spikes=a[2])
-    for lb, ls in zip(first.layers, single.layers):
+    for lb, ls in zip(first.layers, single.layers, strict=True):
         assert np.array_equal(lb.s[2], ls.s)
 
 
@@ -156,3 +156,17 @@ def test_masks_round_trip_and_tiles_cover_the_output(tmp_path):
     for p0, p1, q0, q1 in work:  # every input pixel with a tap in the tile lies in [q0, q1)
         inside = np.nonzero(((r >= p0) & (r < p1)).any(1))[0]
         assert inside.min() >= q0 and inside.max() < q1
+
+
+def test_batched_conv_with_an_output_of_width_one(tmp_path):
+    """oneDNN leaves some outputs of a batched (3, 1, 6, 3) -> (3, 1, 5, 1) convolution
+    (2x2 kernel, stride (1, 2)) unwritten; the layer-major schedule batches the steps of a chunk
+    exactly like that (found by the test above)."""
+    kw, inputs = random_case(tmp_path / "w1.net", 222348, "conv", 0, depth=3)
+    base = Emulator.from_netx(tmp_path / "w1.net", schedule="step", native=False, **kw)
+    want = base.run(11, **inputs)
+    emu = Emulator.from_netx(
+        tmp_path / "w1.net", mode="dense", native=False, schedule="layer", **kw
+    )
+    assert emu.specs[0].stride == (1, 2) and emu.specs[0].shape[1] == 1
+    _same(want, emu.run(11, **inputs))

@@ -38,7 +38,7 @@ def _build(tmp_path, seed, first, bits):
 
 
 def _same(a, b):
-    for la, lb in zip(a.layers, b.layers):
+    for la, lb in zip(a.layers, b.layers, strict=True):
         for k in ("u", "v", "s"):
             assert np.array_equal(getattr(la, k), getattr(lb, k)), k
 
@@ -135,7 +135,7 @@ def test_streaming_and_batched_equal_single_runs(tmp_path):
     batched = emu.run(9, input_spikes=batch)
     for b in range(3):
         single = emu.run(9, input_spikes=batch[b])
-        for lb, ls in zip(batched.layers, single.layers):
+        for lb, ls in zip(batched.layers, single.layers, strict=True):
             for k in ("u", "v", "s"):
                 assert np.array_equal(getattr(lb, k)[b], getattr(ls, k))
     # streaming: reset_state + step keeps state between calls

@@ -72,7 +72,7 @@ def test_density_conserves_points_per_cell(data, extra, mode):
     ref, dropped = _reference(pts, cfg)
     got = {
         (int(t), int(x), int(y)): float(p)
-        for t, x, y, p in zip(cloud.event_steps(), cloud.x, cloud.y, cloud.payload)
+        for t, x, y, p in zip(cloud.event_steps(), cloud.x, cloud.y, cloud.payload, strict=True)
     }
     assert got == {k: float(len(v)) for k, v in ref.items()}
     assert cloud.num_points == sum(len(v) for v in ref.values()) == int(cloud.payload.sum())

@@ -75,11 +75,11 @@ def test_host_exports_to_onnx_and_runs(tmp_path):
     sess = onnxruntime.InferenceSession(str(path))
     assert [o.name for o in sess.get_outputs()] == list(HEAD_OUTPUTS)
     got = sess.run(None, {"fine": sums[0].numpy(), "coarse": sums[1].numpy()})
-    for e, g in zip(expected, got):
+    for e, g in zip(expected, got, strict=True):
         np.testing.assert_allclose(g, e.numpy(), rtol=1e-4, atol=1e-4)
     # the numpy decoder takes onnxruntime's tuple as it comes
-    dets_onnx = model.decode(dict(zip(HEAD_OUTPUTS, got)), 0.0)
-    dets_torch = model.decode(dict(zip(HEAD_OUTPUTS, expected)), 0.0)
+    dets_onnx = model.decode(dict(zip(HEAD_OUTPUTS, got, strict=True)), 0.0)
+    dets_torch = model.decode(dict(zip(HEAD_OUTPUTS, expected, strict=True)), 0.0)
     assert [d.cls for d in dets_onnx[0]][:5] == [d.cls for d in dets_torch[0]][:5]
 
 

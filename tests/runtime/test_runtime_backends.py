@@ -69,7 +69,7 @@ def test_streamed_tap_sums_equal_a_whole_emulator_run(spec, frame_and_cloud):
         fr = make_runtime(spec, bb).run_frame(frame, cloud)
     emu = Emulator.from_netx(spec.netx_path, **spec.netx_kwargs)
     trace = emu.run(spec.num_steps, input_spikes=spec.graded_input(cloud), record=("s",))
-    for tap, streamed in zip(spec.taps, fr.spike_sums):
+    for tap, streamed in zip(spec.taps, fr.spike_sums, strict=True):
         a, b = tap.window
         whole = trace.layers[tap.layer].s[..., a:b].astype(np.int64).sum(-1)
         assert np.array_equal(streamed, whole.transpose(2, 0, 1))
@@ -127,5 +127,5 @@ def test_lava_backend_gives_the_emulators_tap_sums(spec, frame_and_cloud):
     for name in ("lava", "emulator"):
         with get_backend(name, spec) as bb:
             sums[name] = make_runtime(spec, bb).run_frame(frame, cloud).spike_sums
-    for a, b in zip(sums["lava"], sums["emulator"]):
+    for a, b in zip(sums["lava"], sums["emulator"], strict=True):
         assert np.array_equal(a, b)

@@ -46,7 +46,7 @@ def export_host(host, tap_shapes: list[tuple[int, int, int]], path: str | Path) 
         "opset": OPSET,
         "inputs": [
             {"name": n, "shape": [1, *map(int, s)], "dtype": "float32"}
-            for n, s in zip(INPUT_NAMES, tap_shapes)
+            for n, s in zip(INPUT_NAMES, tap_shapes, strict=True)
         ],
         "outputs": list(HEAD_OUTPUTS),
     }

@@ -64,7 +64,7 @@ def render_report(
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     synops = synops_column(graph, activity)
-    for i, (layer, place) in enumerate(zip(graph.layers, core_map.layers)):
+    for i, (layer, place) in enumerate(zip(graph.layers, core_map.layers, strict=True)):
         q, sat = layer.quant, layer.quant.saturation
         risk = f"{sat.accum_bound / sat.accum_limit:.2f}" + (" (risk)" if sat.overflow_risk else "")
         lines.append(

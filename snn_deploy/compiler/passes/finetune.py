@@ -173,7 +173,7 @@ class QuantisedDetector(nn.Module):
 
         spikes = self.backbone(x)
         sums = [spikes[t].sum(1) for t in self.taps]
-        outputs = dict(zip(HEAD_OUTPUTS, self.host(*sums)))
+        outputs = dict(zip(HEAD_OUTPUTS, self.host(*sums), strict=True))
         return (outputs, spikes) if return_spikes else outputs
 
     def decode(self, head_outputs, score_threshold=None):

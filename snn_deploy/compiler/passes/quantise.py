@@ -75,7 +75,8 @@ def input_quantisation(inp: InputLayer, message_bits: int) -> tuple[tuple[float,
         else:
             scales.append(full / m)
     reach = max(
-        full if math.isinf(m) else min(full, math.ceil(m * s)) for m, s in zip(maxima, scales)
+        full if math.isinf(m) else min(full, math.ceil(m * s))
+        for m, s in zip(maxima, scales, strict=True)
     )
     return tuple(scales), full, max(1, int(reach))
 
