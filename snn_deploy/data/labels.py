@@ -204,20 +204,23 @@ class Object3D:
         )
 
     def to_kitti_line(self) -> str:
-        """The label line (15 fields, 16 with a score), KITTI's own number formats."""
+        """The label line (15 fields), KITTI's own number formats; a result line (16 fields,
+        with a score) carries every number at full precision (shortest round-trip float), so
+        that scoring the file gives what scoring the detections in memory gives."""
         b, d, p = self.bbox2d, self.dims_hwl, self.location_cam
+        num = (lambda v: repr(float(v))) if self.score is not None else (lambda v: f"{v:.2f}")
         fields = [
             self.cls,
-            f"{self.truncation:.2f}",
+            num(self.truncation),
             f"{self.occlusion:d}",
-            f"{self.alpha:.2f}",
-            *(f"{v:.2f}" for v in b),
-            *(f"{v:.2f}" for v in d),
-            *(f"{v:.2f}" for v in p),
-            f"{self.rotation_y:.2f}",
+            num(self.alpha),
+            *(num(v) for v in b),
+            *(num(v) for v in d),
+            *(num(v) for v in p),
+            num(self.rotation_y),
         ]
         if self.score is not None:
-            fields.append(f"{self.score:.4f}")
+            fields.append(num(self.score))
         return " ".join(fields)
 
     @classmethod

@@ -1,7 +1,9 @@
-"""Rotated box overlaps, BEV and 3D, with shapely's (vectorised) polygon geometry.
+"""Box overlaps: rotated BEV and 3D (shapely's vectorised polygon geometry) and 2D image boxes.
 
-Boxes are ``[x, y, z, l, w, h, yaw]`` in the LiDAR frame (z at the centre, ``l`` along the heading
-``yaw`` about z). The BEV footprint is the rotated ``l x w`` rectangle; the 3D IoU is
+Rotated boxes are ``[x, y, z, l, w, h, yaw]`` with ``z`` up and at the centre, ``l`` along the
+heading ``yaw`` about z: the LiDAR frame, or the camera frame laid out by
+``kitti_ap.camera_boxes`` (x, z as the ground plane). The BEV footprint is the rotated
+``l x w`` rectangle; the 3D IoU is
 
     inter_3d = area(footprint_a & footprint_b) * max(0, min(top_a, top_b) - max(bottom_a, bottom_b))
     IoU_3d   = inter_3d / (l_a w_a h_a + l_b w_b h_b - inter_3d)
@@ -88,3 +90,17 @@ def paired_iou_3d(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     inter3 = inter * np.clip(top - bottom, 0.0, None)
     union = a[:, 3] * a[:, 4] * a[:, 5] + b[:, 3] * b[:, 4] * b[:, 5] - inter3
     return np.where(union > 0, inter3 / np.maximum(union, 1e-12), 0.0)
+
+
+def image_iou(a: np.ndarray, b: np.ndarray, criterion: str = "union") -> np.ndarray:
+    """(Na, Nb) overlap of 2D boxes ``[x1, y1, x2, y2]``: intersection over union, or over the
+    area of ``a`` (``criterion="a"``, the devkit's DontCare test)."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    w = np.minimum(a[:, None, 2], b[None, :, 2]) - np.maximum(a[:, None, 0], b[None, :, 0])
+    h = np.minimum(a[:, None, 3], b[None, :, 3]) - np.maximum(a[:, None, 1], b[None, :, 1])
+    inter = np.where((w > 0) & (h > 0), w * h, 0.0)
+    area_a = ((a[:, 2] - a[:, 0]) * (a[:, 3] - a[:, 1]))[:, None]
+    area_b = ((b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]))[None, :]
+    denom = area_a if criterion == "a" else area_a + area_b - inter
+    return np.where(inter > 0, inter / np.where(denom > 0, denom, 1.0), 0.0)

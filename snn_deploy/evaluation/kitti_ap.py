@@ -1,58 +1,73 @@
-"""KITTI-style average precision for BEV and 3D detection (the official devkit's procedure).
+"""KITTI object-detection AP by the rules of the official devkit (``evaluate_object.cpp``).
 
-For each class, metric (``bev``, ``3d``) and difficulty (easy, moderate, hard):
+Inputs are KITTI label lines (``Object3D``): ground truth as in ``label_2`` (DontCare included),
+detections as in a result file (a score, a 2D box, the 3D box in the rectified camera frame).
+For each class (Car, Pedestrian, Cyclist), metric (``2d`` image box, ``bev``, ``3d``) and
+difficulty (easy, moderate, hard), as the devkit does:
 
-1. Ground truth of the class counts when ``0 <= difficulty <= level`` (Object3D.difficulty:
-   0 easy, 1 moderate, 2 hard); a harder one, one without a difficulty (-1), and one of the
-   neighbouring class (Van for Car, Person_sitting for Pedestrian) is *ignored*: missing it is no
-   miss, and a detection matched to it is neither a true nor a false positive. Other classes
-   (and DontCare) take no part. Detections carry no 2D image box here, so the devkit's minimum
-   detection height filter does not apply.
-2. Per frame, each ground-truth box takes the unassigned detection of the class with overlap
-   above the class threshold (IoU 0.7 for Car, 0.5 for Pedestrian and Cyclist): the highest
-   scoring one to collect the scores of true positives, the best-overlapping one when counting.
-3. From the true-positive scores, one score threshold per recall point ``k / 40`` (k = 0..40,
-   see ``score_thresholds``); at each, precision = TP / (TP + FP); precision is made monotone
-   (max over higher recalls) and AP is the mean of the 40 values at recall 1/40 .. 1 ("R40"),
-   in percent.
+1. ``clean_data``: ground truth of the class counts when occlusion <= 0/1/2, truncation <=
+   0.15/0.30/0.50 and 2D height > 40/25/25 px; otherwise it is *ignored* (missing it is no miss,
+   a detection matched to it is no false positive); so is the neighbouring class (Van for Car,
+   Person_sitting for Pedestrian). A detection whose 2D box is shorter than the difficulty's
+   minimum height (the devkit truncates the height to an integer first) is ignored too. Other
+   classes take no part. Every labelled object counts, wherever it lies.
+2. ``compute_statistics`` per frame: each ground truth takes an unassigned detection with
+   overlap above the class's minimum (0.7 Car, 0.5 Pedestrian / Cyclist): the highest scoring
+   one while collecting true-positive scores, the best-overlapping valid one when counting (an
+   ignored one only if no valid one overlaps). Unassigned valid detections are false
+   positives, except those covering a DontCare region (2D overlap / detection area above the
+   minimum; DontCare boxes have no 3D extent, so this acts on the ``2d`` metric).
+3. ``get_thresholds``: from the true-positive scores, one score threshold per recall step of
+   1/40; at each, precision = TP / (TP + FP), made monotone (max over the later thresholds).
+   AP_R40 = mean of precision[1..40], AP_R11 = mean of precision[0, 4, ..., 40], in percent.
 
-A class/difficulty with no ground truth to find has no AP: it is reported as None (JSON null).
+Overlaps are in the rectified camera frame: BEV in the (x, z) plane with heading ``-rotation_y``,
+3D with the vertical extent along camera y (location = bottom centre), 2D as box IoU.
+
+Where a class and difficulty has at most 40 counted objects, the devkit's threshold rule
+advances one recall step per true positive and so caps even perfect detections at
+``(n - 1) / 40``; ``small_sets="recall-positions"`` (the default) takes there, for each recall
+step k / 40, the highest score whose recall reaches it, which is what the devkit's thresholds
+stand for on larger sets; ``small_sets="devkit"`` keeps the devkit's rule everywhere. Above 40
+objects both are the devkit's ``get_thresholds``.
+
+``region="bev-grid"`` (a project variant, not KITTI's) ignores ground truth whose centre lies
+outside the model's BEV grid. A class/difficulty without counted ground truth has no AP (None).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from snn_deploy.evaluation.iou import bev_iou, iou_3d
-from snn_deploy.models.decode import Detection
+from snn_deploy.evaluation.iou import bev_iou, image_iou, iou_3d
 
 DIFFICULTIES: tuple[str, ...] = ("easy", "moderate", "hard")
-METRICS: tuple[str, ...] = ("bev", "3d")
+METRICS: tuple[str, ...] = ("bev", "3d", "2d")
+CLASSES: tuple[str, ...] = ("Car", "Pedestrian", "Cyclist")
 MIN_OVERLAP: dict[str, float] = {"Car": 0.7, "Pedestrian": 0.5, "Cyclist": 0.5}
-"""KITTI's IoU thresholds per class (BEV and 3D); other classes default to 0.5."""
-NEIGHBOUR_CLASS: dict[str, str] = {"Car": "Van", "Pedestrian": "Person_sitting"}
+"""The devkit's overlap thresholds per class (the same for 2D, BEV and 3D)."""
+NEIGHBOUR_CLASS: dict[str, str] = {"car": "van", "pedestrian": "person_sitting"}
+MIN_HEIGHT = (40.0, 25.0, 25.0)
+MAX_OCCLUSION = (0, 1, 2)
+MAX_TRUNCATION = (0.15, 0.3, 0.5)
 NUM_SAMPLE_POINTS = 41
+REGIONS = ("all", "bev-grid")
+SMALL_SETS = ("recall-positions", "devkit")
 
 
-@dataclass(frozen=True)
-class GroundTruth:
-    """One labelled object: KITTI class name, LiDAR box ``[x,y,z,l,w,h,yaw]``, difficulty
-    (0 easy, 1 moderate, 2 hard, -1 none: always ignored)."""
+@dataclass
+class FrameTruth:
+    """One frame's labels (``Object3D``, DontCare included), its calibration (to turn LiDAR
+    detections into KITTI lines) and, where known, which objects lie inside the model's BEV
+    grid (for ``region="bev-grid"``)."""
 
-    cls: str
-    box: np.ndarray
-    difficulty: int
-
-    def __post_init__(self) -> None:
-        box = np.asarray(self.box, dtype=np.float64).reshape(-1)
-        if box.shape != (7,):
-            raise ValueError(f"GroundTruth box needs 7 values, got {box.shape}")
-        if self.difficulty not in (-1, 0, 1, 2):
-            raise ValueError(f"difficulty must be -1, 0, 1 or 2, got {self.difficulty}")
-        object.__setattr__(self, "box", box)
+    objects: list
+    calib: object = None
+    in_grid: np.ndarray | None = field(default=None)
 
 
 def class_key(cls: str) -> str:
@@ -60,16 +75,48 @@ def class_key(cls: str) -> str:
     return cls.lower()
 
 
-def _gt_flags(gts: Sequence[GroundTruth], cls: str, level: int) -> np.ndarray:
-    """Per ground truth: 0 counts, 1 ignored, -1 not this class (devkit ``clean_data``)."""
-    flags = np.full(len(gts), -1, dtype=np.int64)
-    neighbour = NEIGHBOUR_CLASS.get(cls)
-    for i, g in enumerate(gts):
-        if g.cls == cls:
-            flags[i] = 0 if 0 <= g.difficulty <= level else 1
-        elif neighbour is not None and g.cls == neighbour:
+def camera_boxes(objects: Sequence) -> np.ndarray:
+    """(N, 7) boxes ``[x, z, up, l, w, h, -rotation_y]`` of KITTI objects for the rotated IoU:
+    the camera (x, z) plane as the ground, ``up = -(y - h/2)`` the centre height (camera y
+    points down, the location is the bottom centre)."""
+    out = np.zeros((len(objects), 7))
+    for i, o in enumerate(objects):
+        h, w, l = o.dims_hwl
+        x, y, z = o.location_cam
+        out[i] = (x, z, -(y - h / 2.0), l, w, h, -o.rotation_y)
+    return out
+
+
+def image_boxes(objects: Sequence) -> np.ndarray:
+    return np.array([o.bbox2d for o in objects], dtype=np.float64).reshape(-1, 4)
+
+
+def _gt_flags(objects: Sequence, cls: str, level: int, outside: np.ndarray | None) -> np.ndarray:
+    """Devkit ``clean_data`` for ground truth: 0 counts, 1 ignored, -1 takes no part."""
+    name, neighbour = cls.lower(), NEIGHBOUR_CLASS.get(cls.lower())
+    flags = np.full(len(objects), -1, dtype=np.int64)
+    for i, o in enumerate(objects):
+        kind = o.cls.lower()
+        if kind == name:
+            height = o.bbox2d[3] - o.bbox2d[1]
+            ignore = (
+                o.occlusion > MAX_OCCLUSION[level]
+                or o.truncation > MAX_TRUNCATION[level]
+                or height <= MIN_HEIGHT[level]
+                or (outside is not None and bool(outside[i]))
+            )
+            flags[i] = 1 if ignore else 0
+        elif kind == neighbour:
             flags[i] = 1
     return flags
+
+
+def _det_flags(dets: Sequence, cls: str, level: int) -> np.ndarray:
+    """Devkit ``clean_data`` for detections: 1 below the height limit (of any class, as in the
+    devkit), 0 this class, -1 another class."""
+    heights = np.array([math.trunc(abs(d.bbox2d[1] - d.bbox2d[3])) for d in dets], dtype=float)
+    own = np.array([d.cls.lower() == cls.lower() for d in dets], dtype=bool)
+    return np.where(heights < MIN_HEIGHT[level], 1, np.where(own, 0, -1)).astype(np.int64)
 
 
 def _statistics(
@@ -77,36 +124,36 @@ def _statistics(
     gt_flags: np.ndarray,
     det_flags: np.ndarray,
     scores: np.ndarray,
+    dc_overlaps: np.ndarray | None,
     min_overlap: float,
     threshold: float,
     compute_fp: bool,
 ) -> tuple[int, int, int, list[float]]:
-    """Devkit ``compute_statistics`` for one frame: (tp, fp, fn, tp scores).
+    """Devkit ``computeStatistics`` for one frame: (tp, fp, fn, true-positive scores).
 
-    ``overlaps`` is (num_det, num_gt); ``det_flags`` 0 valid, 1 ignored, -1 other class.
+    ``overlaps`` (num_det, num_gt); ``dc_overlaps`` (num_det, num_dontcare) as intersection
+    over detection area, or None where DontCare takes no part.
     """
     num_det = len(scores)
     assigned = np.zeros(num_det, dtype=bool)
     below = scores < threshold if compute_fp else np.zeros(num_det, dtype=bool)
-    usable = (det_flags != -1) & ~below
     tp = fp = fn = 0
     tp_scores: list[float] = []
     for i in np.flatnonzero(gt_flags != -1):
-        cand = usable & ~assigned & (overlaps[:, i] > min_overlap)
+        cand = (det_flags != -1) & ~assigned & ~below & (overlaps[:, i] > min_overlap)
         det = -1
         if cand.any():
-            if not compute_fp:
+            if not compute_fp:  # the highest score (first of equals, as the devkit's loop)
                 idx = np.flatnonzero(cand)
                 det = int(idx[np.argmax(scores[idx])])
-            else:
+            else:  # the largest overlap among valid ones, else the first ignored one
                 valid = np.flatnonzero(cand & (det_flags == 0))
                 if len(valid):
                     det = int(valid[np.argmax(overlaps[valid, i])])
                 else:
-                    det = int(np.flatnonzero(cand & (det_flags == 1))[0])
+                    det = int(np.flatnonzero(cand)[0])
         if det < 0:
-            if gt_flags[i] == 0:
-                fn += 1
+            fn += int(gt_flags[i] == 0)
         elif gt_flags[i] == 1 or det_flags[det] == 1:
             assigned[det] = True
         else:
@@ -114,20 +161,34 @@ def _statistics(
             tp_scores.append(float(scores[det]))
             assigned[det] = True
     if compute_fp:
-        fp = int(np.sum(~assigned & (det_flags == 0) & ~below))
+        free = ~assigned & (det_flags == 0) & ~below
+        fp = int(np.sum(free))
+        if dc_overlaps is not None and dc_overlaps.size:
+            for k in range(dc_overlaps.shape[1]):  # each DontCare region takes what it covers
+                hit = free & (dc_overlaps[:, k] > min_overlap)
+                fp -= int(np.sum(hit))
+                free &= ~hit
     return tp, fp, fn, tp_scores
 
 
-def score_thresholds(tp_scores: Sequence[float], num_gt: int) -> list[float]:
-    """Score threshold of each of the 41 recall points ``r_k = k / 40`` (k = 0..40).
+def devkit_thresholds(tp_scores: Sequence[float], num_gt: int) -> list[float]:
+    """The devkit's ``getThresholds``: scores nearest to each recall step of 1/40."""
+    scores = sorted(tp_scores, reverse=True)
+    thresholds: list[float] = []
+    current = 0.0
+    for i, score in enumerate(scores):
+        left = (i + 1) / num_gt
+        right = (i + 2) / num_gt if i < len(scores) - 1 else left
+        if (right - current) < (current - left) and i < len(scores) - 1:
+            continue
+        thresholds.append(score)
+        current += 1.0 / (NUM_SAMPLE_POINTS - 1.0)
+    return thresholds
 
-    ``r_k``'s threshold is the score of the ``ceil(r_k * num_gt)``-th best true positive (the
-    first, for k = 0): the highest threshold whose recall reaches ``r_k``. Recall points beyond
-    the reachable recall get none, so the list may be shorter than 41. (The devkit's
-    ``get_thresholds`` advances one recall step per true positive, which caps AP at
-    ``(num_gt - 1) / 40`` when there are fewer than 40 objects; this picks the same thresholds
-    when there are many.)
-    """
+
+def recall_position_thresholds(tp_scores: Sequence[float], num_gt: int) -> list[float]:
+    """Per recall step ``r_k = k / 40``: the score of the ``ceil(r_k * num_gt)``-th best true
+    positive (the best one for k = 0), as far as the recall reaches."""
     scores = sorted(tp_scores, reverse=True)
     thresholds = []
     for k in range(NUM_SAMPLE_POINTS):
@@ -138,95 +199,162 @@ def score_thresholds(tp_scores: Sequence[float], num_gt: int) -> list[float]:
     return thresholds
 
 
-def average_precision(
-    overlaps: list[np.ndarray],
-    gt_flags: list[np.ndarray],
-    det_flags: list[np.ndarray],
-    scores: list[np.ndarray],
-    min_overlap: float,
-) -> float | None:
-    """AP_R40 in percent over frames (lists of per-frame arrays); None without ground truth."""
-    num_gt = int(sum(int(np.sum(f == 0)) for f in gt_flags))
+def score_thresholds(tp_scores: Sequence[float], num_gt: int, small_sets: str) -> list[float]:
+    """The thresholds the AP is sampled at (see the module docstring for ``small_sets``)."""
+    if small_sets == "recall-positions" and num_gt <= NUM_SAMPLE_POINTS - 1:
+        return recall_position_thresholds(tp_scores, num_gt)
+    return devkit_thresholds(tp_scores, num_gt)
+
+
+def precision_curve(frames: list[tuple], min_overlap: float, small_sets: str) -> np.ndarray | None:
+    """The devkit's 41 interpolated precisions over ``frames`` of (overlaps, gt flags, det flags,
+    scores, DontCare overlaps); None without counted ground truth."""
+    num_gt = int(sum(int(np.sum(f[1] == 0)) for f in frames))
     if num_gt == 0:
         return None
     tp_scores: list[float] = []
-    for ov, gf, df, sc in zip(overlaps, gt_flags, det_flags, scores):
-        tp_scores += _statistics(ov, gf, df, sc, min_overlap, 0.0, compute_fp=False)[3]
-    thresholds = score_thresholds(tp_scores, num_gt)
+    for ov, gf, df, sc, dc in frames:
+        tp_scores += _statistics(ov, gf, df, sc, dc, min_overlap, 0.0, compute_fp=False)[3]
+    thresholds = score_thresholds(tp_scores, num_gt, small_sets)
     precision = np.zeros(NUM_SAMPLE_POINTS)
-    at_threshold: dict[float, float] = {}  # few objects: many recall points share a threshold
-    for t, thr in enumerate(thresholds):
+    at_threshold: dict[float, float] = {}  # recall steps that share a threshold share a count
+    for t, thr in enumerate(thresholds[:NUM_SAMPLE_POINTS]):
         if thr not in at_threshold:
             tp = fp = 0
-            for ov, gf, df, sc in zip(overlaps, gt_flags, det_flags, scores):
-                s = _statistics(ov, gf, df, sc, min_overlap, thr, compute_fp=True)
+            for ov, gf, df, sc, dc in frames:
+                s = _statistics(ov, gf, df, sc, dc, min_overlap, thr, compute_fp=True)
                 tp += s[0]
                 fp += s[1]
             at_threshold[thr] = tp / (tp + fp) if tp + fp else 0.0
         precision[t] = at_threshold[thr]
     for t in range(len(thresholds)):
         precision[t] = precision[t:].max()
-    return float(precision[1:].sum() / (NUM_SAMPLE_POINTS - 1) * 100.0)
+    return precision
+
+
+def ap_r40(precision: np.ndarray | None) -> float | None:
+    return None if precision is None else float(precision[1:].sum() / 40.0 * 100.0)
+
+
+def ap_r11(precision: np.ndarray | None) -> float | None:
+    return None if precision is None else float(precision[0::4].sum() / 11.0 * 100.0)
+
+
+def _overlaps(metric: str, dets: Sequence, gts: Sequence) -> np.ndarray:
+    if metric == "2d":
+        return image_iou(image_boxes(dets), image_boxes(gts))
+    a, b = camera_boxes(dets), camera_boxes(gts)
+    return bev_iou(a, b) if metric == "bev" else iou_3d(a, b)
+
+
+@dataclass
+class Evaluation:
+    """Precision curves ``curves[class_key][metric][difficulty]`` and counted ground truth."""
+
+    curves: dict
+    num_gt: dict
+    region: str
+    small_sets: str
+
+    def table(self, sampling: str = "R40") -> dict[str, dict[str, dict[str, float | None]]]:
+        """``{class_key: {metric: {difficulty: AP % or None}}}`` at R40 or R11."""
+        fn = {"R40": ap_r40, "R11": ap_r11}[sampling]
+        return {
+            c: {m: {d: fn(p) for d, p in per_d.items()} for m, per_d in per_m.items()}
+            for c, per_m in self.curves.items()
+        }
+
+    def as_dict(self) -> dict:
+        """The JSON report: R40 table as ``ap``, R11 as ``ap_r11``, and how it was scored."""
+        return {
+            "metric": "KITTI AP_R40 (%), devkit rules: rectified camera frame, difficulty "
+            "filters on ground truth and detections, get_thresholds",
+            "region": self.region,
+            "small_sets": self.small_sets,
+            "ap": self.table("R40"),
+            "ap_r11": self.table("R11"),
+            "ground_truth": self.num_gt,
+        }
+
+
+def evaluate_objects(
+    truth: Sequence[FrameTruth | Sequence],
+    dets: Sequence[Sequence],
+    classes: Sequence[str] = CLASSES,
+    metrics: Sequence[str] = METRICS,
+    region: str = "all",
+    small_sets: str = "recall-positions",
+    min_overlap: dict[str, float] | None = None,
+) -> Evaluation:
+    """Score KITTI result objects ``dets[i]`` against the labels ``truth[i]`` of frame i."""
+    if len(truth) != len(dets):
+        raise ValueError(f"{len(truth)} ground-truth frames but {len(dets)} detection frames")
+    if region not in REGIONS:
+        raise ValueError(f"region must be one of {REGIONS}, got {region!r}")
+    if small_sets not in SMALL_SETS:
+        raise ValueError(f"small_sets must be one of {SMALL_SETS}, got {small_sets!r}")
+    frames = [t if isinstance(t, FrameTruth) else FrameTruth(list(t)) for t in truth]
+    if region == "bev-grid" and any(f.in_grid is None for f in frames):
+        raise ValueError("region 'bev-grid' needs the ground truth's in_grid flags")
+    thresholds = {**MIN_OVERLAP, **(min_overlap or {})}
+    dets = [list(ds) for ds in dets]  # the devkit's order: as in the result file
+    overlaps = {m: [_overlaps(m, ds, f.objects) for f, ds in zip(frames, dets)] for m in metrics}
+    dontcare = [
+        image_iou(image_boxes(ds), image_boxes([o for o in f.objects if o.cls == "DontCare"]),
+                  criterion="a")
+        for f, ds in zip(frames, dets)
+    ]  # fmt: skip
+    scores = [np.array([d.score for d in ds], dtype=np.float64) for ds in dets]
+    outside = [None if region == "all" else ~np.asarray(f.in_grid, dtype=bool) for f in frames]
+    curves: dict = {}
+    num_gt: dict = {}
+    for cls in classes:
+        key = class_key(cls)
+        curves[key] = {m: {} for m in metrics}
+        num_gt[key] = {}
+        for level, name in enumerate(DIFFICULTIES):
+            gt_flags = [_gt_flags(f.objects, cls, level, o) for f, o in zip(frames, outside)]
+            det_flags = [_det_flags(ds, cls, level) for ds in dets]
+            num_gt[key][name] = int(sum(int(np.sum(g == 0)) for g in gt_flags))
+            for metric in metrics:
+                # DontCare regions have no 3D extent: they act on the image-box metric only
+                dc = dontcare if metric == "2d" else [None] * len(dets)
+                data = list(zip(overlaps[metric], gt_flags, det_flags, scores, dc))
+                curves[key][metric][name] = precision_curve(
+                    data, thresholds.get(cls, 0.5), small_sets
+                )
+    return Evaluation(curves, num_gt, region, small_sets)
 
 
 def evaluate(
-    gt: Sequence[Sequence[GroundTruth]],
-    dets: Sequence[Sequence[Detection]],
-    classes: Sequence[str] = ("Car", "Pedestrian", "Cyclist"),
-    min_overlap: dict[str, float] | None = None,
+    truth: Sequence[FrameTruth | Sequence],
+    dets: Sequence[Sequence],
+    classes: Sequence[str] = CLASSES,
+    **options,
 ) -> dict[str, dict[str, dict[str, float | None]]]:
-    """KITTI AP: ``{class_key: {"bev"|"3d": {"easy"|"moderate"|"hard": AP % or None}}}``.
-
-    ``gt[i]`` and ``dets[i]`` belong to the same frame.
-    """
-    if len(gt) != len(dets):
-        raise ValueError(f"{len(gt)} ground-truth frames but {len(dets)} detection frames")
-    thresholds = {**MIN_OVERLAP, **(min_overlap or {})}
-    result: dict[str, dict[str, dict[str, float | None]]] = {}
-    for cls in classes:
-        # per frame: this class's detections (score order) against all of the frame's GT
-        frame_scores, frame_det_flags, frame_gts, overlap = [], [], [], {m: [] for m in METRICS}
-        for gts, ds in zip(gt, dets):
-            own = sorted((d for d in ds if d.cls == cls), key=lambda d: -d.score)
-            det_boxes = np.array([d.box for d in own]).reshape(-1, 7)
-            gt_boxes = np.array([g.box for g in gts]).reshape(-1, 7)
-            frame_scores.append(np.array([d.score for d in own], dtype=np.float64))
-            frame_det_flags.append(np.zeros(len(own), dtype=np.int64))
-            frame_gts.append(gts)
-            overlap["bev"].append(bev_iou(det_boxes, gt_boxes))
-            overlap["3d"].append(iou_3d(det_boxes, gt_boxes))
-        per_metric: dict[str, dict[str, float | None]] = {}
-        for metric in METRICS:
-            per_metric[metric] = {}
-            for level, name in enumerate(DIFFICULTIES):
-                gt_flags = [_gt_flags(g, cls, level) for g in frame_gts]
-                per_metric[metric][name] = average_precision(
-                    overlap[metric],
-                    gt_flags,
-                    frame_det_flags,
-                    frame_scores,
-                    thresholds.get(cls, 0.5),
-                )
-        result[class_key(cls)] = per_metric
-    return result
+    """The R40 table ``{class_key: {metric: {difficulty: AP %}}}`` of ``evaluate_objects``."""
+    return evaluate_objects(truth, dets, classes, **options).table("R40")
 
 
 def ground_truth_from_frame(frame, bev_range: tuple[tuple[float, float], ...] | None = None):
-    """A data ``Frame``'s labels as ``GroundTruth`` (DontCare dropped: BEV/3D ignore it).
+    """A data ``Frame``'s labels as ``FrameTruth``; ``bev_range`` ``((x0, x1), (y0, y1))``
+    records which objects' LiDAR centres lie inside the model's grid (used only by the
+    ``bev-grid`` region)."""
+    in_grid = None
+    if bev_range is not None:
+        (x0, x1), (y0, y1) = bev_range
+        in_grid = np.zeros(len(frame.objects), dtype=bool)
+        for i, obj in enumerate(frame.objects):
+            if obj.cls != "DontCare":
+                x, y = obj.to_lidar_box(frame.calib)[:2]
+                in_grid[i] = x0 <= x < x1 and y0 <= y < y1
+    return FrameTruth(list(frame.objects), frame.calib, in_grid)
 
-    With ``bev_range`` ``((x0, x1), (y0, y1))``, objects whose centre lies outside are kept but
-    ignored (difficulty -1): a detector cannot see beyond its grid, so they are neither missed
-    nor a reason to reject a detection.
-    """
-    out = []
-    for obj in frame.objects:
-        if obj.cls == "DontCare":
-            continue
-        box = obj.to_lidar_box(frame.calib)
-        difficulty = obj.difficulty
-        if bev_range is not None:
-            (x0, x1), (y0, y1) = bev_range
-            if not (x0 <= box[0] < x1 and y0 <= box[1] < y1):
-                difficulty = -1
-        out.append(GroundTruth(obj.cls, box, difficulty))
-    return out
+
+def detections_to_objects(detections: Sequence, calib) -> list:
+    """LiDAR-frame ``Detection``s as the KITTI result objects ``snn-deploy run`` writes."""
+    from snn_deploy.data.labels import Object3D
+
+    return [
+        Object3D.from_lidar_box(d.box, calib, score=d.score, cls_name=d.cls) for d in detections
+    ]

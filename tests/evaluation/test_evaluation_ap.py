@@ -1,100 +1,194 @@
-"""KITTI AP on hand-computed cases and the edge cases."""
+"""KITTI AP (devkit rules) on hand-built cases whose devkit answer is known by construction.
+
+Most cases use 50 objects, one per frame: above 40 objects the threshold rule is the devkit's
+``get_thresholds`` in both ``small_sets`` modes, so the expected figures are the devkit's.
+"""
 
 import numpy as np
 import pytest
 
-from snn_deploy.evaluation.kitti_ap import GroundTruth, evaluate, score_thresholds
-from snn_deploy.models.decode import Detection
+from snn_deploy.data.labels import Object3D
+from snn_deploy.evaluation.kitti_ap import (
+    FrameTruth,
+    devkit_thresholds,
+    evaluate,
+    evaluate_objects,
+    recall_position_thresholds,
+)
+
+DIMS = {"Car": (1.5, 1.6, 3.9), "Van": (2.0, 1.9, 5.0), "Pedestrian": (1.75, 0.6, 0.8),
+        "Person_sitting": (1.2, 0.6, 0.8), "Cyclist": (1.7, 0.6, 1.8)}  # fmt: skip
+N = 50
 
 
-def car(x, y=0.0, difficulty=0, cls="Car"):
-    return GroundTruth(cls, np.array([x, y, -0.8, 4.0, 1.8, 1.5, 0.0]), difficulty)
+def obj(cls="Car", x=0.0, z=20.0, y=1.6, ry=0.3, box2d=(500, 150, 600, 250), trunc=0.0, occ=0,
+        score=None, dx=0.0):  # fmt: skip
+    return Object3D(cls, trunc, occ, -10.0, np.array(box2d, float), np.array(DIMS[cls]),
+                    np.array([x + dx, y, z]), ry, score)  # fmt: skip
 
 
-def det(x, score, y=0.0, cls="Car", dx=0.0):
-    return Detection(cls, score, np.array([x + dx, y, -0.8, 4.0, 1.8, 1.5, 0.0]))
+def det(cls="Car", score=0.9, **kw):
+    return obj(cls, score=score, **kw)
 
 
-def test_perfect_detections_give_100():
-    gt = [[car(10), car(20)], [car(15, 5)]]
-    dets = [[det(10, 0.9), det(20, 0.8)], [det(15, 0.7, 5)]]
-    ap = evaluate(gt, dets)
-    assert ap["car"]["bev"] == {"easy": 100.0, "moderate": 100.0, "hard": 100.0}
-    assert ap["car"]["3d"]["moderate"] == 100.0
+def scored(gt, dets, **options):
+    return evaluate_objects(gt, dets, **options)
 
 
-def test_no_detections_gives_zero_and_no_gt_gives_none():
-    ap = evaluate([[car(10)]], [[]])
+def one_per_frame(cls="Car", n=N, scores=None):
+    """n frames with one object each and its perfect detection (scores descending)."""
+    scores = np.linspace(0.99, 0.5, n) if scores is None else scores
+    return [[obj(cls)] for _ in range(n)], [[det(cls, float(s))] for s in scores]
+
+
+@pytest.mark.parametrize("cls", ["Car", "Pedestrian", "Cyclist"])
+def test_perfect_detections_give_100_everywhere(cls):
+    gt, dets = one_per_frame(cls)
+    for small_sets in ("recall-positions", "devkit"):
+        ev = scored(gt, dets, small_sets=small_sets)
+        for sampling in ("R40", "R11"):
+            table = ev.table(sampling)[cls.lower()]
+            for metric in ("bev", "3d", "2d"):
+                assert table[metric] == {"easy": 100.0, "moderate": 100.0, "hard": 100.0}
+    others = [c for c in ("car", "pedestrian", "cyclist") if c != cls.lower()]
+    assert all(ev.table()[c]["bev"]["easy"] is None for c in others)
+
+
+def test_one_miss():
+    # 50 objects, 49 found: recall 0.98 reaches the recall steps 1/40 .. 39/40 (R40 39 of 40
+    # points) and 0.0 .. 0.9 (R11 10 of 11 points)
+    gt, dets = one_per_frame()
+    dets[-1] = []
+    ev = scored(gt, dets)
+    assert ev.table("R40")["car"]["bev"]["moderate"] == pytest.approx(97.5)
+    assert ev.table("R11")["car"]["3d"]["hard"] == pytest.approx(1000 / 11)
+
+
+def test_one_false_positive_ranked_first():
+    # the false positive outranks every true positive: precision 50/51 at the last threshold,
+    # and the interpolated (monotone) precision is that everywhere
+    gt, dets = one_per_frame()
+    dets[0].append(det(score=1.0, x=8.0, box2d=(900, 150, 1000, 250)))
+    ev = scored(gt, dets)
+    for sampling in ("R40", "R11"):
+        for metric in ("bev", "3d", "2d"):
+            assert ev.table(sampling)["car"][metric]["easy"] == pytest.approx(100 * 50 / 51)
+
+
+def test_false_positive_below_every_threshold_costs_nothing():
+    gt, dets = one_per_frame()
+    dets[0].append(det(score=0.01, x=8.0, box2d=(900, 150, 1000, 250)))
+    assert evaluate(gt, dets)["car"]["bev"]["easy"] == 100.0
+
+
+def test_dontcare_region_absorbs_a_2d_false_positive_only():
+    gt, dets = one_per_frame()
+    gt[0].append(Object3D.dont_care(np.array([880.0, 140.0, 1010.0, 260.0])))
+    dets[0].append(det(score=1.0, x=8.0, box2d=(900, 150, 1000, 250)))
+    table = evaluate(gt, dets)["car"]
+    assert table["2d"]["easy"] == 100.0  # inside the DontCare box: not a false positive
+    assert table["bev"]["easy"] == pytest.approx(100 * 50 / 51)  # DontCare has no 3D extent
+    assert table["3d"]["easy"] == pytest.approx(100 * 50 / 51)
+
+
+def test_ground_truth_below_the_height_limit_is_ignored_at_easy_only():
+    # a 30 px object, never detected: too small for easy (40 px), a miss at moderate and hard
+    gt, dets = one_per_frame()
+    gt[0].append(obj(x=-6.0, box2d=(100, 150, 150, 180)))
+    table = evaluate(gt, dets)["car"]["bev"]
+    assert table["easy"] == 100.0
+    assert table["moderate"] < 100.0 and table["moderate"] == table["hard"]
+    # exactly 40 px is still too small for easy (the devkit ignores height <= 40)
+    gt[0][-1] = obj(x=-6.0, box2d=(100, 150, 150, 190))
+    assert evaluate(gt, dets)["car"]["bev"]["easy"] == 100.0
+
+
+def test_detection_below_the_height_limit_is_no_false_positive():
+    gt, dets = one_per_frame()
+    # 39.9 px: the devkit truncates to 39 < 40, ignored at easy, a false positive at moderate
+    dets[0].append(det(score=1.0, x=8.0, box2d=(900, 150, 930, 189.9)))
+    table = evaluate(gt, dets)["car"]["bev"]
+    assert table["easy"] == 100.0
+    assert table["moderate"] == pytest.approx(100 * 50 / 51)
+    # 20 px: ignored at every difficulty
+    dets[0][-1] = det(score=1.0, x=8.0, box2d=(900, 150, 930, 170))
+    assert evaluate(gt, dets)["car"]["bev"] == {"easy": 100.0, "moderate": 100.0, "hard": 100.0}
+
+
+def test_occlusion_and_truncation_limits():
+    gt, dets = one_per_frame()
+    gt[0].append(obj(x=-6.0, box2d=(100, 150, 200, 250), occ=1))  # not easy, moderate
+    gt[1].append(obj(x=-6.0, box2d=(100, 150, 200, 250), trunc=0.4))  # hard only
+    ev = scored(gt, dets)
+    assert ev.num_gt["car"] == {"easy": 50, "moderate": 51, "hard": 52}
+    table = ev.table()["car"]["bev"]
+    assert table["easy"] == 100.0
+    # recall 50/51 and 50/52: the devkit's last threshold is the last true positive's score
+    assert table["moderate"] == pytest.approx(97.5) and table["hard"] == pytest.approx(97.5)
+
+
+def test_neighbouring_class_is_neither_missed_nor_a_false_positive():
+    gt, dets = one_per_frame()
+    gt[0].append(obj("Van", x=-6.0, box2d=(100, 150, 200, 250)))
+    gt[1].append(obj("Van", x=-6.0, box2d=(100, 150, 200, 250)))
+    on_van = det(score=1.0, x=-6.0, box2d=(100, 150, 200, 250))  # a car detection on the van
+    on_van.dims_hwl = np.array(DIMS["Van"])
+    dets[1].append(on_van)
+    assert evaluate(gt, dets)["car"]["bev"]["easy"] == 100.0
+    # a cyclist on a car is of no other class's concern: a miss for the car it replaces
+    gt2, dets2 = one_per_frame()
+    dets2[0] = [det("Cyclist", score=0.9)]
+    ap = evaluate(gt2, dets2)
+    assert ap["car"]["bev"]["easy"] == pytest.approx(97.5)
+    assert ap["cyclist"]["bev"]["easy"] is None
+
+
+def test_iou_is_taken_in_the_camera_frame():
+    # 0.5 m lower (camera y points down): BEV unchanged, 3D overlap 1.0 m of 1.5 m -> IoU 0.5
+    gt, dets = one_per_frame()
+    dets = [[det(score=d[0].score, y=2.1)] for d in dets]
+    table = evaluate(gt, dets)["car"]
+    assert table["bev"]["easy"] == 100.0 and table["3d"]["easy"] == 0.0
+    # 0.6 m along the car's heading: BEV IoU 3.3 / 4.5 = 0.733 (>= 0.7); 0.9 m: 0.625 (< 0.7)
+    for shift, expected in ((0.6, 100.0), (0.9, 0.0)):
+        moved = [
+            [det(score=d[0].score, ry=0.0, dx=shift)] for d in one_per_frame()[1]
+        ]  # fmt: skip
+        same = [[obj(ry=0.0)] for _ in range(N)]
+        assert evaluate(same, moved)["car"]["bev"]["easy"] == expected
+
+
+def test_small_sets_recall_positions_vs_the_devkit_rule():
+    # 5 objects found perfectly: the devkit's rule gives one threshold per true positive and
+    # AP_R40 = (5 - 1) / 40; the recall-position rule samples every step and gives 100
+    gt, dets = one_per_frame(n=5)
+    assert evaluate(gt, dets)["car"]["bev"]["easy"] == 100.0
+    literal = scored(gt, dets, small_sets="devkit")
+    assert literal.table("R40")["car"]["bev"]["easy"] == pytest.approx(10.0)
+    assert literal.table("R11")["car"]["bev"]["easy"] == pytest.approx(200 / 11)
+
+
+def test_devkit_thresholds_on_known_lists():
+    scores = list(np.linspace(1.0, 0.02, 50))  # 50 true positives of 100 objects
+    t = devkit_thresholds(scores, 100)
+    assert len(t) == 21  # recall 0 .. 0.5 in steps of 1/40
+    assert t[0] == scores[0] and t[-1] == scores[-1]
+    assert recall_position_thresholds([0.9, 0.8], 2) == [0.9] * 21 + [0.8] * 20
+
+
+def test_outside_the_bev_grid_counts_unless_the_variant_is_named():
+    gt, dets = one_per_frame()
+    gt[0].append(obj(x=-6.0, box2d=(100, 150, 200, 250)))
+    truth = [FrameTruth(g, None, np.array([True] * (len(g) - 1) + [i != 0])) for i, g in
+             enumerate(gt)]  # fmt: skip
+    assert evaluate(truth, dets)["car"]["bev"]["easy"] < 100.0  # KITTI: a miss
+    assert evaluate(truth, dets, region="bev-grid")["car"]["bev"]["easy"] == 100.0
+
+
+def test_no_detections_zero_and_no_ground_truth_none():
+    gt, _ = one_per_frame()
+    ap = evaluate(gt, [[] for _ in gt])
     assert ap["car"]["bev"]["easy"] == 0.0
     assert ap["pedestrian"]["bev"] == {"easy": None, "moderate": None, "hard": None}
-    ap = evaluate([[]], [[det(10, 0.9)]])
-    assert ap["car"]["bev"]["easy"] is None
-
-
-def test_all_wrong_gives_zero():
-    gt = [[car(10), car(30)]]
-    dets = [[det(10, 0.9, dx=2.0), det(50, 0.8), det(30, 0.7, cls="Cyclist")]]
-    ap = evaluate(gt, dets)
-    assert ap["car"]["bev"]["easy"] == 0.0 and ap["car"]["3d"]["hard"] == 0.0
-
-
-def test_false_positive_ranked_first_halves_precision():
-    # 2 objects; ranking FP (0.95), TP (0.9), TP (0.8): recall 1/2 at precision 1/2, recall 1
-    # at precision 2/3. Interpolated precision is 2/3 at every recall point: AP = 66.67.
-    gt = [[car(10), car(20)]]
-    dets = [[det(40, 0.95), det(10, 0.9), det(20, 0.8)]]
-    assert evaluate(gt, dets)["car"]["bev"]["easy"] == pytest.approx(200 / 3)
-
-
-def test_half_recall():
-    # one of two found, no false positive: precision 1 up to recall 1/2 -> 20 of 40 points
-    gt = [[car(10), car(20)]]
-    assert evaluate(gt, [[det(10, 0.9)]])["car"]["bev"]["easy"] == pytest.approx(50.0)
-
-
-def test_iou_threshold_per_class():
-    # shifted 0.6 m along x: BEV IoU (3.4 / 4.6) = 0.739 for a car (>= 0.7 counts)
-    assert evaluate([[car(10)]], [[det(10, 0.9, dx=0.6)]])["car"]["bev"]["easy"] == 100.0
-    # shifted 0.9 m: IoU 3.1 / 4.9 = 0.633 < 0.7 -> miss for a car
-    assert evaluate([[car(10)]], [[det(10, 0.9, dx=0.9)]])["car"]["bev"]["easy"] == 0.0
-    # ... but a pedestrian-sized 0.5 threshold with the same geometry would match
-    ped = [[car(10, cls="Pedestrian")]]
-    ap = evaluate(ped, [[det(10, 0.9, dx=0.9, cls="Pedestrian")]])
-    assert ap["pedestrian"]["bev"]["easy"] == 100.0
-
-
-def test_difficulty_filtering_and_ignored_objects():
-    # a moderate object: not counted for easy (and a detection on it is no FP there)
-    gt = [[car(10, difficulty=0), car(20, difficulty=1)]]
-    only_easy_found = [[det(10, 0.9)]]
-    ap = evaluate(gt, only_easy_found)["car"]["bev"]
-    assert ap["easy"] == 100.0 and ap["moderate"] == pytest.approx(50.0)
-    both = [[det(20, 0.95), det(10, 0.9)]]
-    assert evaluate(gt, both)["car"]["bev"]["easy"] == 100.0
-    # difficulty -1 (e.g. outside the grid) is ignored at every level
-    gt = [[car(10), car(20, difficulty=-1)]]
-    ap = evaluate(gt, [[det(20, 0.95), det(10, 0.9)]])["car"]["bev"]
-    assert ap == {"easy": 100.0, "moderate": 100.0, "hard": 100.0}
-
-
-def test_van_is_ignored_for_car_not_a_false_positive():
-    gt = [[car(10), car(20, cls="Van")]]
-    ap = evaluate(gt, [[det(20, 0.95), det(10, 0.9)]])
-    assert ap["car"]["bev"]["easy"] == 100.0
-
-
-def test_one_detection_cannot_match_two_objects():
-    gt = [[car(10), car(10.3)]]  # overlapping objects, one detection
-    ap = evaluate(gt, [[det(10.15, 0.9)]])
-    assert ap["car"]["bev"]["easy"] == pytest.approx(50.0)
-
-
-def test_score_thresholds_one_per_recall_point():
-    t = score_thresholds([0.9, 0.5], num_gt=2)
-    assert len(t) == 41 and t[0] == 0.9 and t[20] == 0.9 and t[21] == 0.5 and t[40] == 0.5
-    assert score_thresholds([0.9], num_gt=4) == [0.9] * 11  # recall 1/4 reaches k <= 10
-
-
-def test_frame_count_mismatch():
-    with pytest.raises(ValueError):
-        evaluate([[]], [])
+    with pytest.raises(ValueError, match="frames"):
+        evaluate(gt, [[]])

@@ -1,61 +1,128 @@
-"""``snn-deploy eval``: KITTI-style AP of a checkpoint on a split."""
+"""``snn-deploy eval``: KITTI AP (devkit rules) of a checkpoint, a deployment or result files."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import click
 
 
 def _fmt(v) -> str:
-    return "   -" if v is None else f"{v:5.1f}"
+    return "    -" if v is None else f"{v:5.1f}"
+
+
+def _is_deployment(path: str) -> bool:
+    return Path(path).is_dir() and (Path(path) / "manifest.json").is_file()
 
 
 @click.command()
-@click.argument("checkpoint")
+@click.argument("model", required=False)
 @click.option(
     "--data",
     required=True,
     type=click.Path(file_okay=False),
     help="KITTI-format tree (real KITTI or `snn-deploy simulate` output).",
 )
-@click.option("--split", default="val", show_default=True, help="ImageSets split to evaluate.")
-@click.option("--json", "as_json", is_flag=True, help="Print only the JSON AP table on stdout.")
+@click.option(
+    "--split",
+    default=None,
+    help="ImageSets split, or 'all' [default: val for a model, all for --results].",
+)
+@click.option(
+    "--results",
+    "results_dir",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Score this KITTI results directory (NNNNNN.txt with scores) instead of a model.",
+)
+@click.option("--frames", type=int, default=None, help="DEPLOY: first N frames of the split.")
+@click.option("--json", "as_json", is_flag=True, help="Print only the JSON report on stdout.")
 @click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
 @click.option(
     "--score-threshold",
     type=click.FloatRange(0.0, 1.0),
     default=None,
-    help="Drop detections below this score (default: the recipe's head.score_threshold).",
+    help="CHECKPOINT: drop detections below this score (default: the recipe's decoder "
+    "threshold, head.score_threshold).",
+)
+@click.option(
+    "--region",
+    type=click.Choice(["all", "bev-grid"]),
+    default="all",
+    show_default=True,
+    help="all: every labelled object counts (KITTI); bev-grid: objects whose centre lies "
+    "outside the model's BEV grid are ignored (a project variant, not KITTI AP).",
+)
+@click.option(
+    "--small-sets",
+    type=click.Choice(["recall-positions", "devkit"]),
+    default="recall-positions",
+    show_default=True,
+    help="Threshold rule for a class/difficulty with at most 40 objects: recall-positions "
+    "samples each recall step k/40; devkit keeps get_thresholds, which caps AP at (n-1)/40 "
+    "there. Above 40 objects both are the devkit's.",
 )
 def command(
-    checkpoint: str, data: str, split: str, as_json: bool, device: str, score_threshold
+    model, data, split, results_dir, frames, as_json, device, score_threshold, region, small_sets
 ) -> None:
-    """Average precision (KITTI R40, BEV and 3D, rotated IoU 0.7 car / 0.5 pedestrian and
-    cyclist) per class and difficulty. CHECKPOINT is a path or `default` (the packaged one).
+    """Average precision with the KITTI devkit's rules (R40 and R11; 2D, BEV and 3D boxes;
+    IoU 0.7 car / 0.5 pedestrian and cyclist in the rectified camera frame; difficulty filters
+    on ground truth and detections; DontCare and Van / Person_sitting ignored).
 
-    Objects whose centre lies outside the model's BEV grid are ignored (neither missed nor
-    matched); a class without ground truth has no AP (null).
+    MODEL is a float checkpoint (a path or `default`, the packaged one) or a deployment
+    directory from `snn-deploy compile` (the integer model, run through the emulator backend
+    as `snn-deploy run` streams it). Without MODEL, --results DIR scores a KITTI results
+    directory. A class without ground truth has no AP (null).
     """
     import json
 
     from snn_deploy.errors import UserError
-    from snn_deploy.evaluation.run import evaluate_checkpoint
+    from snn_deploy.evaluation import run as ev
 
+    options = {"region": region, "small_sets": small_sets}
+    if (model is None) == (results_dir is None):
+        raise UserError("eval: give a MODEL (checkpoint or deployment) or --results DIR, not both")
     if device == "cuda":
         import torch
 
         if not torch.cuda.is_available():
             raise UserError("--device cuda: no CUDA device is visible")
-    ap = evaluate_checkpoint(
-        checkpoint, data, split, device=device, score_threshold=score_threshold, progress=True
-    )
+    if frames is not None and (model is None or not _is_deployment(model)):
+        raise UserError("--frames applies to a deployment only")
+    scored = None
+    if results_dir is not None:
+        split = split or "all"
+        evaluation, n, total = ev.evaluate_results(results_dir, data, split, **options)
+        source, scored = f"results {results_dir}", f"{n} of {total} frames have a result file"
+    elif _is_deployment(model):
+        split = split or "val"
+        evaluation, n = ev.evaluate_deployment(
+            model, data, split, frames=frames, device=device, progress=not as_json, **options
+        )
+        source, scored = f"deployment {model} (integer model, emulator backend)", f"{n} frames"
+    else:
+        split = split or "val"
+        evaluation = ev.evaluate_checkpoint(
+            model, data, split, device=device, score_threshold=score_threshold,
+            progress=not as_json, **options,
+        )  # fmt: skip
+        source = f"checkpoint {model} (float model)"
+    doc = {"source": source, "data": str(data), "split": split, **evaluation.as_dict()}
+    if scored:
+        doc["frames"] = scored
     if as_json:
-        click.echo(json.dumps(ap, indent=2))
+        click.echo(json.dumps(doc, indent=2))
         return
-    click.echo(f"AP (R40, %) on {data} split {split}")
-    click.echo(f"{'class':<12}{'metric':<8}{'easy':>7}{'mod.':>7}{'hard':>7}")
-    for cls, per_metric in ap.items():
+    click.echo(f"KITTI AP (devkit rules, %) of {source} on {data} split {split}"
+               + (f" ({scored})" if scored else ""))  # fmt: skip
+    click.echo(f"{'class':<12}{'metric':<8}{'':<5}{'easy':>7}{'mod.':>7}{'hard':>7}")
+    r11 = evaluation.table("R11")
+    for cls, per_metric in evaluation.table("R40").items():
         for metric, vals in per_metric.items():
-            click.echo(
-                f"{cls:<12}{metric:<8}  {_fmt(vals['easy'])}  {_fmt(vals['moderate'])}  "
-                f"{_fmt(vals['hard'])}"
-            )
+            for name, table_vals in (("R40", vals), ("R11", r11[cls][metric])):
+                click.echo(
+                    f"{cls:<12}{metric:<8}{name:<5}  {_fmt(table_vals['easy'])}  "
+                    f"{_fmt(table_vals['moderate'])}  {_fmt(table_vals['hard'])}"
+                )
+    if region != "all":
+        click.echo(f"region {region}: not the KITTI benchmark's AP")
