@@ -130,7 +130,12 @@ def test_nir_graph_reads_back(tiny_deploy):
     import nir
 
     g = nir.read(str(tiny_deploy / "backbone.nir"))
-    assert {"input", "conv0", "lif4", "tap0", "tap1"} <= set(g.nodes)
+    assert {"input", "conv0", "lif4", "output"} <= set(g.nodes)
+    assert [n for n, v in g.nodes.items() if isinstance(v, nir.Output)] == ["output"]
+    assert ("lif4", "output") in g.edges
+    assert float(g.metadata["dt"]) == 1e-3
+    taps = [t.decode() if isinstance(t, bytes) else str(t) for t in g.metadata["taps"]]
+    assert taps == [f"lif{t['layer']}" for t in load_deployment(tiny_deploy).manifest["taps"]]
     w = g.nodes["conv1"].weight
     assert np.all(np.mod(w, 2) == 0)
     man = load_deployment(tiny_deploy).manifest
