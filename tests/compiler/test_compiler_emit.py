@@ -30,7 +30,7 @@ def test_deploy_files_and_manifest(tiny_deploy):
     assert sch["num_steps"] == 6 + sch["flush_steps"] == sch["reset_interval"]
     assert sch["tap_windows"] == [[4, 10], [5, 11]]
     assert [t["delay"] for t in man["taps"]] == [4, 5]
-    assert man["host"]["inputs"][0]["shape"] == [1, 8, 4, 3]
+    assert man["host"]["inputs"][0]["shape"] == ["batch", 8, 4, 3]
     assert man["core_map"]["total_cores"] == sum(l["cores"] for l in man["layers"])
     assert set(man["hashes"]) == {"backbone.net", "host.onnx", "report.md", "backbone.nir"}
     assert man["recipe"]["model"]["num_blocks"] == 5
