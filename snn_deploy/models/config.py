@@ -43,6 +43,7 @@ class HeadConfig(_Strict):
     channels: int = Field(64, ge=1)
     top_k: int = Field(100, ge=1)
     score_threshold: float = Field(0.1, ge=0.0, le=1.0)
+    display_score_threshold: float = Field(0.3, ge=0.0, le=1.0)  # BEV pictures only
     nms_kernel: int = Field(3, ge=1)
     iou_alpha: float = Field(0.5, ge=0.0, le=1.0)
     gaussian_overlap: float = Field(0.1, gt=0.0, lt=1.0)

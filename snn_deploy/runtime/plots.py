@@ -27,13 +27,20 @@ def plot_bev(
     x_range: tuple[float, float],
     y_range: tuple[float, float],
     title: str = "",
+    score_threshold: float = 0.0,
 ) -> None:
     """Top view (LiDAR x up, y left): points, true boxes (green), predictions (red, score).
 
-    ``predicted``: ``Detection``s (``.box``, ``.score``, ``.cls``); ``truth``: LiDAR boxes
-    [x, y, z, l, w, h, yaw].
+    ``predicted``: ``Detection``s (``.box``, ``.score``, ``.cls``), drawn where the score is at
+    least ``score_threshold`` (the title says how many of them are shown); ``truth``: LiDAR
+    boxes [x, y, z, l, w, h, yaw].
     """
     from snn_deploy.data.labels import box_corners_lidar
+
+    decoded = len(predicted)
+    predicted = [d for d in predicted if d.score >= score_threshold]
+    count = f"shown {len(predicted)} of {decoded} decoded boxes (score >= {score_threshold:g})"
+    title = f"{title}\n{count}" if title else count
 
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7, 7))

@@ -116,6 +116,7 @@ def run_deployment(
     progress: bool = True,
     dense_checkpoint: str | None = None,
     checkpoint: str | None = None,
+    score_threshold: float | None = None,
 ) -> RunSummary:
     """Stream ``frames`` frames of ``data`` through the deployment; see the module docstring."""
     from tqdm import tqdm
@@ -137,6 +138,13 @@ def run_deployment(
     encoding = EncodingConfig.model_validate(spec.recipe["encoding"])
     decode_config = DecodeConfig.from_recipe(spec.recipe)
     dt, dt_source = scanline_period_s(ds.sensor, spec.num_scanlines)
+    if score_threshold is None:  # the pictures' threshold: the recipe's, else HeadConfig's
+        from snn_deploy.models.config import HeadConfig
+
+        head = dict(spec.recipe.get("model", {}).get("head", {}))
+        score_threshold = float(
+            head.get("display_score_threshold", HeadConfig().display_score_threshold)
+        )
     out_dir = Path(out_dir)
     tmp = prepare_out_dir(out_dir, force)
     try:
@@ -172,6 +180,7 @@ def run_deployment(
                     encoding.grid.x_range, encoding.grid.y_range,
                     title=f"frame {fid}: {len(fr.detections)} detections ({backend} backbone, "
                     f"host.onnx); green = ground truth",
+                    score_threshold=score_threshold,
                 )  # fmt: skip
                 summary.frames.append(
                     {

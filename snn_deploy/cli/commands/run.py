@@ -32,10 +32,14 @@ import click
 )
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output directory (detections, PNGs, run.json).")  # fmt: skip
+@click.option("--score-threshold", type=click.FloatRange(0.0, 1.0), default=None,
+              help="BEV pictures: draw boxes scoring at least this (default: the recipe's "
+              "model.head.display_score_threshold). Result files keep every decoded box.",
+              )  # fmt: skip
 @click.option("--force", is_flag=True, help="Replace an existing, non-empty output directory.")
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON summary to stdout.")
 def command(deploy, data, frames, split, backend, device, realtime, checkpoint, dense_checkpoint,
-            out_dir, force, as_json) -> None:  # fmt: skip
+            out_dir, score_threshold, force, as_json) -> None:  # fmt: skip
     """Stream each frame of DATA scanline by scanline through the DEPLOY backbone, sum the tap
     spikes on the host, run host.onnx once per scan and decode boxes. Writes KITTI result files
     (OUT/data/NNNNNN.txt), a BEV PNG per frame and a latency pipeline PNG, and measures the
@@ -47,7 +51,7 @@ def command(deploy, data, frames, split, backend, device, realtime, checkpoint, 
     s = run_deployment(
         deploy, data, out_dir, frames=frames, backend=backend, device=device, realtime=realtime,
         split=split, force=force, progress=not as_json, dense_checkpoint=dense_checkpoint,
-        checkpoint=checkpoint,
+        checkpoint=checkpoint, score_threshold=score_threshold,
     )  # fmt: skip
     doc = s.as_dict()
     if as_json:
