@@ -99,6 +99,9 @@ def render_report(
     lines += [
         "## Accuracy",
         "",
+        "AP: KITTI devkit rules (`snn-deploy eval`), BEV AP_R40 moderate, mean over the classes"
+        " with ground truth, on the `--data` split the compile evaluated.",
+        "",
         "| model | AP |",
         "|---|---|",
         f"| float (before quantisation) | {_ap(ap.get('float'))} |",
