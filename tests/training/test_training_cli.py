@@ -36,9 +36,11 @@ def test_train_then_eval_json(tiny_kitti, tmp_path, recipe_file, capsys):
     assert ckpt.exists() and "epoch 1/1" in err
     code, out, err = _run(["eval", str(ckpt), "--data", str(tiny_kitti), "--json"], capsys)
     assert code == 0, err
-    ap = json.loads(out)
+    doc = json.loads(out)
+    assert "AP_R40" in doc["metric"]
+    ap = doc["ap"]
     assert set(ap) == {"car", "pedestrian", "cyclist"}
-    assert set(ap["car"]) == {"bev", "3d"}
+    assert set(ap["car"]) == {"bev", "3d", "2d"}
     assert set(ap["car"]["bev"]) == {"easy", "moderate", "hard"}
     assert isinstance(ap["car"]["bev"]["moderate"], float)
     code, out, _ = _run(["eval", str(ckpt), "--data", str(tiny_kitti), "--split", "train"], capsys)
@@ -48,7 +50,7 @@ def test_train_then_eval_json(tiny_kitti, tmp_path, recipe_file, capsys):
 def test_eval_default_checkpoint(tiny_kitti, capsys):
     code, out, err = _run(["eval", "default", "--data", str(tiny_kitti), "--json"], capsys)
     assert code == 0, err
-    assert "car" in json.loads(out)
+    assert "car" in json.loads(out)["ap"]
 
 
 def test_bad_inputs_exit_1_with_message(tiny_kitti, tmp_path, recipe_file, capsys):
