@@ -1,10 +1,24 @@
-"""Run a detector over a split and score it: frames -> SpikeClouds -> model -> boxes -> AP."""
+"""Score detectors and result files with the devkit rules of ``kitti_ap``.
+
+- ``evaluate_model`` / ``evaluate_checkpoint``: a float (or quantised) torch detector over a
+  ``FrameSet``; its LiDAR boxes become the KITTI lines ``snn-deploy run`` writes.
+- ``evaluate_results``: a KITTI results directory (``NNNNNN.txt`` per frame) against a tree.
+- the deployed integer model is scored by :func:`snn_deploy.app.evaluate.evaluate_deployment`
+  (it runs the runtime, a stage above this one).
+"""
 
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
-from snn_deploy.evaluation.kitti_ap import evaluate, ground_truth_from_frame
+from snn_deploy.errors import UserError
+from snn_deploy.evaluation.kitti_ap import (
+    Evaluation,
+    detections_to_objects,
+    evaluate_objects,
+    ground_truth_from_frame,
+)
 
 
 def predict(model, frames, batch_size: int = 4, device: str = "cpu", score_threshold=None):
@@ -29,11 +43,19 @@ def predict(model, frames, batch_size: int = 4, device: str = "cpu", score_thres
     return detections
 
 
-def evaluate_model(model, frames, batch_size: int = 4, device: str = "cpu", score_threshold=None):
-    """KITTI AP dict of ``model`` on ``frames`` (see ``kitti_ap.evaluate``)."""
+def score_model(
+    model, frames, batch_size: int = 4, device: str = "cpu", score_threshold=None, **options
+) -> Evaluation:
+    """The ``Evaluation`` of ``model`` on ``frames`` (options: see ``evaluate_objects``)."""
     dets = predict(model, frames, batch_size, device, score_threshold)
-    gts = [ground_truth_from_frame(r.frame, frames.bev_range) for r in frames.records]
-    return evaluate(gts, dets, classes=frames.classes)
+    truth = [ground_truth_from_frame(r.frame, frames.bev_range) for r in frames.records]
+    results = [detections_to_objects(d, t.calib) for d, t in zip(dets, truth, strict=True)]
+    return evaluate_objects(truth, results, classes=frames.classes, **options)
+
+
+def evaluate_model(model, frames, batch_size: int = 4, device: str = "cpu", score_threshold=None):
+    """KITTI AP_R40 table of ``model`` on ``frames`` (``{class: {metric: {difficulty: AP}}}``)."""
+    return score_model(model, frames, batch_size, device, score_threshold).table("R40")
 
 
 def evaluate_checkpoint(
@@ -44,12 +66,56 @@ def evaluate_checkpoint(
     batch_size: int = 4,
     score_threshold: float | None = None,
     progress: bool = False,
-):
-    """Load a checkpoint (path or ``default``) and return its AP dict on ``data_root``/``split``."""
+    **options,
+) -> Evaluation:
+    """A checkpoint (path or ``default``) scored on ``data_root``/``split``."""
     from snn_deploy.dataset import FrameSet
     from snn_deploy.models.checkpoint import load_checkpoint
 
     ckpt = load_checkpoint(checkpoint, architecture=None)
     frames = FrameSet(data_root, split, ckpt.recipe, augment=False, progress=progress)
     model = ckpt.model.to(device)
-    return evaluate_model(model, frames, batch_size, device, score_threshold)
+    return score_model(model, frames, batch_size, device, score_threshold, **options)
+
+
+def _truth(ds, fid: str, bev_range=None):
+    return ground_truth_from_frame(ds.load(fid), bev_range)
+
+
+def evaluate_results(
+    results_dir: str | os.PathLike,
+    data_root: str | os.PathLike,
+    split: str = "all",
+    **options,
+) -> tuple[Evaluation, int, int]:
+    """Score the KITTI result files in ``results_dir`` against ``data_root``'s labels.
+
+    As the devkit's offline evaluator, the frames of ``split`` that have a result file are
+    scored. Returns the evaluation, the frames scored and the frames of the split.
+    """
+    from snn_deploy.data.kitti import KittiDataset
+    from snn_deploy.data.labels import parse_label_file
+
+    results_dir = Path(results_dir)
+    if not results_dir.is_dir():
+        raise UserError(f"{results_dir}: results directory not found")
+    ds = KittiDataset(data_root, split=split)
+    ids = [fid for fid in ds.frame_ids if (results_dir / f"{fid}.txt").is_file()]
+    if not ids:
+        raise UserError(
+            f"{results_dir}: no result file (NNNNNN.txt) for any frame of split '{split}' of "
+            f"{data_root}"
+        )
+    if options.get("region") == "bev-grid":
+        raise UserError("--region bev-grid needs a model's grid: use it with CHECKPOINT or DEPLOY")
+    truth = [_truth(ds, fid) for fid in ids]
+    dets = []
+    for fid in ids:
+        objs = parse_label_file(results_dir / f"{fid}.txt")
+        missing = [i for i, o in enumerate(objs, start=1) if o.score is None]
+        if missing:
+            raise UserError(
+                f"{results_dir / f'{fid}.txt'}:{missing[0]}: result line has no score (16th field)"
+            )
+        dets.append(objs)
+    return evaluate_objects(truth, dets, **options), len(ids), len(ds.frame_ids)

@@ -11,8 +11,8 @@ Per frame::
     host.onnx(spike sums) -> head outputs -> boxes  # neck + head, once per scan
 
 Timing is wall-clock on this machine. Without ``realtime`` the scanlines arrive as fast as the
-backbone takes them and the sensor's time line (``cost.schedule.streaming_pipeline``) is laid over
-the measured update times; with ``realtime`` the runtime waits for each scanline's slot
+backbone takes them and the sensor's time line (``snn_deploy.timeline.streaming_pipeline``) is
+laid over the measured update times; with ``realtime`` the runtime waits for each scanline's slot
 (``(k + 1) * dt`` after the scan starts) and reports the updates that end after their slot.
 """
 

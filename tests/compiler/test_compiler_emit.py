@@ -30,7 +30,7 @@ def test_deploy_files_and_manifest(tiny_deploy):
     assert sch["num_steps"] == 6 + sch["flush_steps"] == sch["reset_interval"]
     assert sch["tap_windows"] == [[4, 10], [5, 11]]
     assert [t["delay"] for t in man["taps"]] == [4, 5]
-    assert man["host"]["inputs"][0]["shape"] == [1, 8, 4, 3]
+    assert man["host"]["inputs"][0]["shape"] == ["batch", 8, 4, 3]
     assert man["core_map"]["total_cores"] == sum(l["cores"] for l in man["layers"])
     assert set(man["hashes"]) == {"backbone.net", "host.onnx", "report.md", "backbone.nir"}
     assert man["recipe"]["model"]["num_blocks"] == 5
@@ -129,7 +129,12 @@ def test_nir_graph_reads_back(tiny_deploy):
     import nir
 
     g = nir.read(str(tiny_deploy / "backbone.nir"))
-    assert {"input", "conv0", "lif4", "tap0", "tap1"} <= set(g.nodes)
+    assert {"input", "conv0", "lif4", "output"} <= set(g.nodes)
+    assert [n for n, v in g.nodes.items() if isinstance(v, nir.Output)] == ["output"]
+    assert ("lif4", "output") in g.edges
+    assert float(g.metadata["dt"]) == 1e-3
+    taps = [t.decode() if isinstance(t, bytes) else str(t) for t in g.metadata["taps"]]
+    assert taps == [f"lif{t.layer}" for t in load_deployment(tiny_deploy).manifest.taps]
     w = g.nodes["conv1"].weight
     assert np.all(np.mod(w, 2) == 0)
     man = load_deployment(tiny_deploy).manifest
