@@ -107,7 +107,6 @@ def deployment_report(
     """Table VII / VI for a DEPLOY on frames of ``data``; see the module docstring."""
     from snn_deploy.data.kitti import KittiDataset
     from snn_deploy.deploy import load_deployment
-    from snn_deploy.emulator import Emulator
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.encoding.metrics import m_feat_bits, sensor_footprint
     from snn_deploy.runtime.full_scan import FullScanReference
@@ -123,11 +122,9 @@ def deployment_report(
     dt, dt_source = scanline_period_s(ds.sensor, spec.num_scanlines)
     schedule = ScanTiming(spec.num_scanlines, spec.steps_per_scanline, spec.flush_steps, dt)
 
-    geometry = read_netx(
-        spec.netx_path, input_shape=spec.input_shape, input_message_bits=spec.input_message_bits
-    ).geometry
+    geometry = spec.deployment.network.geometry
     core_map = CoreMap.from_partition(spec.core_map, geometry)
-    emu = Emulator.from_netx(spec.netx_path, mode=spec.emulator_mode, **spec.netx_kwargs)
+    emu = spec.emulator()
 
     from snn_deploy.encoding.spikecloud import encode_points
 

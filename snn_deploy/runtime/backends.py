@@ -124,11 +124,8 @@ class EmulatorBackbone(Backbone):
 
     def __init__(self, spec: StreamSpec, device: str, **options) -> None:
         super().__init__(spec, device, **options)
-        from snn_deploy.emulator import Emulator
 
-        self.emulator = Emulator.from_netx(
-            spec.netx_path, device=device, mode=spec.emulator_mode, **spec.netx_kwargs
-        )
+        self.emulator = spec.emulator(device)
 
     def reset(self) -> None:
         self.emulator.reset_state()

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.deploy import Manifest
+from snn_deploy.deploy import Deployment, Manifest
 from snn_deploy.errors import UserError
 
 
@@ -51,7 +51,17 @@ class StreamSpec:
     checkpoint: dict
     core_map: dict | None
     manifest: Manifest
+    deployment: Deployment | None = None
     emulator_mode: str = "dense"
+
+    def emulator(self, device="cpu", mode: str | None = None):
+        """The bit-exact emulator of this deployment's backbone, as Lava runs it."""
+        from snn_deploy.emulator import Emulator
+
+        if self.deployment is None:
+            raise ValueError("a StreamSpec built without its Deployment has no emulator")
+        network = self.deployment.read_backbone(params=True)
+        return Emulator.from_network(network, device=device, mode=mode or self.emulator_mode)
 
     @property
     def netx_kwargs(self) -> dict:
@@ -170,4 +180,5 @@ class StreamSpec:
             checkpoint=m.checkpoint.model_dump(),
             core_map=m.core_map.model_dump(),
             manifest=m,
+            deployment=deployment,
         )

@@ -6,7 +6,7 @@ Per frame (the deployment's own recipe and schedule, ``snn_deploy.runtime.spec.S
     graded input (x, y, c, T) = spec.graded_input(SpikeCloud)  (T = scanlines + flush steps)
     Lava:     netx.hdf5.Network(backbone.net, input_shape, input_message_bits, reset_interval,
               reset_offset) on Loihi2SimCfg(fixed_pt), RingBuffer input      -> u, v, s
-    emulator: Emulator.from_netx(same keywords).run(T, graded)               -> u, v, s
+    emulator: Emulator.from_network(the deployment's NetxNetwork).run(T, graded) -> u, v, s
     compare every layer's s, u, v at every step; the taps' spike sums over their windows;
     host.onnx(spike sums) -> decoded boxes, for both
 
@@ -145,7 +145,6 @@ def verify_deployment(
 
     from snn_deploy.data.kitti import KittiDataset
     from snn_deploy.deploy import load_deployment
-    from snn_deploy.emulator import Emulator
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.encoding.spikecloud import encode_points
     from snn_deploy.lava.run import run_netx
@@ -168,7 +167,7 @@ def verify_deployment(
     except (KeyError, ValueError) as exc:
         raise UserError(f"{deployment.path}/manifest.json: recipe: {exc}") from None
     host = HostNetwork(spec.host_path)
-    emulator = Emulator.from_netx(netx_path, device=device, mode=mode, **kwargs)
+    emulator = spec.emulator(device, mode)
     report = VerifyReport(str(deploy_dir), str(data), tuple(variables))
     bar = tqdm(ids, desc="verify", unit="frame", file=sys.stderr, disable=not progress)
     for fid in bar:
