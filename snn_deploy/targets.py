@@ -1,133 +1,114 @@
-"""Hardware targets: ``targets/*.yaml`` loaded into typed records.
+"""Hardware targets: the YAML files of ``snn_deploy/assets/targets/`` loaded into typed records.
 
 Hardware limits and per-operation costs are data, not code. A target file has ``name``, ``kind``,
 ``description``, ``sources`` (citation per key) and sections of figures. A figure is a scalar or a
 mapping ``{value, source, estimate, note}``; ``source`` must name an entry of ``sources``.
 
-Each kind lists the figures it requires (``REQUIRED``); a file that lacks one is a ``UserError``
-naming the file and the field. Typed views (``CoreLimits``, ``NeuroCost``) are built from the
-figures, so passes and the cost model never read raw dictionaries.
+A file may name a ``base`` (a target name such as ``chips/loihi2``, or a path relative to the
+file): its sections and sources are the base's, overridden field by field. The Loihi 2 boards
+(``oheo-gulch``, ``kapoho-point``, ``hala-point``, and ``loihi2`` = the 8-chip board) share one
+chip description this way.
+
+Typed views (pydantic models: ``ChipSpec``, ``BoardSpec``, ``CoreSpec``, ``BitWidths``,
+``NeuroCost``, ``HostCost``) are built and checked when the file is loaded, so passes and the
+cost model read ``target.core.max_neurons``, never raw dictionaries; a file that lacks a figure
+of its kind is a ``UserError`` naming the file and the field.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel, ConfigDict, ValidationError, field_validator
+
 from snn_deploy.errors import UserError
 
-TARGETS_DIR = Path(__file__).resolve().parent.parent / "targets"
-
-_HOST_REQUIRED = (
-    "compute.time_basis",
-    "compute.peak_flops",
-    "compute.efficiency",
-    "compute.kernel_overhead_us",
-    "power.dynamic_w",
-)
-
-# Figures every target of a kind must carry, as "section.field".
-REQUIRED: dict[str, tuple[str, ...]] = {
-    "neuromorphic": (
-        "chip.neuro_cores",
-        "chip.usable_neuro_cores",
-        "chip.mesh",
-        "chip.max_chips",
-        "core.max_neurons",
-        "core.memory_bytes",
-        "core.neuron_state_bytes",
-        "core.max_fan_in_axons",
-        "core.max_fan_out_axons",
-        "core.axon_in_bytes",
-        "core.axon_out_bytes",
-        "core.conv_weight_sharing",
-        "bits.weight",
-        "bits.weight_exp_min",
-        "bits.weight_exp_max",
-        "bits.u",
-        "bits.v",
-        "bits.decay",
-        "bits.vth",
-        "bits.bias_mant",
-        "bits.bias_exp",
-        "bits.max_message_bits",
-        "cost.time_synop_ns",
-        "cost.time_neuron_update_ns",
-        "cost.time_barrier_us",
-        "cost.energy_synop_pj",
-        "cost.energy_neuron_update_pj",
-        "cost.energy_spike_in_tile_pj",
-        "cost.energy_tile_hop_pj",
-        "cost.time_tile_hop_ns",
-    ),
-    # Hosts (GPU / CPU): dense compute priced from MACs, or timed on this machine.
-    "gpu": _HOST_REQUIRED,
-    "cpu": _HOST_REQUIRED,
-}
+# Shipped inside the package, so an installed (non-editable) copy finds them.
+TARGETS_DIR = Path(str(resources.files("snn_deploy") / "assets" / "targets"))
 
 
-@dataclass(frozen=True)
-class Figure:
-    """One number of a target file with where it comes from."""
-
-    value: Any
-    source: str | None = None
-    estimate: bool = False
-    note: str = ""
+class _View(BaseModel):
+    model_config = ConfigDict(extra="ignore", frozen=True)
 
 
-@dataclass(frozen=True)
-class CoreLimits:
-    """What one neuro core holds; ``fits`` names every limit a proposed core load exceeds."""
+class ChipSpec(_View):
+    neuro_cores: int
+    usable_neuro_cores: int
+    mesh: tuple[int, int]
+
+
+class BoardSpec(_View):
+    chips: int
+    neuro_cores: int | None = None  # a published total, when the board has one
+
+    @field_validator("chips")
+    @classmethod
+    def _positive(cls, v: int) -> int:
+        if v < 1:
+            raise ValueError("must be >= 1")
+        return v
+
+
+class CoreSpec(_View):
+    """The per-core registers' limits (the columns of Intel's compiler log)."""
 
     max_neurons: int
-    memory_bytes: int
-    neuron_state_bytes: int
-    max_fan_in_axons: int
-    max_fan_out_axons: int
+    synmem_words: int
+    synmem_word_bits: int
+    dense_synapse_bits: int
+    max_axon_in: int
+    max_axon_map: int
+    max_axon_mem: int
+    tile_x_power_of_two: bool
 
-    def __post_init__(self) -> None:
-        for name in ("max_neurons", "memory_bytes", "max_fan_in_axons", "max_fan_out_axons"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"core.{name} must be positive, got {getattr(self, name)}")
-
-    def violations(
-        self, neurons: int, memory_bytes: int, fan_in_axons: int, fan_out_axons: int = 0
-    ) -> list[str]:
-        out = []
-        if neurons > self.max_neurons:
-            out.append(f"neurons {neurons} > {self.max_neurons}")
-        if memory_bytes > self.memory_bytes:
-            out.append(f"memory {memory_bytes} B > {self.memory_bytes} B")
-        if fan_in_axons > self.max_fan_in_axons:
-            out.append(f"fan-in axons {fan_in_axons} > {self.max_fan_in_axons}")
-        if fan_out_axons > self.max_fan_out_axons:
-            out.append(f"fan-out axons {fan_out_axons} > {self.max_fan_out_axons}")
-        return out
-
-    def fits(
-        self, neurons: int, memory_bytes: int, fan_in_axons: int, fan_out_axons: int = 0
-    ) -> bool:
-        return not self.violations(neurons, memory_bytes, fan_in_axons, fan_out_axons)
+    @field_validator("max_neurons", "synmem_words", "synmem_word_bits", "dense_synapse_bits",
+                     "max_axon_in", "max_axon_map", "max_axon_mem")  # fmt: skip
+    @classmethod
+    def _positive(cls, v: int) -> int:
+        if v < 1:
+            raise ValueError("must be >= 1")
+        return v
 
 
-@dataclass(frozen=True)
-class NeuroCost:
-    """Per-operation time and energy of a neuromorphic core (Loihi-style)."""
+class BitWidths(_View):
+    weight: int
+    weight_exp_min: int
+    weight_exp_max: int
+    u: int
+    v: int
+    decay: int
+    vth: int
+    bias_mant: int
+    bias_exp: int
+    max_message_bits: int
+
+
+class NeuroCost(_View):
+    """Per-operation time and energy of a Loihi-style core (see ``snn_deploy.cost.estimate``)."""
 
     time_synop_ns: float
     time_neuron_update_ns: float
+    time_spike_ns: float
+    time_synmem_word_ns: float
     time_barrier_us: float
     time_tile_hop_ns: float
+    chip_link_graded_spikes_per_s: float
+    chip_link_binary_spikes_per_s: float
     energy_synop_pj: float
     energy_neuron_update_pj: float
     energy_spike_in_tile_pj: float
     energy_tile_hop_pj: float
+    energy_calibration: float
 
 
-@dataclass(frozen=True)
-class HostCost:
+class NeuroPower(_View):
+    static_w_per_chip: float
+
+
+class HostCost(_View):
     """Dense compute on a GPU or CPU host.
 
     One layer update takes ``max(2 * MACs / (peak_flops * efficiency), kernel_overhead_us)``
@@ -142,15 +123,59 @@ class HostCost:
     kernel_overhead_us: float
     dynamic_w: float
 
-    def __post_init__(self) -> None:
-        if self.time_basis not in ("modelled", "measured"):
-            raise ValueError(
-                f"compute.time_basis must be modelled or measured, not {self.time_basis!r}"
-            )
-        if self.peak_flops <= 0 or not 0 < self.efficiency <= 1:
-            raise ValueError("compute.peak_flops must be > 0 and compute.efficiency in (0, 1]")
-        if self.kernel_overhead_us < 0 or self.dynamic_w < 0:
-            raise ValueError("compute.kernel_overhead_us and power.dynamic_w must be >= 0")
+    @field_validator("time_basis")
+    @classmethod
+    def _basis(cls, v: str) -> str:
+        if v not in ("modelled", "measured"):
+            raise ValueError(f"must be modelled or measured, not {v!r}")
+        return v
+
+    @field_validator("peak_flops")
+    @classmethod
+    def _peak(cls, v: float) -> float:
+        if v <= 0:
+            raise ValueError("must be > 0")
+        return v
+
+    @field_validator("efficiency")
+    @classmethod
+    def _eff(cls, v: float) -> float:
+        if not 0 < v <= 1:
+            raise ValueError("must be in (0, 1]")
+        return v
+
+    @field_validator("kernel_overhead_us", "dynamic_w")
+    @classmethod
+    def _nonneg(cls, v: float) -> float:
+        if v < 0:
+            raise ValueError("must be >= 0")
+        return v
+
+
+# Per kind: the typed views a target must provide, as (attribute, section, model).
+_HOST_VIEWS = (("host_cost", ("compute", "power"), HostCost),)
+VIEWS: dict[str, tuple] = {
+    "neuromorphic": (
+        ("chip", ("chip",), ChipSpec),
+        ("board", ("board",), BoardSpec),
+        ("core", ("core",), CoreSpec),
+        ("bits", ("bits",), BitWidths),
+        ("cost", ("cost",), NeuroCost),
+        ("power", ("power",), NeuroPower),
+    ),
+    "gpu": _HOST_VIEWS,
+    "cpu": _HOST_VIEWS,
+}
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One number of a target file with where it comes from."""
+
+    value: Any
+    source: str | None = None
+    estimate: bool = False
+    note: str = ""
 
 
 @dataclass(frozen=True)
@@ -161,6 +186,7 @@ class Target:
     path: Path
     sources: dict[str, str]
     figures: dict[str, dict[str, Figure]] = field(repr=False)
+    views: dict[str, BaseModel] = field(default_factory=dict, repr=False)
 
     def figure(self, dotted: str) -> Figure:
         section, _, name = dotted.partition(".")
@@ -169,55 +195,71 @@ class Target:
         except KeyError:
             raise UserError(f"target {self.path}: missing field '{dotted}'") from None
 
-    def value(self, dotted: str) -> Any:
-        return self.figure(dotted).value
-
     def section_values(self, section: str) -> dict[str, Any]:
         return {k: f.value for k, f in self.figures.get(section, {}).items()}
 
-    # Typed views of a neuromorphic target -------------------------------------------------
+    def _view(self, name: str):
+        try:
+            return self.views[name]
+        except KeyError:
+            raise UserError(f"target {self.name} ({self.kind}) has no '{name}' figures") from None
+
+    # Typed views -----------------------------------------------------------------------------
     @property
-    def core_limits(self) -> CoreLimits:
-        return CoreLimits(
-            **{k: int(self.value(f"core.{k}")) for k in CoreLimits.__dataclass_fields__}
-        )
+    def chip(self) -> ChipSpec:
+        return self._view("chip")
 
     @property
-    def neuro_cost(self) -> NeuroCost:
-        return NeuroCost(
-            **{k: float(self.value(f"cost.{k}")) for k in NeuroCost.__dataclass_fields__}
-        )
+    def board(self) -> BoardSpec:
+        return self._view("board")
+
+    @property
+    def core(self) -> CoreSpec:
+        return self._view("core")
+
+    @property
+    def bits(self) -> BitWidths:
+        return self._view("bits")
+
+    @property
+    def cost(self) -> NeuroCost:
+        return self._view("cost")
+
+    @property
+    def power(self) -> NeuroPower:
+        return self._view("power")
 
     @property
     def host_cost(self) -> HostCost:
         """Typed view of a ``gpu`` / ``cpu`` target."""
-        try:
-            return HostCost(
-                time_basis=str(self.value("compute.time_basis")),
-                peak_flops=float(self.value("compute.peak_flops")),
-                efficiency=float(self.value("compute.efficiency")),
-                kernel_overhead_us=float(self.value("compute.kernel_overhead_us")),
-                dynamic_w=float(self.value("power.dynamic_w")),
-            )
-        except ValueError as exc:
-            raise UserError(f"target {self.path}: {exc}") from None
+        return self._view("host_cost")
 
     @property
     def mesh(self) -> tuple[int, int]:
-        rows, cols = self.value("chip.mesh")
-        return int(rows), int(cols)
+        return self.chip.mesh
+
+    @property
+    def usable_cores(self) -> int:
+        """Neuro cores the partitioner may use on the whole board."""
+        cores = self.board.chips * self.chip.usable_neuro_cores
+        return min(cores, self.board.neuro_cores) if self.board.neuro_cores else cores
 
 
-def resolve_target_path(name_or_path: str | Path) -> Path:
+def known_targets() -> list[str]:
+    return sorted(f.stem for f in TARGETS_DIR.glob("*.yaml"))
+
+
+def resolve_target_path(name_or_path: str | Path, relative_to: Path | None = None) -> Path:
     p = Path(name_or_path)
     if p.suffix in (".yaml", ".yml"):
+        if relative_to is not None and not p.is_absolute():
+            p = relative_to / p
         if not p.is_file():
             raise UserError(f"target file not found: {p}")
         return p
     candidate = TARGETS_DIR / f"{name_or_path}.yaml"
     if not candidate.is_file():
-        known = sorted(f.stem for f in TARGETS_DIR.glob("*.yaml"))
-        raise UserError(f"unknown target '{name_or_path}' (known: {', '.join(known)})")
+        raise UserError(f"unknown target '{name_or_path}' (known: {', '.join(known_targets())})")
     return candidate
 
 
@@ -235,38 +277,75 @@ def _figure(path: Path, dotted: str, raw: Any, sources: dict[str, str]) -> Figur
     return Figure(raw)
 
 
-def load_target(name_or_path: str | Path) -> Target:
-    """Load and validate a target by name (``loihi2``) or path (``targets/loihi2.yaml``)."""
+_META = ("name", "kind", "description", "sources", "base")
+
+
+def _read_doc(path: Path, chain: tuple[Path, ...] = ()) -> dict:
+    """The file's mapping with its ``base`` merged in (sections field by field)."""
     import yaml
 
-    path = resolve_target_path(name_or_path)
+    if path.resolve() in chain:
+        raise UserError(f"target {path}: 'base' refers back to itself")
     try:
         doc = yaml.safe_load(path.read_text())
     except yaml.YAMLError as exc:
         raise UserError(f"target {path}: not valid YAML: {exc}") from None
     if not isinstance(doc, dict):
         raise UserError(f"target {path}: expected a mapping at the top level")
+    for section, body in doc.items():
+        if section not in _META and not isinstance(body, dict):
+            raise UserError(f"target {path}: section '{section}' must be a mapping")
+    if "base" not in doc:
+        return doc
+    base_path = resolve_target_path(str(doc["base"]), relative_to=path.parent)
+    merged = _read_doc(base_path, (*chain, path.resolve()))
+    merged.pop("name", None)
+    for key, body in doc.items():
+        if key == "base":
+            continue
+        if key in _META:
+            merged[key] = body if key != "sources" else {**merged.get("sources", {}), **body}
+        else:
+            merged[key] = {**merged.get(key, {}), **body}
+    return merged
+
+
+def load_target(name_or_path: str | Path) -> Target:
+    """Load and validate a target by name (``loihi2``) or path (``my-board.yaml``)."""
+    path = resolve_target_path(name_or_path)
+    doc = _read_doc(path)
     for key in ("name", "kind"):
         if key not in doc:
             raise UserError(f"target {path}: missing field '{key}'")
     sources = {str(k): str(v) for k, v in (doc.get("sources") or {}).items()}
     figures: dict[str, dict[str, Figure]] = {}
     for section, body in doc.items():
-        if section in ("name", "kind", "description", "sources"):
+        if section in _META:
             continue
-        if not isinstance(body, dict):
-            raise UserError(f"target {path}: section '{section}' must be a mapping")
         figures[section] = {
             str(k): _figure(path, f"{section}.{k}", v, sources) for k, v in body.items()
         }
-    target = Target(
+    kind = str(doc["kind"])
+    views = {}
+    for attr, sections, model in VIEWS.get(kind, ()):
+        values = {}
+        for s in sections:
+            values.update({k: f.value for k, f in figures.get(s, {}).items()})
+        try:
+            views[attr] = model.model_validate(values)
+        except ValidationError as exc:
+            err = exc.errors()[0]
+            name = str(err["loc"][0]) if err["loc"] else "?"
+            section = next((s for s in sections if name in figures.get(s, {})), sections[0])
+            if err["type"] == "missing":
+                raise UserError(f"target {path}: missing field '{section}.{name}'") from None
+            raise UserError(f"target {path}: field '{section}.{name}': {err['msg']}") from None
+    return Target(
         name=str(doc["name"]),
-        kind=str(doc["kind"]),
+        kind=kind,
         description=str(doc.get("description", "")),
         path=path,
         sources=sources,
         figures=figures,
+        views=views,
     )
-    for dotted in REQUIRED.get(target.kind, ()):
-        target.figure(dotted)  # raises UserError naming the missing field
-    return target

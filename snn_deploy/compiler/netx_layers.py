@@ -100,7 +100,13 @@ def read_netx_layers(
             if kind == "input":
                 if "neuron" in g:
                     layers.append(
-                        LayerGeometry(f"layer{key}", "input", shape, weight_bits=weight_bits)
+                        LayerGeometry(
+                            f"layer{key}",
+                            "input",
+                            shape,
+                            weight_bits=weight_bits,
+                            on_cores="bias" in g,
+                        )
                     )
                 prev = shape
             elif kind == "conv":

@@ -1,33 +1,28 @@
 """Pass 5: place every layer's neurons and synapses on neuro cores (``partition``).
 
-``partition(layers, target) -> CoreMap`` is a pure function of layer geometries and the target's
-figures; it does not know where the layers came from (the compiler's IR or any lava-dl netx file,
-see ``snn_deploy.compiler.netx_layers``).
+``partition(layers, target) -> CoreMap`` is a pure, deterministic function of layer geometries
+and the target's figures; it does not know where the layers came from (the compiler's IR or any
+lava-dl netx file, see ``snn_deploy.compiler.netx_layers``).
 
-**Core model** (every number from ``targets/<name>.yaml``). A layer is cut into tiles of
-``tx x ty x tf`` output neurons (netx (x, y, f) order); one tile is one core, which must hold::
+**Core model**: ``snn_deploy.compiler.resources``: a tile of ``tx x ty x tf`` output neurons is
+one core, with the registers of Intel's compiler log (AxonIn, NeuronGr, Neurons, Synapses =
+SynMem words, AxonMap, AxonMem) against the limits of the target's ``core`` section.
 
-    neurons          tx * ty * tf                                  <= core.max_neurons
-    fan-in axons     input neurons of the tile's receptive field    <= core.max_fan_in_axons
-    fan-out axons    one per neuron (a lower bound: at least one)   <= core.max_fan_out_axons
-    memory           neurons * core.neuron_state_bytes
-                   + synapse bytes
-                   + fan-in axons * core.axon_in_bytes
-                   + fan-out axons * core.axon_out_bytes            <= core.memory_bytes
+**Search**, the way Intel's compiler splits (its log: a ``SynMem`` violation of 61440 words
+against 12000, ``max_ratio=6``, then a further split): start from the whole layer (conv and
+input layers: the widest power-of-two column count when ``core.tile_x_power_of_two``), then
+while a register is over its limit divide the tile by the ratio ``ceil(use / limit)``: SynMem
+(and a dense layer's neurons) by splitting the output channels ``f``; a conv or input layer's
+neurons by splitting columns ``x`` (in powers of two), then rows ``y``, then ``f``. AxonMap and
+AxonMem depend on the next layer's tiles and are checked after the search.
 
-Synapse bytes: a conv tile stores its kernel slice once, ``kx*ky*(C_in/groups)*tf`` weights
-(Loihi 2 shares convolution weights, ``core.conv_weight_sharing``; without sharing every neuron's
-``fan_in`` weights), a dense tile ``tf * fan_in`` weights, at ``weight_bits`` each; an input
-layer has none.
-
-**Search.** Fewest cores first: for every channel split ``tf`` and row split ``ty`` the widest
-feasible ``tx`` is found by bisection (every load grows with the tile), and the tiling with the
-fewest cores wins; ties go to whole channels, then whole rows (column tiles talk to neighbours
-only, which keeps hops short). **Placement**: cores are taken in layer order along a snake
-(boustrophedon) path over each chip's mesh, ``chip.usable_neuro_cores`` per chip, then the next
-chip, so consecutive tiles and layers sit next to each other. A network that needs more cores
-than ``chip.max_chips`` chips hold, or a layer of which not even one neuron fits a core, is a
-``UserError`` that says what overflows.
+**Placement**: cores are taken in layer order along a snake (boustrophedon) path over each
+chip's mesh, ``chip.usable_neuro_cores`` per chip, then the next chip of the board, so
+consecutive tiles and layers sit next to each other; each layer records the mean mesh hops and
+the chip crossings to the next layer's cores. An input layer with ``on_cores=False`` (no bias:
+its data arrives through an input adapter) takes no core. A network that needs more cores than
+the board has, or a layer of which not even one neuron fits a core, is a ``UserError`` that
+names the layer and the register.
 """
 
 from __future__ import annotations
@@ -37,6 +32,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from snn_deploy.compiler.resources import (
+    CoreRegisters,
+    axon_registers,
+    describe,
+    over_limits,
+    tile_registers,
+)
 from snn_deploy.errors import UserError
 
 KINDS = ("input", "conv", "dense")
@@ -48,6 +50,7 @@ class LayerGeometry:
 
     ``shape``: output ``(x, y, f)`` (dense: ``(1, 1, n)``); ``in_shape``: what its synapses
     receive (None for an input layer); ``kernel``/``stride``/``padding``/``dilation`` in (x, y).
+    ``on_cores``: False for an input layer fed from outside (no bias to integrate on chip).
     """
 
     name: str
@@ -60,6 +63,7 @@ class LayerGeometry:
     dilation: tuple[int, int] = (1, 1)
     groups: int = 1
     weight_bits: int = 8
+    on_cores: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -72,6 +76,8 @@ class LayerGeometry:
             raise ValueError(
                 f"layer {self.name}: {self.in_shape[2]} channels, {self.groups} groups"
             )
+        if not self.on_cores and self.kind != "input":
+            raise ValueError(f"layer {self.name}: only an input layer can stay off the cores")
 
     @property
     def neurons(self) -> int:
@@ -102,150 +108,61 @@ class LayerGeometry:
         return self.synapses
 
 
-@dataclass(frozen=True)
-class CoreModel:
-    """The per-core figures of a target the partitioner uses."""
-
-    max_neurons: int
-    memory_bytes: int
-    neuron_state_bytes: float
-    max_fan_in_axons: int
-    max_fan_out_axons: int
-    axon_in_bytes: float
-    axon_out_bytes: float
-    conv_weight_sharing: bool
-    usable_cores_per_chip: int
-    mesh: tuple[int, int]
-    max_chips: int
-
-    @classmethod
-    def from_target(cls, target) -> CoreModel:
-        limits = target.core_limits
-        return cls(
-            max_neurons=limits.max_neurons,
-            memory_bytes=limits.memory_bytes,
-            neuron_state_bytes=float(target.value("core.neuron_state_bytes")),
-            max_fan_in_axons=limits.max_fan_in_axons,
-            max_fan_out_axons=limits.max_fan_out_axons,
-            axon_in_bytes=float(target.value("core.axon_in_bytes")),
-            axon_out_bytes=float(target.value("core.axon_out_bytes")),
-            conv_weight_sharing=bool(target.value("core.conv_weight_sharing")),
-            usable_cores_per_chip=int(target.value("chip.usable_neuro_cores")),
-            mesh=target.mesh,
-            max_chips=int(target.value("chip.max_chips")),
-        )
-
-
-@dataclass(frozen=True)
-class CoreLoad:
-    """What one tile puts on its core."""
-
-    neurons: int
-    synapse_bytes: int
-    axons_in: int
-    axons_out: int
-    memory_bytes: int
-
-
-def _receptive(n_out: int, stride: int, kernel: int, dilation: int, n_in: int) -> int:
-    return min(n_in, (n_out - 1) * stride + (kernel - 1) * dilation + 1)
-
-
-def tile_load(layer: LayerGeometry, tile: tuple[int, int, int], model: CoreModel) -> CoreLoad:
-    """Resources of one ``(tx, ty, tf)`` tile of ``layer`` (see the module docstring)."""
-    tx, ty, tf = tile
-    neurons = tx * ty * tf
-    bits = layer.weight_bits
-    if layer.kind == "conv":
-        rx = _receptive(tx, layer.stride[0], layer.kernel[0], layer.dilation[0], layer.in_shape[0])
-        ry = _receptive(ty, layer.stride[1], layer.kernel[1], layer.dilation[1], layer.in_shape[1])
-        per_group = layer.shape[2] // layer.groups
-        groups_hit = min(layer.groups, math.ceil(tf / per_group)) if layer.groups > 1 else 1
-        axons_in = rx * ry * (layer.in_shape[2] // layer.groups) * groups_hit
-        weights = layer.fan_in * tf if model.conv_weight_sharing else neurons * layer.fan_in
-    elif layer.kind == "dense":
-        axons_in = layer.input_neurons
-        weights = tf * layer.fan_in
-    else:
-        axons_in, weights = 0, 0
-    synapse_bytes = math.ceil(weights * bits / 8)
-    memory = math.ceil(
-        neurons * model.neuron_state_bytes
-        + synapse_bytes
-        + axons_in * model.axon_in_bytes
-        + neurons * model.axon_out_bytes
-    )
-    return CoreLoad(neurons, synapse_bytes, axons_in, neurons, memory)
-
-
-LIMITS = ("neurons", "memory", "fan-in axons", "fan-out axons")
-
-
-def load_excess(load: CoreLoad, model: CoreModel) -> dict[str, tuple[int, int]]:
-    """The limits ``load`` exceeds: name -> (value, limit)."""
-    pairs = {
-        "neurons": (load.neurons, model.max_neurons),
-        "memory": (load.memory_bytes, model.memory_bytes),
-        "fan-in axons": (load.axons_in, model.max_fan_in_axons),
-        "fan-out axons": (load.axons_out, model.max_fan_out_axons),
-    }
-    return {k: v for k, v in pairs.items() if v[0] > v[1]}
-
-
-def load_violations(load: CoreLoad, model: CoreModel) -> list[str]:
-    """Human-readable ``load_excess``."""
-    unit = {"memory": " B"}
-    return [
-        f"{k} {v}{unit.get(k, '')} > {lim}{unit.get(k, '')}"
-        for k, (v, lim) in load_excess(load, model).items()
-    ]
-
-
-def _splits(n: int) -> list[int]:
-    """Distinct tile sizes ``ceil(n / k)``, largest first (O(sqrt n) of them)."""
-    return sorted({math.ceil(n / k) for k in range(1, n + 1)}, reverse=True)
+def _pow2_floor(n: int) -> int:
+    return 1 << (max(1, n).bit_length() - 1)
 
 
 def _balanced(n: int, t: int) -> int:
     """The tile size that spreads ``n`` evenly over ``ceil(n / t)`` tiles."""
-    return math.ceil(n / math.ceil(n / t))
+    return math.ceil(n / math.ceil(n / max(1, t)))
 
 
-def choose_tile(layer: LayerGeometry, model: CoreModel) -> tuple[int, int, int]:
-    """The tiling with the fewest cores (ties: whole channels, then whole rows)."""
+def _cores(shape, tile) -> int:
+    return math.prod(math.ceil(s / t) for s, t in zip(shape, tile))
+
+
+def choose_tile(layer: LayerGeometry, core) -> tuple[tuple[int, int, int], str]:
+    """The tile of ``layer`` by the ratio search of the module docstring, and what bound it
+    (the registers of the last split, the power-of-two column rule or ``whole layer``)."""
     x, y, f = layer.shape
-    best, best_key = None, None
-    tfs = _splits(f)
-    tys = _splits(y) if layer.kind != "dense" else [y]
-    for tf in tfs:
-        for ty in tys:
-            if load_violations(tile_load(layer, (1, ty, tf), model), model):
-                continue
-            lo, hi = 1, x  # widest feasible tx by bisection
-            while lo < hi:
-                mid = (lo + hi + 1) // 2
-                if load_violations(tile_load(layer, (mid, ty, tf), model), model):
-                    hi = mid - 1
-                else:
-                    lo = mid
-            tile = (_balanced(x, lo), _balanced(y, ty), _balanced(f, tf))
-            cores = math.ceil(x / tile[0]) * math.ceil(y / tile[1]) * math.ceil(f / tile[2])
-            key = (cores, -tile[2], -tile[1])
-            if best_key is None or key < best_key:
-                best, best_key = tile, key
-    if best is None:
-        why = "; ".join(load_violations(tile_load(layer, (1, 1, 1), model), model))
-        raise UserError(
-            f"layer {layer.name} ({layer.kind} {layer.shape}): one neuron does not fit a core "
-            f"({why})"
-        )
-    return best
+    pow2 = core.tile_x_power_of_two and layer.kind != "dense"
+    tile = [_pow2_floor(x) if pow2 else x, y, f]
+    binding = "x tile power of two" if tile[0] < x else "whole layer"
+    for _ in range(4 * (x + y + f).bit_length() + 8):
+        excess = over_limits(tile_registers(layer, tuple(tile), core), core)
+        if not excess:
+            return tuple(tile), binding
+        before = list(tile)
+        ratio = {col: math.ceil(use / lim) for col, (use, lim) in excess.items()}
+        r_f = ratio.get("Synapses", 1)
+        r_n = ratio.get("Neurons", 1)
+        if layer.kind == "dense":
+            r_f = max(r_f, r_n)
+        elif r_n > 1:
+            if tile[0] > 1:
+                t = math.ceil(tile[0] / r_n)
+                tile[0] = _pow2_floor(t) if pow2 else _balanced(x, t)
+            elif tile[1] > 1:
+                tile[1] = _balanced(y, math.ceil(tile[1] / r_n))
+            else:
+                r_f = max(r_f, r_n)
+        if r_f > 1 and tile[2] > 1:
+            tile[2] = _balanced(f, math.ceil(tile[2] / r_f))
+        if tile == before:
+            break
+        binding = " + ".join(c if c != "Synapses" else "SynMem" for c in excess)
+    regs = tile_registers(layer, tuple(tile), core)
+    raise UserError(
+        f"layer {layer.name} ({layer.kind} {layer.shape}): a tile of {tuple(tile)} does not fit "
+        f"a core ({describe(over_limits(regs, core))})"
+    )
 
 
 @dataclass(frozen=True)
 class LayerPlacement:
-    """A layer on its cores: ``tile`` (tx, ty, tf), ``grid`` (tiles along x, y, f) and the mesh
-    position ``(chip, row, col)`` of each tile in (x, y, f) order of tiles (f fastest)."""
+    """A layer on its cores: ``tile`` (tx, ty, tf), ``grid`` (tiles along x, y, f), the
+    per-core ``registers`` (the busiest core) and the mesh position ``(chip, row, col)`` of each
+    tile in (x, y, f) order of tiles (f fastest)."""
 
     name: str
     kind: str
@@ -256,7 +173,7 @@ class LayerPlacement:
     stored_weights: int
     tile: tuple[int, int, int]
     grid: tuple[int, int, int]
-    load: CoreLoad
+    registers: CoreRegisters
     binding: str
     positions: tuple[tuple[int, int, int], ...]
     mean_hops_out: float = 0.0
@@ -283,11 +200,9 @@ class LayerPlacement:
             "chips": self.chips,
             "tile": list(self.tile),
             "tiles": list(self.grid),
-            "neurons_per_core": self.load.neurons,
-            "synapse_bytes_per_core": self.load.synapse_bytes,
-            "memory_bytes_per_core": self.load.memory_bytes,
-            "axons_in_per_core": self.load.axons_in,
-            "axons_out_per_core": self.load.axons_out,
+            "registers_per_core": self.registers.as_dict(),
+            "neurons_per_core": self.registers.neurons,
+            "synmem_words_per_core": self.registers.synapses,
             "binding": self.binding,
             "positions": [list(p) for p in self.positions],
             "mean_hops_out": round(self.mean_hops_out, 4),
@@ -323,27 +238,13 @@ class CoreMap:
         }
 
 
-def mesh_position(index: int, model: CoreModel) -> tuple[int, int, int]:
+def mesh_position(index: int, cores_per_chip: int, mesh: tuple[int, int]) -> tuple[int, int, int]:
     """Global core index -> (chip, row, col) along each chip's snake path."""
-    chip, local = divmod(index, model.usable_cores_per_chip)
-    rows, cols = model.mesh
+    chip, local = divmod(index, cores_per_chip)
+    _, cols = mesh
     row, k = divmod(local, cols)
     col = k if row % 2 == 0 else cols - 1 - k
     return chip, row, col
-
-
-def _binding(layer: LayerGeometry, tile: tuple[int, int, int], model: CoreModel) -> str:
-    """The limit that keeps the layer from one tile fewer along its split axis (for the report):
-    the load of the next tiling with fewer tiles along x (or y, or f) and the limit it breaks."""
-    for axis in range(3):
-        n, t = layer.shape[axis], tile[axis]
-        if t < n:
-            fewer = math.ceil(n / t) - 1
-            bigger = list(tile)
-            bigger[axis] = math.ceil(n / fewer)
-            excess = load_excess(tile_load(layer, tuple(bigger), model), model)
-            return next(iter(excess), "search")
-    return "whole layer"
 
 
 def _tile_ranges(n: int, t: int) -> list[tuple[int, int]]:
@@ -352,12 +253,12 @@ def _tile_ranges(n: int, t: int) -> list[tuple[int, int]]:
 
 def _hops(src: LayerPlacement, dst: LayerPlacement, dst_geom: LayerGeometry) -> tuple[float, int]:
     """Mean mesh hops and chip crossings over connected (source tile, destination tile) pairs."""
+    if not src.positions or not dst.positions:
+        return 0.0, 0
     spos = np.array(src.positions).reshape(*src.grid, 3)
     dpos = np.array(dst.positions).reshape(*dst.grid, 3)
     if dst_geom.kind == "dense":
-        a = spos.reshape(-1, 3)[:, None, :]
-        b = dpos.reshape(-1, 3)[None, :, :]
-        pairs = [(a, b)]
+        pairs = [(spos.reshape(-1, 3)[:, None, :], dpos.reshape(-1, 3)[None, :, :])]
     else:
         pairs = []
         sx_r = _tile_ranges(src.shape[0], src.tile[0])
@@ -385,26 +286,38 @@ def _hops(src: LayerPlacement, dst: LayerPlacement, dst_geom: LayerGeometry) -> 
 
 def partition(layers: list[LayerGeometry], target) -> CoreMap:
     """Place ``layers`` (in data-flow order) on ``target``'s cores; see the module docstring."""
-    model = CoreModel.from_target(target)
-    tiles = [choose_tile(layer, model) for layer in layers]
-    counts = [
-        math.ceil(g.shape[0] / t[0]) * math.ceil(g.shape[1] / t[1]) * math.ceil(g.shape[2] / t[2])
-        for g, t in zip(layers, tiles)
+    core = target.core
+    chosen = [
+        choose_tile(g, core) if g.on_cores else ((g.shape[0], g.shape[1], g.shape[2]), "adapter")
+        for g in layers
     ]
-    capacity = model.usable_cores_per_chip * model.max_chips
+    tiles = [t for t, _ in chosen]
+    counts = [_cores(g.shape, t) if g.on_cores else 0 for g, t in zip(layers, tiles)]
+    capacity = target.usable_cores
     if sum(counts) > capacity:
-        worst = sorted(zip(counts, (g.name for g in layers)), reverse=True)[:3]
-        biggest = ", ".join(f"{n} ({c} cores)" for c, n in worst)
+        per_layer = ", ".join(f"{g.name} {c}" for g, c in zip(layers, counts))
         raise UserError(
             f"the network needs {sum(counts)} neuro cores but target {target.name} has "
-            f"{model.max_chips} chips x {model.usable_cores_per_chip} usable cores = {capacity}; "
-            f"largest layers: {biggest}"
+            f"{target.board.chips} chips x {target.chip.usable_neuro_cores} usable cores = "
+            f"{capacity}; cores per layer: {per_layer}"
         )
     placements: list[LayerPlacement] = []
-    next_core = 0
-    for geom, tile, n in zip(layers, tiles, counts):
-        grid = tuple(math.ceil(s / t) for s, t in zip(geom.shape, tile))
-        positions = tuple(mesh_position(next_core + i, model) for i in range(n))
+    next_core, per_chip = 0, target.chip.usable_neuro_cores
+    for i, (geom, (tile, binding), n) in enumerate(zip(layers, chosen, counts)):
+        regs = tile_registers(geom, tile, core)
+        if n:
+            dst = next((g for g in layers[i + 1 : i + 2]), None)
+            axon_map, axon_mem = axon_registers(geom, tile, dst, tiles[i + 1] if dst else None)
+            regs = replace(regs, axon_map=axon_map, axon_mem=axon_mem)
+            excess = over_limits(regs, core)
+            if excess:
+                raise UserError(
+                    f"layer {geom.name} ({geom.kind} {geom.shape}), tile {tile}: {describe(excess)}"
+                )
+        else:
+            regs = CoreRegisters(0, 0, 0, 0)
+        grid = tuple(math.ceil(s / t) for s, t in zip(geom.shape, tile)) if n else (0, 0, 0)
+        positions = tuple(mesh_position(next_core + k, per_chip, target.mesh) for k in range(n))
         next_core += n
         placements.append(
             LayerPlacement(
@@ -417,8 +330,8 @@ def partition(layers: list[LayerGeometry], target) -> CoreMap:
                 stored_weights=geom.stored_weights,
                 tile=tile,
                 grid=grid,
-                load=tile_load(geom, tile, model),
-                binding=_binding(geom, tile, model),
+                registers=regs,
+                binding=binding,
                 positions=positions,
             )
         )
@@ -428,6 +341,27 @@ def partition(layers: list[LayerGeometry], target) -> CoreMap:
     return CoreMap(
         target=target.name,
         layers=tuple(placements),
-        cores_per_chip=model.usable_cores_per_chip,
-        mesh=model.mesh,
+        cores_per_chip=per_chip,
+        mesh=target.mesh,
     )
+
+
+def render_core_table(core_map: CoreMap, markdown: bool = False) -> str:
+    """Per layer the busiest core's registers, in the columns of Intel's compiler log."""
+    head = ["layer", "kind", "shape (x,y,f)", "tile (x,y,f)", "AxonIn", "NeuronGr", "Neurons",
+            "Synapses", "AxonMap", "AxonMem", "cores", "bound by"]  # fmt: skip
+    rows = []
+    for p in core_map.layers:
+        r = p.registers.as_dict()
+        tile = str(tuple(p.tile)) if p.num_cores else "-"
+        regs = [str(v) for v in r.values()]
+        rows.append([p.name, p.kind, str(tuple(p.shape)), tile, *regs, str(p.num_cores), p.binding])
+    rows.append(["total", "", "", "", "", "", "", "", "", "", str(core_map.total_cores), ""])
+    if markdown:
+        lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
+    width = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
+    fmt = "  ".join(f"{{:<{w}}}" if i < 4 or i == 11 else f"{{:>{w}}}" for i, w in enumerate(width))
+    out = [fmt.format(*head), "-" * (sum(width) + 2 * len(width))]
+    out += [fmt.format(*r) for r in rows[:-1]]
+    return "\n".join(out + ["-" * (sum(width) + 2 * len(width)), fmt.format(*rows[-1])])

@@ -92,6 +92,10 @@ class CoreMap:
     def num_cores(self) -> int:
         return sum(len(c) for c in self.layers)
 
+    @property
+    def num_chips(self) -> int:
+        return len({c.chip for cores in self.layers for c in cores})
+
     def owner(self, layer: int, shape: Sequence[int]) -> np.ndarray:
         """Index into ``layers[layer]`` of the core holding each neuron, shaped (x, y, c)."""
         out = np.empty(box_shape(shape), dtype=np.int32)
@@ -118,6 +122,11 @@ class CoreMap:
                 positions = [tuple(int(v) for v in p) for p in e["positions"]]
             except (KeyError, TypeError, ValueError) as exc:
                 raise UserError(f"core map: layer {g.name}: malformed entry ({exc})") from None
+            if not positions:
+                raise UserError(
+                    f"layer {g.name} is on no neuro core (an input adapter fed from the host); "
+                    "the cost model prices networks whose layers all sit on the chip"
+                )
             ranges = [[(a, min(n, a + t)) for a in range(0, n, t)] for n, t in zip(shape, tile)]
             boxes = [(rx, ry, rf) for rx in ranges[0] for ry in ranges[1] for rf in ranges[2]]
             if len(boxes) != len(positions):
@@ -136,8 +145,8 @@ class CoreMap:
 
     @classmethod
     def place(cls, geometry: Sequence[LayerGeometry], target) -> CoreMap:
-        """Place a bare netx network with the compiler's partitioner (fewest cores within the
-        target's neuron, memory and axon limits)."""
+        """Place layers with the compiler's partitioner (``snn_deploy.compiler.partition``:
+        this module has no placement of its own)."""
         from snn_deploy.compiler import partition as part
 
         layers = []
@@ -154,7 +163,7 @@ class CoreMap:
                     padding=g.padding,
                     dilation=g.dilation,
                     groups=g.groups,
-                    weight_bits=int(target.value("bits.weight")),
+                    weight_bits=target.bits.weight,
                 )
             )
         return cls.from_partition(part.partition(layers, target).as_dict(), geometry)

@@ -7,7 +7,8 @@ emulator, Lava or any other source), ``ActivityCounter`` counts, per frame and s
 - ``synops``: synaptic ops = sum over input events of their fan-out (``LayerGeometry.fanout_map``:
   kernel taps times output channels per group, fewer at the borders); split per core by the
   synapses landing on the core's neurons;
-- ``out_spikes``; ``host_spikes`` for tap layers (their spikes leave the chip for the host);
+- ``out_spikes`` (also per core, ``out_spikes_core``); ``host_spikes`` for tap layers (their
+  spikes leave the chip for the host);
 - ``messages``: one spike message per (spike, destination core that holds a neuron it feeds);
 - ``hops``: mesh hops of those messages (``coremap.hops_between``); ``chip_crossings``: messages
   whose destination is on another chip, also split by the chip that sends them
@@ -45,6 +46,8 @@ class LayerCounts:
     hops: np.ndarray
     chip_crossings: np.ndarray
     chip_crossings_out: np.ndarray  # (frames, steps, chips): by sending chip
+    out_spikes_core: np.ndarray | None = None  # (frames, steps, cores): spikes each core sends
+    channels_core: np.ndarray | None = None  # (cores,): output channels of each core's tile
 
     @property
     def cores(self) -> int:
@@ -115,6 +118,18 @@ class _Frame:
     hops: list = field(default_factory=list)
     crossings: list = field(default_factory=list)
     crossings_out: list = field(default_factory=list)
+    out_spikes_core: list = field(default_factory=list)
+
+
+def _box_sums_3d(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
+    """Nonzeros of ``active`` (x, y, c) inside each (x0, x1, y0, y1, f0, f1) box."""
+    a = active.reshape(active.shape[0], active.shape[1], -1) if active.ndim == 3 else (
+        active.reshape(1, 1, -1))  # fmt: skip
+    cs = np.zeros(tuple(n + 1 for n in a.shape), np.int64)
+    cs[1:, 1:, 1:] = a.astype(np.int64).cumsum(0).cumsum(1).cumsum(2)
+    x0, x1, y0, y1, f0, f1 = boxes.T
+    return (cs[x1, y1, f1] - cs[x0, y1, f1] - cs[x1, y0, f1] - cs[x1, y1, f0]
+            + cs[x0, y0, f1] + cs[x0, y1, f0] + cs[x1, y0, f0] - cs[x0, y0, f0])  # fmt: skip
 
 
 class ActivityCounter:
@@ -232,6 +247,7 @@ class ActivityCounter:
         fr.synops.append(synops)
         fr.synops_core.append(np.asarray(core, dtype=np.int64))
         fr.out_spikes.append(n_out)
+        fr.out_spikes_core.append(_box_sums_3d(active_out, boxes))
         fr.host_spikes.append(n_out if i in self.taps else 0)
         fr.messages.append(messages)
         fr.hops.append(hops)
@@ -279,6 +295,7 @@ class ActivityCounter:
                 LayerCounts(
                     geometry=g,
                     neurons_core=np.array([c.neurons for c in self.core_map.layers[i]]),
+                    channels_core=np.array([c.f[1] - c.f[0] for c in self.core_map.layers[i]]),
                     in_events=stack("in_events"),
                     synops=stack("synops"),
                     synops_core=np.array([np.stack(f.synops_core) for f in per], np.int64),
@@ -288,6 +305,7 @@ class ActivityCounter:
                     hops=stack("hops"),
                     chip_crossings=stack("crossings"),
                     chip_crossings_out=np.array([np.stack(f.crossings_out) for f in per], np.int64),
+                    out_spikes_core=np.array([np.stack(f.out_spikes_core) for f in per], np.int64),
                 )
             )
         return RunCounts(out, frames=len(self._frames), steps=steps.pop(), taps=self.taps)

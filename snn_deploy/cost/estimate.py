@@ -1,14 +1,22 @@
 """Time and energy of a backbone on a target, from counts (neuromorphic) or MACs (GPU / CPU).
 
-Neuromorphic (Loihi 2), per time step, as Intel's own Loihi 2 profiling scripts do::
+Neuromorphic (Loihi 2), per time step, in the structure of Timcheck et al. (2026): every core
+works through its neuron updates, synaptic ops, synaptic-memory reads and spikes; the slowest
+core and the barrier make the step, unless a chip-to-chip link is slower::
 
-    t_core = max(synops_core * t_synop, neurons_core * t_update)
+    t_core = max(neurons * t_update, synops * t_synop, words read * t_word, spikes sent * t_spike)
     t_link = max over chips of (messages the chip sends to other chips) / link rate
-    t_step = max(t_barrier, max over all cores of t_core, t_link)
+    t_step = max(max over all cores of t_core + t_barrier, t_link)
 
-and per frame ``E_dyn = SynOps*E_synop + neuron_updates*E_update + messages*E_spike_in_tile +
-hops*E_hop`` (dynamic energy only: no static or idle power, as in the paper's Table VII). Hop
-latency is pipelined behind the per-core work and left out of ``t_step``.
+Words read: each synaptic op belongs to a synaptic-memory row the core reads whole, so a core
+reads ``synops * words_per_row / weights_per_row`` words (the rows of
+``snn_deploy.compiler.resources``: a conv row holds the tile's output channels of one kernel tap
+and input channel, a dense row one input's weights for the tile's neurons).
+
+Energy per frame: ``E_dyn = k * (SynOps*E_synop + neuron_updates*E_update +
+messages*E_spike_in_tile + hops*E_hop)`` with ``k = cost.energy_calibration``, and, reported apart,
+``E_static = power.static_w_per_chip * chips * frame run time``. Hop latency is pipelined behind
+the per-core work and left out of ``t_step``.
 
 Host (GPU / CPU), dense: every scanline update computes every layer in full (a GPU cannot skip
 silent neurons; paper III-F1), ``t_layer = max(2*MACs / (peak*efficiency), kernel overhead)`` or a
@@ -74,6 +82,8 @@ class TargetResult:
     macs: float = 0.0  # multiply-accumulates per frame: graded synaptic ops, or dense host MACs
     layers: list[LayerCost] = field(default_factory=list)
     energy_parts_j: dict[str, float] = field(default_factory=dict)
+    e_static_j: float | None = None  # static power x run time, apart from E_dyn
+    step_parts_us: dict[str, float] = field(default_factory=dict)  # mean per step, busiest core
 
     @property
     def edp_js(self) -> float:
@@ -93,23 +103,67 @@ def _sources(target: Target, dotted: Sequence[str]) -> dict[str, str]:
     return out
 
 
+def words_per_synop(lc, target: Target) -> np.ndarray:
+    """(cores,) synaptic-memory words a core reads per synaptic op of this layer."""
+    g, core = lc.geometry, target.core
+    tf = lc.channels_core.astype(np.float64)
+    if g.kind == "conv":
+        per_group = g.out_shape[2] // g.groups
+        tf = np.minimum(tf, per_group)
+        return np.ceil(tf * target.bits.weight / core.synmem_word_bits) / tf
+    if g.kind == "dense":
+        return np.ceil(tf * core.dense_synapse_bits / core.synmem_word_bits) / tf
+    return np.zeros(tf.shape)
+
+
+def core_times(lc, target: Target) -> dict[str, np.ndarray]:
+    """(frames, steps, cores) seconds of each kind of work on each core of one layer."""
+    cost = target.cost
+    shape = lc.synops_core.shape
+    out = {
+        "neuron updates": np.broadcast_to(
+            lc.neurons_core[None, None, :] * cost.time_neuron_update_ns * 1e-9, shape
+        ),
+        "synaptic ops": lc.synops_core * cost.time_synop_ns * 1e-9,
+        "synaptic-memory reads": lc.synops_core
+        * words_per_synop(lc, target)[None, None, :]
+        * cost.time_synmem_word_ns
+        * 1e-9,
+    }
+    if lc.out_spikes_core is not None:
+        out["spikes sent"] = lc.out_spikes_core * cost.time_spike_ns * 1e-9
+    return out
+
+
 def neuromorphic_step_parts(counts: RunCounts, target: Target) -> dict[str, np.ndarray]:
-    """(frames, steps) per step: the barrier, the slowest core's work and the busiest chip
-    link, in seconds; the step time is their maximum."""
-    cost = target.neuro_cost
-    t_syn, t_upd = cost.time_synop_ns * 1e-9, cost.time_neuron_update_ns * 1e-9
-    core = np.zeros((counts.frames, counts.steps))
+    """(frames, steps) per step in seconds: the busiest core's time for each kind of work, the
+    barrier and the busiest chip link; ``neuromorphic_step_times`` combines them."""
+    parts: dict[str, np.ndarray] = {}
     for lc in counts.layers:
-        work = np.maximum(lc.synops_core * t_syn, lc.neurons_core[None, None, :] * t_upd)
-        core = np.maximum(core, work.max(axis=2))
-    barrier = np.full(core.shape, cost.time_barrier_us * 1e-6)
-    return {"barrier": barrier, "cores": core, "chip links": _chip_link_time(counts, target)}
+        for name, t in core_times(lc, target).items():
+            worst = t.max(axis=2) if t.shape[2] else np.zeros(t.shape[:2])
+            parts[name] = np.maximum(parts.get(name, 0.0), worst)
+    shape = (counts.frames, counts.steps)
+    parts["barrier"] = np.full(shape, target.cost.time_barrier_us * 1e-6)
+    parts["chip links"] = _chip_link_time(counts, target)
+    return parts
+
+
+def _slowest_core(counts: RunCounts, target: Target) -> np.ndarray:
+    """(frames, steps): the slowest core's time (the max over its kinds of work)."""
+    out = np.zeros((counts.frames, counts.steps))
+    for lc in counts.layers:
+        t = np.maximum.reduce(list(core_times(lc, target).values()))
+        if t.shape[2]:
+            out = np.maximum(out, t.max(axis=2))
+    return out
 
 
 def neuromorphic_step_times(counts: RunCounts, target: Target) -> np.ndarray:
-    """(frames, steps) step times in seconds: the slowest core, at least the barrier."""
-    parts = neuromorphic_step_parts(counts, target)
-    return np.maximum.reduce(list(parts.values()))
+    """(frames, steps) step times in seconds: the slowest core plus the barrier, or the busiest
+    chip link when that is slower."""
+    barrier = target.cost.time_barrier_us * 1e-6
+    return np.maximum(_slowest_core(counts, target) + barrier, _chip_link_time(counts, target))
 
 
 def _chip_link_time(counts: RunCounts, target: Target) -> np.ndarray:
@@ -119,8 +173,9 @@ def _chip_link_time(counts: RunCounts, target: Target) -> np.ndarray:
     for lc in counts.layers:
         if not lc.chip_crossings.any():
             continue
-        key = "graded" if lc.geometry.out_message_bits > 0 else "binary"
-        rate = float(target.value(f"cost.chip_link_{key}_spikes_per_s"))
+        graded = lc.geometry.out_message_bits > 0
+        rate = (target.cost.chip_link_graded_spikes_per_s if graded
+                else target.cost.chip_link_binary_spikes_per_s)  # fmt: skip
         t = lc.chip_crossings_out / rate
         total = t if total is None else total + t
     if total is None:
@@ -138,28 +193,32 @@ def estimate_neuromorphic(
         raise UserError(
             f"the run has {counts.steps} steps per frame, the schedule {schedule.num_steps}"
         )
-    cost = target.neuro_cost
+    cost = target.cost
     step_parts = neuromorphic_step_parts(counts, target)
-    steps = np.maximum.reduce(list(step_parts.values()))
-    stacked = np.stack(list(step_parts.values()))
-    bound = np.bincount(stacked.argmax(axis=0).ravel(), minlength=len(step_parts))
-    bound_note = ", ".join(f"{name} {n}" for name, n in zip(step_parts, bound.tolist()) if n)
+    steps = neuromorphic_step_times(counts, target)
+    work = {k: v for k, v in step_parts.items() if k not in ("barrier", "chip links")}
+    names = list(work) + ["chip links"]
+    stacked = np.stack([*work.values(), step_parts["chip links"] - step_parts["barrier"]])
+    bound = np.bincount(stacked.argmax(axis=0).ravel(), minlength=len(names))
+    bound_note = ", ".join(f"{name} {n}" for name, n in zip(names, bound.tolist()) if n)
     pipes = [streaming_pipeline(*schedule.update_times(row), schedule.scanline_period_s)
              for row in steps]  # fmt: skip
-    t_syn, t_upd = cost.time_synop_ns * 1e-9, cost.time_neuron_update_ns * 1e-9
     f = counts.frames
+    k_cal = cost.energy_calibration
     layers, parts = [], {"synops": 0.0, "neuron_updates": 0.0, "spike_messages": 0.0, "hops": 0.0}
     for lc in counts.layers:
         g = lc.geometry
         e = {
-            "synops": lc.synops.sum() * cost.energy_synop_pj * 1e-12 / f,
-            "neuron_updates": lc.neuron_updates.sum() * cost.energy_neuron_update_pj * 1e-12 / f,
-            "spike_messages": lc.messages.sum() * cost.energy_spike_in_tile_pj * 1e-12 / f,
-            "hops": lc.hops.sum() * cost.energy_tile_hop_pj * 1e-12 / f,
+            "synops": lc.synops.sum() * cost.energy_synop_pj,
+            "neuron_updates": lc.neuron_updates.sum() * cost.energy_neuron_update_pj,
+            "spike_messages": lc.messages.sum() * cost.energy_spike_in_tile_pj,
+            "hops": lc.hops.sum() * cost.energy_tile_hop_pj,
         }
+        e = {k: float(v) * k_cal * 1e-12 / f for k, v in e.items()}
         for k, v in e.items():
-            parts[k] += float(v)
-        core = np.maximum(lc.synops_core * t_syn, lc.neurons_core[None, None, :] * t_upd)
+            parts[k] += v
+        t = core_times(lc, target)
+        core = np.maximum.reduce(list(t.values()))
         layers.append(
             LayerCost(
                 name=g.name,
@@ -176,19 +235,27 @@ def estimate_neuromorphic(
                 acs=lc.acs / f,
                 dense_macs=float(g.dense_macs) * schedule.num_steps,
                 sparsity=lc.sparsity,
-                time_s=float(core.max(axis=2).sum()) / f,
+                time_s=float(core.max(axis=2).sum()) / f if core.shape[2] else 0.0,
                 energy_j=float(sum(e.values())),
             )
         )
+    chips = max((lc.chip_crossings_out.shape[-1] for lc in counts.layers), default=1)
+    run_time_s = float(steps.sum()) / f
+    e_static = target.power.static_w_per_chip * chips * run_time_s
     figures = [
         "cost.time_synop_ns",
         "cost.time_neuron_update_ns",
+        "cost.time_synmem_word_ns",
+        "cost.time_spike_ns",
         "cost.time_barrier_us",
         "cost.energy_synop_pj",
         "cost.energy_neuron_update_pj",
         "cost.energy_spike_in_tile_pj",
         "cost.energy_tile_hop_pj",
+        "cost.energy_calibration",
+        "power.static_w_per_chip",
     ]
+    mean_us = {k: round(float(v.mean()) * 1e6, 3) for k, v in step_parts.items()}
     return TargetResult(
         target=target.name,
         kind=target.kind,
@@ -203,13 +270,17 @@ def estimate_neuromorphic(
         notes=[
             "counts from the run's own spikes; time and energy per operation from "
             f"{target.path.name}",
-            f"{sum(lc.cores for lc in counts.layers)} cores; step time = max(barrier, slowest "
-            f"core, busiest chip link); steps bound by: {bound_note}",
+            f"{sum(lc.cores for lc in counts.layers)} cores on {chips} chip(s); step time = "
+            f"slowest core + barrier (or the busiest chip link); steps bound by: {bound_note}",
+            f"static energy {e_static * 1e3:.4g} mJ per frame ({target.power.static_w_per_chip} W "
+            f"per chip x {chips} chip(s) x {run_time_s * 1e3:.4g} ms), not in E_dyn",
         ],
         pipeline=pipes[0] if len(pipes) == 1 else _mean_pipeline(pipes),
         macs=float(sum(lc.macs for lc in counts.layers)) / f,
         layers=layers,
         energy_parts_j=parts,
+        e_static_j=e_static,
+        step_parts_us=mean_us,
     )
 
 

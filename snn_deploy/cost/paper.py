@@ -2,8 +2,8 @@
 
 ``python -m snn_deploy.cost.paper [--data DATA] [--frames N]`` builds SCNet_128^5 on the edge
 grid of ``recipes/edge.yaml`` (X 0-10 m, Y -5..5 m, 0.075 m cells: 134 x 134; 20 scanlines of
-0.2 m, 5 ms apart at 10 Hz), places it with the compiler's partitioner on ``targets/loihi2.yaml``,
-and drives the counter with *comparable activity*:
+0.2 m, 5 ms apart at 10 Hz), places it with the compiler's partitioner on the ``loihi2`` target
+(8 chips), and drives the counter with *comparable activity*:
 
 - layer 0's input: the real SpikeCloud events of simulated scans on the edge grid (density
   payloads, graded);
@@ -133,16 +133,8 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     root = Path(__file__).resolve().parents[2]
     recipe, enc, layers = edge_geometry(root / "recipes" / "edge.yaml")
     loihi, orin = load_target("loihi2"), load_target("agx-orin-15w")
+    core_map = CoreMap.place(layers, loihi)  # the compiler's partitioner on the 8-chip board
     with tempfile.TemporaryDirectory() as tmp:
-        board = _board_for(layers, loihi, Path(tmp))
-        core_map = CoreMap.place(layers, board)
-        # Sensitivity: the same chip with only the neuron limit binding (no axon or memory
-        # limit), i.e. the fewest cores the neuron count allows.
-        loose = _target_copy(board, Path(tmp), "loihi2-neurons-only",
-                             {"max_fan_in_axons": 10**9, "max_fan_out_axons": 10**9,
-                              "memory_bytes": 10**9})  # fmt: skip
-        loose = _board_for(layers, loose, Path(tmp))
-        loose_map = CoreMap.place(layers, loose)
         if data is None:
             data = str(Path(tmp) / "sim")
             simulate_dataset(data, frames, seed=seed)
@@ -155,13 +147,8 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     flush = len(layers)  # one step of delay per layer, as the compiler schedules it
     schedule = Schedule(k, 1, flush, KITTI_SCAN_PERIOD_S / k)
     out = {
-        "chips": int(board.value("chip.max_chips")),
-        "chips_note": ""
-        if board is loihi
-        else (
-            f"the partitioner needs more than loihi2.yaml's {loihi.value('chip.max_chips')} "
-            "chips for this network; placed on a board of as many chips as it needs"
-        ),
+        "chips": core_map.num_chips,
+        "chips_note": f"of {loihi.name}'s {loihi.board.chips}",
         "grid": list(enc.grid.shape),
         "layers": [list(g.out_shape) for g in layers],
         "cores": core_map.num_cores,
@@ -172,9 +159,7 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
     }
     orin_row = estimate_host_streaming([g.dense_macs for g in layers], orin, schedule)
     out["rows"]["SCNet@agx-orin-15w"] = _row(orin_row)
-    out["cores_neuron_limit_only"] = loose_map.num_cores
-    variants = [("partitioner", core_map, board, spatial) for spatial in ("clustered", "uniform")]
-    variants.append(("neuron limit only", loose_map, loose, "clustered"))
+    variants = [("partitioner", core_map, loihi, spatial) for spatial in ("clustered", "uniform")]
     for placement, cmap, target, spatial in variants:
         for lam, sparsity in PAPER_SPARSITY.items():
             counts = comparable_counts(layers, cmap, clouds, sparsity, schedule.num_steps,
@@ -183,47 +168,12 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
             row = _row(r)
             row["sparsity"] = counts.spiking_sparsity
             row["energy_parts_mJ"] = {k2: v * 1e3 for k2, v in r.energy_parts_j.items()}
+            row["E_static_mJ"] = r.e_static_j * 1e3
             row["notes"] = r.notes
             name = (f"SCNet@loihi2 ({placement}: {cmap.num_cores} cores; {spatial}, sparsity "
                     f"{sparsity} = lambda_reg {lam})")  # fmt: skip
             out["rows"][name] = row
     return out
-
-
-def _target_copy(target, tmp: Path, name: str, values: dict[str, float]):
-    """A copy of ``target``'s file with some figures replaced (``{"max_chips": 16}``)."""
-    import re
-
-    from snn_deploy.targets import load_target
-
-    text = target.path.read_text()
-    for key, value in values.items():
-        text, n = re.subn(rf"(\n  {key}: \{{value: )[^,}}]+", rf"\g<1>{value}", text)
-        if n != 1:
-            raise RuntimeError(f"cannot find figure '{key}' in {target.path}")
-    path = tmp / f"{name}.yaml"
-    path.write_text(text)
-    return load_target(path)
-
-
-def _board_for(layers, target, tmp: Path):
-    """``target``, or a copy with enough chips when the network does not fit its board."""
-    import math
-
-    from snn_deploy.compiler import partition as part
-    from snn_deploy.cost.coremap import box_shape
-
-    model = part.CoreModel.from_target(target)
-    cores = 0
-    for g in layers:
-        geom = part.LayerGeometry(g.name, g.kind, box_shape(g.out_shape), box_shape(g.in_shape),
-                                  g.kernel, g.stride, g.padding, g.dilation, g.groups)  # fmt: skip
-        tile = part.choose_tile(geom, model)
-        cores += math.prod(math.ceil(s / t) for s, t in zip(geom.shape, tile))
-    chips = math.ceil(cores / model.usable_cores_per_chip)
-    if chips <= model.max_chips:
-        return target
-    return _target_copy(target, tmp, f"{target.name}-{chips}chips", {"max_chips": chips})
 
 
 def _row(r) -> dict:

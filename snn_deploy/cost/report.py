@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.cost.coremap import CoreMap
+from snn_deploy.cost.coremap import CoreMap, box_shape
 from snn_deploy.cost.counts import ActivityCounter, RunCounts
 from snn_deploy.cost.estimate import (
     MEASURED,
@@ -40,10 +40,7 @@ DEFAULT_TARGETS = ("loihi2", "agx-orin-15w", "rtx2080", "cpu")
 
 
 def load_targets(names: Sequence[str]) -> list[Target]:
-    targets = [load_target(n) for n in names]
-    for t in targets:  # the typed views check every figure now, before any work
-        _ = t.neuro_cost if t.kind == "neuromorphic" else t.host_cost
-    return targets
+    return [load_target(n) for n in names]  # loading checks every figure, before any work
 
 
 def count_emulated(
@@ -277,7 +274,7 @@ def netx_report(
         frames_inputs, bias = [arr], None
     targets = load_targets(target_names)
     neuro = [t for t in targets if t.kind == "neuromorphic"]
-    core_map = CoreMap.place(geometry, neuro[0] if neuro else load_target("loihi2"))
+    core_map = _partition_netx(net, geometry, neuro[0] if neuro else load_target("loihi2"))
     emu = Emulator.from_netx(net, input_shape=None if driven_by_bias else geometry[0].in_shape,
                              input_message_bits=input_message_bits)  # fmt: skip
     counts = count_emulated(geometry, core_map, emu, frames_inputs, steps, input_bias=bias,
@@ -309,6 +306,18 @@ def netx_report(
                 "acs": sum(lc.acs for lc in counts.layers)}  # fmt: skip
     return build_report(network, rows, table_vi={"network": {**sparsity, "m_sensor_bytes": 0.0,
                                                              "m_feat_bytes": 0.0}})  # fmt: skip
+
+
+def _partition_netx(net, geometry: list[LayerGeometry], target: Target) -> CoreMap:
+    """The core map ``snn-deploy partition`` prints for this file: the compiler's reader and
+    partitioner, so the two commands place the same file on the same cores."""
+    from snn_deploy.compiler.netx_layers import read_netx_layers as read_for_partition
+    from snn_deploy.compiler.partition import partition
+
+    first = geometry[0]
+    in_shape = None if first.kind == "input" else box_shape(first.in_shape)
+    layers, _ = read_for_partition(net, in_shape, target.bits.weight)
+    return CoreMap.from_partition(partition(layers, target).as_dict(), geometry)
 
 
 def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerGeometry]:

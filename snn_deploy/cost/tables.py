@@ -41,6 +41,10 @@ def row_json(r: TargetResult) -> dict:
         "sources": dict(r.sources),
         "notes": list(r.notes),
     }
+    if r.e_static_j is not None:
+        out["E_static"] = _fig(r.e_static_j * 1e3, "mJ", r.energy_basis)
+    if r.step_parts_us:
+        out["step_parts_us"] = dict(r.step_parts_us)
     if r.energy_parts_j:
         out["E_dyn_parts_mJ"] = {k: v * 1e3 for k, v in r.energy_parts_j.items()}
     if r.pipeline is not None:

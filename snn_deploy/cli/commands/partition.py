@@ -24,18 +24,19 @@ def _shape(text: str | None):
 @click.option("--json", "as_json", is_flag=True, help="Print only JSON to stdout.")
 def command(net, target, input_shape, as_json) -> None:
     """Place the layers of NET (a netx .net file) on TARGET's cores and print, per layer, the
-    neurons, synapses, fan-in axons and cores, and the total."""
+    per-core registers of Intel's compiler log (AxonIn, NeuronGr, Neurons, Synapses = SynMem
+    words, AxonMap, AxonMem), the tile, the cores and the total."""
     import json
 
     from snn_deploy.compiler.netx_layers import read_netx_layers
-    from snn_deploy.compiler.partition import partition
+    from snn_deploy.compiler.partition import partition, render_core_table
     from snn_deploy.errors import UserError
     from snn_deploy.targets import load_target
 
     tgt = load_target(target)
     if tgt.kind != "neuromorphic":
         raise UserError(f"target {tgt.name} is a {tgt.kind} target, not a neuromorphic one")
-    layers, notes = read_netx_layers(net, _shape(input_shape), int(tgt.value("bits.weight")))
+    layers, notes = read_netx_layers(net, _shape(input_shape), tgt.bits.weight)
     core_map = partition(layers, tgt)
     if as_json:
         out = core_map.as_dict()
@@ -45,20 +46,5 @@ def command(net, target, input_shape, as_json) -> None:
         return
     for note in notes:
         click.echo(f"note: {note}", err=True)
-    head = (
-        f"{'layer':<10} {'kind':<6} {'shape (x,y,f)':<16} {'neurons':>10} {'synapses':>13} "
-        f"{'axons/core':>10} {'cores':>6}  bound by"
-    )
-    click.echo(head)
-    click.echo("-" * len(head))
-    for p in core_map.layers:
-        click.echo(
-            f"{p.name:<10} {p.kind:<6} {str(tuple(p.shape)):<16} {p.neurons:>10,} "
-            f"{p.synapses:>13,} {p.load.axons_in:>10,} {p.num_cores:>6}  {p.binding}"
-        )
-    click.echo("-" * len(head))
-    click.echo(
-        f"{'total':<10} {'':<6} {'':<16} {sum(p.neurons for p in core_map.layers):>10,} "
-        f"{sum(p.synapses for p in core_map.layers):>13,} {'':>10} {core_map.total_cores:>6}"
-        f"  ({core_map.chips_used} chip(s) of {tgt.name})"
-    )
+    click.echo(render_core_table(core_map))
+    click.echo(f"{core_map.total_cores} cores on {core_map.chips_used} chip(s) of {tgt.name}")

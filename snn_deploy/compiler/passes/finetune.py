@@ -71,8 +71,8 @@ class FixedPointBackbone(nn.Module):
             raise ValueError("FixedPointBackbone needs the quantised and the mapped graph")
         self.graph = quantised
         self.surrogate_alpha = float(surrogate_alpha)
-        self.w_range = weight_range(int(target.value("bits.weight")))
-        self.b_range = signed_range(int(target.value("bits.bias_mant")))
+        self.w_range = weight_range(target.bits.weight)
+        self.b_range = signed_range(target.bits.bias_mant)
         scales = np.asarray(quantised.input.payload_scale)
         self.weights = nn.ParameterList()
         self.biases = nn.ParameterList()

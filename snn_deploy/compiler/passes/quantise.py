@@ -113,10 +113,10 @@ def accumulation_bound(weight: np.ndarray, input_max: int) -> int:
 
 def quantise_layer(layer: ConvLayer, target, input_message_bits: int, input_max: int) -> ConvLayer:
     """One mapped layer -> its fixed-point form (see the module docstring)."""
-    w_lo, w_hi = weight_range(int(target.value("bits.weight")))
-    b_lo, b_hi = signed_range(int(target.value("bits.bias_mant")))
-    vth_max = (1 << int(target.value("bits.vth"))) - 1
-    accum_limit = 1 << (int(target.value("bits.u")) - 1 - ACT_SHIFT)
+    w_lo, w_hi = weight_range(target.bits.weight)
+    b_lo, b_hi = signed_range(target.bits.bias_mant)
+    vth_max = (1 << target.bits.vth) - 1
+    accum_limit = 1 << (target.bits.u - 1 - ACT_SHIFT)
     th = layer.neuron.threshold
     limits = {
         "weight": _scale_limit(layer.weight, w_lo, w_hi),
@@ -156,7 +156,7 @@ def quantise_layer(layer: ConvLayer, target, input_message_bits: int, input_max:
     quant = QuantParams(
         scale=scale,
         weight_exp=0,
-        weight_bits=int(target.value("bits.weight")),
+        weight_bits=target.bits.weight,
         input_message_bits=input_message_bits,
         input_max=input_max,
         saturation=sat,
@@ -166,16 +166,16 @@ def quantise_layer(layer: ConvLayer, target, input_message_bits: int, input_max:
 
 
 def quantise(graph: Graph, target, input_message_bits: int = DEFAULT_INPUT_MESSAGE_BITS) -> Graph:
-    """``mapped`` -> ``quantised`` for ``target`` (bit widths from ``target.value('bits.*')``)."""
+    """``mapped`` -> ``quantised`` for ``target`` (bit widths from ``target.bits``)."""
     if graph.stage != "mapped":
         raise ValueError(f"quantise needs a mapped graph, got stage {graph.stage!r}")
-    max_bits = int(target.value("bits.max_message_bits"))
+    max_bits = target.bits.max_message_bits
     if not 1 <= input_message_bits <= max_bits:
         raise UserError(
             f"input_message_bits {input_message_bits} outside 1..{max_bits} (target "
             f"{target.name} bits.max_message_bits)"
         )
-    if int(target.value("bits.decay")) != 12:
+    if target.bits.decay != 12:
         raise UserError(f"target {target.name}: bits.decay must be 12 (netx/Lava decays)")
     scales, clip, input_max = input_quantisation(graph.input, input_message_bits)
     layers = []

@@ -1,0 +1,14 @@
+# Hala Point: Intel's 1152-chip Loihi 2 system, with its published totals.
+name: hala-point
+base: chips/loihi2
+description: Intel Hala Point, 1152 Loihi 2 chips
+
+sources:
+  hala_point: "Intel, 'Intel Builds World's Largest Neuromorphic System' (Hala Point), press release, April 2024: 1152 Loihi 2 chips, 140,544 neuro cores, 1.15 billion neurons, 128 billion synapses, 2,600 W max, 380e12 synaptic ops/s and 240e12 neuron ops/s"
+
+board:
+  chips: {value: 1152, source: hala_point}
+  neuro_cores: {value: 140544, source: hala_point, note: "published total; the partitioner uses at most chip.usable_neuro_cores per chip"}
+  max_power_w: {value: 2600, source: hala_point}
+  peak_synops_per_s: {value: 3.8e14, source: hala_point}
+  peak_neuron_ops_per_s: {value: 2.4e14, source: hala_point}
