@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from snn_deploy.compiler.emit.netx import netx_shape
 from snn_deploy.compiler.ir import Graph
-from snn_deploy.compiler.partition import CoreMap
+from snn_deploy.compiler.partition import CoreMap, render_core_table
 from snn_deploy.compiler.schedule import Schedule
 
 
@@ -84,17 +84,12 @@ def render_report(
         "",
         "## Core map",
         "",
-        "| layer | neurons | synapses | fan-in | cores | neurons/core | synapse B/core "
-        "| memory B/core | fan-in axons/core | bound by | mean hops out |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "Per layer the busiest core's registers, in the columns of Intel's Loihi 2 compiler log "
+        "(Synapses = SynMem words), the tile (x, y, f) per core and what bound it.",
+        "",
+        render_core_table(core_map, markdown=True),
+        "",
     ]
-    for p in core_map.layers:
-        lines.append(
-            f"| {p.name} | {p.neurons:,} | {p.synapses:,} | {p.fan_in} | {p.num_cores} "
-            f"| {p.load.neurons} | {p.load.synapse_bytes:,} | {p.load.memory_bytes:,} "
-            f"| {p.load.axons_in:,} | {p.binding} | {p.mean_hops_out:.2f} |"
-        )
-    lines += [f"| **total** | | | | **{core_map.total_cores}** | | | | | | |", ""]
     ap = metrics.get("ap", {})
     lines += [
         "## Accuracy",
