@@ -1,26 +1,26 @@
-"""Pass 5: the partitioner, alone (pure function of geometries and a target), and on netx files."""
+"""Pass 5: the partitioner, alone (pure function of geometries and a target), and on netx files.
 
+The register and hop checks use oracles written here from the core model's definition
+(explicit enumeration of each core's neurons, weight rows and connections), not the
+partitioner's own functions."""
+
+import itertools
 import math
-from dataclasses import replace
+from pathlib import Path
 
+import numpy as np
 import pytest
 
-from snn_deploy.compiler.partition import (
-    CoreModel,
-    LayerGeometry,
-    mesh_position,
-    partition,
-    tile_load,
-)
+from snn_deploy.compiler.partition import LayerGeometry, mesh_position, partition
 from snn_deploy.errors import UserError
 from snn_deploy.targets import load_target
 
 TARGET = load_target("loihi2")
-MODEL = CoreModel.from_target(TARGET)
+CORE = TARGET.core
 
 
-def conv(name, shape, in_shape, stride=(2, 2), padding=(0, 0)):
-    return LayerGeometry(name, "conv", shape, in_shape, (3, 3), stride, padding)
+def conv(name, shape, in_shape, stride=(2, 2), padding=(0, 0), groups=1):
+    return LayerGeometry(name, "conv", shape, in_shape, (3, 3), stride, padding, groups=groups)
 
 
 PILOTNET = [  # lava-dl's PilotNet LIF (tutorial netx/pilotnet_snn), shapes as netx prints them
@@ -35,7 +35,140 @@ PILOTNET = [  # lava-dl's PilotNet LIF (tutorial netx/pilotnet_snn), shapes as n
     LayerGeometry("dense3", "dense", (1, 1, 10), (1, 1, 50)),
     LayerGeometry("dense4", "dense", (1, 1, 1), (1, 1, 10)),
 ]
-PILOTNET_CORES = 74  # Intel's compiler, lava-dl PilotNet LIF benchmark on Loihi 2
+INTEL_CORES = [13, 25, 13, 3, 3, 2, 12, 1, 1, 1]  # Intel's compiler log, same order
+
+
+def board(tmp_path, **core):
+    """loihi2 with some ``core`` limits replaced (a file whose base is loihi2)."""
+    body = "".join(f"  {k}: {{value: {v}}}\n" for k, v in core.items())
+    path = tmp_path / "small.yaml"
+    path.write_text(f"name: small\nbase: {TARGET.path}\ncore:\n{body}")
+    return load_target(path)
+
+
+# -- oracles -------------------------------------------------------------------------------
+def boxes(shape, tile):
+    """Every core's (x, y, f) ranges, tiles in (x, y, f) order."""
+    r = [[(a, min(n, a + t)) for a in range(0, n, t)] for n, t in zip(shape, tile)]
+    return list(itertools.product(*r))
+
+
+def oracle_synmem_words(layer, box, core, bits=8):
+    """SynMem words of one core, enumerated: one row per (group, kernel tap, input channel) the
+    core's channels read, or per input of a dense layer; a row packs its weights into words."""
+    (f0, f1) = box[2]
+    word = core.synmem_word_bits
+    if layer.kind == "input":
+        return 0
+    if layer.kind == "dense":
+        n = (box[0][1] - box[0][0]) * (box[1][1] - box[1][0]) * (f1 - f0)
+        return sum(
+            math.ceil(n * core.dense_synapse_bits / word) for _ in range(layer.input_neurons)
+        )
+    cin_g = layer.in_shape[2] // layer.groups
+    cout_g = layer.shape[2] // layer.groups
+    per_row = {}
+    for c in range(f0, f1):
+        g = c // cout_g
+        for ky, kx, ci in itertools.product(range(layer.kernel[1]), range(layer.kernel[0]),
+                                            range(cin_g)):  # fmt: skip
+            per_row[(g, ky, kx, ci)] = per_row.get((g, ky, kx, ci), 0) + 1
+    return sum(math.ceil(n * bits / word) for n in per_row.values())
+
+
+def test_every_tile_respects_every_limit():
+    for layer, place in zip(PILOTNET, partition(PILOTNET, TARGET).layers):
+        cover = np.zeros(layer.shape, np.int32)
+        bxs = boxes(layer.shape, place.tile)
+        assert len(bxs) == place.num_cores
+        for (x0, x1), (y0, y1), (f0, f1) in bxs:
+            cover[x0:x1, y0:y1, f0:f1] += 1
+            assert cover[x0:x1, y0:y1, f0:f1].size <= CORE.max_neurons
+            words = oracle_synmem_words(layer, ((x0, x1), (y0, y1), (f0, f1)), CORE)
+            assert words <= CORE.synmem_words, (layer.name, words)
+            if layer.kind == "dense":
+                assert layer.input_neurons <= CORE.max_axon_in
+        assert cover.min() == 1 and cover.max() == 1  # the tiles cover the layer exactly once
+        # the busiest core's reported registers are what the oracle finds for the first tile
+        assert place.registers.synapses == oracle_synmem_words(layer, bxs[0], CORE)
+        assert place.registers.neurons == math.prod(b - a for a, b in bxs[0])
+
+
+@pytest.mark.parametrize(
+    "layer, synmem",
+    [
+        (conv("c", (16, 12, 8), (33, 25, 6)), 200),
+        (conv("g", (12, 12, 16), (12, 12, 16), (1, 1), (1, 1), groups=4), 200),
+        (conv("g2", (8, 8, 16), (8, 8, 16), (1, 1), (1, 1), groups=2), 400),
+        (LayerGeometry("in", "input", (40, 10, 3)), 200),
+        (LayerGeometry("d", "dense", (1, 1, 40), (1, 1, 60)), 200),
+    ],
+)
+def test_search_against_brute_force_on_small_layers(tmp_path, layer, synmem):
+    """Every tile (x in powers of two, any y and f) checked by the oracle: the chosen one fits,
+    uses at most twice the fewest cores any fitting tile needs, and doubling its columns breaks
+    a limit. (Splits of f by the ratio may overshoot, as Intel's do: its 2560-input dense layer
+    takes 12 cores where 7 would hold it.)"""
+    small = board(tmp_path, max_neurons=96, synmem_words=synmem)
+    core = small.core
+
+    def fits(tile):
+        return all(
+            math.prod(b - a for a, b in bx) <= core.max_neurons
+            and oracle_synmem_words(layer, bx, core) <= core.synmem_words
+            for bx in boxes(layer.shape, tile)
+        )
+
+    x, y, f = layer.shape
+    xs = [1 << k for k in range(x.bit_length()) if 1 << k <= x] if layer.kind != "dense" else [1]
+    best = min(
+        math.prod(math.ceil(s / t) for s, t in zip(layer.shape, tile))
+        for tile in itertools.product(xs, range(1, y + 1), range(1, f + 1))
+        if fits(tile)
+    )
+    place = partition([layer], small).layers[0]
+    assert fits(place.tile)
+    first = boxes(layer.shape, place.tile)[0]
+    assert place.registers.synapses == oracle_synmem_words(layer, first, core)
+    assert best <= place.num_cores <= 2 * best
+    tx, ty, tf = place.tile
+    if layer.kind != "dense" and tx < max(xs):
+        assert not fits((2 * tx, ty, tf))
+
+
+def test_hops_are_short_between_neighbouring_layers(tmp_path):
+    """Mean mesh hops per connected (source core, destination core) pair, from an explicit walk
+    over every destination neuron's synapses, against what the partitioner records."""
+    small = board(tmp_path, max_neurons=40)
+    net = [
+        LayerGeometry("in", "input", (12, 10, 2)),
+        conv("c1", (5, 4, 4), (12, 10, 2)),
+        LayerGeometry("fc", "dense", (1, 1, 30), (5, 4, 4)),
+    ]
+    cm = partition(net, small)
+    for i in range(len(net) - 1):
+        src, dst, g = cm.layers[i], cm.layers[i + 1], net[i + 1]
+        s_owner = np.empty(src.shape, np.int64)
+        for k, ((x0, x1), (y0, y1), (f0, f1)) in enumerate(boxes(src.shape, src.tile)):
+            s_owner[x0:x1, y0:y1, f0:f1] = k
+        pairs = set()
+        for d, ((x0, x1), (y0, y1), (f0, f1)) in enumerate(boxes(dst.shape, dst.tile)):
+            for ox, oy in itertools.product(range(x0, x1), range(y0, y1)):
+                if g.kind == "dense":
+                    pairs |= {(int(s), d) for s in np.unique(s_owner)}
+                    continue
+                for kx, ky in itertools.product(range(3), range(3)):
+                    ix = ox * g.stride[0] - g.padding[0] + kx
+                    iy = oy * g.stride[1] - g.padding[1] + ky
+                    if 0 <= ix < src.shape[0] and 0 <= iy < src.shape[1]:
+                        pairs |= {(int(s), d) for s in np.unique(s_owner[ix, iy, :])}
+        hops = [
+            abs(src.positions[s][1] - dst.positions[d][1])
+            + abs(src.positions[s][2] - dst.positions[d][2])
+            for s, d in pairs
+        ]
+        assert src.mean_hops_out == pytest.approx(np.mean(hops))
+        assert src.mean_hops_out < sum(small.mesh) / 2  # neighbours, not across the chip
 
 
 def test_small_layer_takes_one_core():
@@ -44,94 +177,104 @@ def test_small_layer_takes_one_core():
     assert cm.layers[0].positions == ((0, 0, 0),)
 
 
-def test_neuron_bound_layer_uses_the_fewest_cores():
-    # an input layer only holds neurons: ceil(n / max(neurons per core)) cores
-    layer = LayerGeometry("in", "input", (100, 100, 2))
-    per_core = min(MODEL.max_neurons, MODEL.max_fan_out_axons)
-    cm = partition([layer], TARGET)
-    assert cm.total_cores == math.ceil(100 * 100 * 2 / per_core)
-    for pos in cm.layers[0].positions:
-        assert 0 <= pos[1] < 8 and 0 <= pos[2] < 16
-    assert cm.layers[0].load.neurons <= per_core
+def test_columns_are_cut_in_powers_of_two():
+    # 20 columns would fit one core (2560 neurons), but tiles are cut in powers of two
+    place = partition([PILOTNET[5]], TARGET).layers[0]
+    assert place.tile == (16, 2, 64) and place.num_cores == 2
 
 
-def test_every_tile_respects_every_limit():
-    for layer, place in zip(PILOTNET, partition(PILOTNET, TARGET).layers):
-        load = tile_load(layer, place.tile, MODEL)
-        assert load.neurons <= MODEL.max_neurons
-        assert load.memory_bytes <= MODEL.memory_bytes
-        assert load.axons_in <= MODEL.max_fan_in_axons
-        assert load.axons_out <= MODEL.max_fan_out_axons
-        # and the tiles cover the layer
-        assert all(g * t >= s for g, t, s in zip(place.grid, place.tile, layer.shape))
+def test_dense_layer_is_split_by_the_synmem_ratio():
+    """The 2560-input dense layer: 1 core needs 2560 x 25 words (ratio 6 over 12000), 17 neurons
+    still need 2560 x 5, so 9 neurons per core: 12 cores, as in Intel's log."""
+    place = partition([PILOTNET[6]], TARGET).layers[0]
+    assert place.tile == (1, 1, 9) and place.num_cores == 12
+    assert place.registers.synapses == 2560 * 3 and place.binding == "SynMem"
 
 
-def test_dense_layer_is_memory_bound():
-    layer = LayerGeometry("d", "dense", (1, 1, 100), (20, 2, 64))
-    cm = partition([layer], TARGET)
-    place = cm.layers[0]
-    assert place.binding == "memory" or cm.total_cores == 1
-    # the dense synapses of one core are its neurons x 2560 fan-in at 8 bits
-    assert place.load.synapse_bytes == place.tile[2] * 2560
-    assert cm.total_cores == math.ceil(100 / place.tile[2])
+def test_pilotnet_per_layer_against_intels_compiler():
+    """The calibration anchor: every layer within 25 % (or 1 core) of Intel's, total within 10 %."""
+    cm = partition(PILOTNET, TARGET)
+    ours = [p.num_cores for p in cm.layers]
+    assert all(abs(o - t) <= max(1, 0.25 * t) for o, t in zip(ours, INTEL_CORES)), ours
+    assert abs(cm.total_cores - 74) <= 7.4
 
 
 def test_placement_is_a_snake_over_the_mesh_then_the_next_chip():
-    assert [mesh_position(i, MODEL) for i in (0, 15, 16, 31, 32)] == [
+    per_chip, mesh = TARGET.chip.usable_neuro_cores, TARGET.mesh
+    assert [mesh_position(i, per_chip, mesh) for i in (0, 15, 16, 31, 32)] == [
         (0, 0, 0),
         (0, 0, 15),
         (0, 1, 15),
         (0, 1, 0),
         (0, 2, 0),
     ]
-    assert mesh_position(MODEL.usable_cores_per_chip, MODEL) == (1, 0, 0)
+    assert mesh_position(per_chip, per_chip, mesh) == (1, 0, 0)
 
 
-def test_multi_chip_and_unique_positions():
-    big = [LayerGeometry("in", "input", (400, 400, 8))]  # 1.28 M neurons: more than one chip
+def test_multi_chip_crossings_and_unique_positions():
+    big = [LayerGeometry("in", "input", (512, 400, 3)), conv("c", (255, 199, 8), (512, 400, 3))]
     cm = partition(big, TARGET)
     assert cm.chips_used > 1
-    assert len(set(cm.layers[0].positions)) == cm.total_cores
+    positions = [p for layer in cm.layers for p in layer.positions]
+    assert len(set(positions)) == cm.total_cores
+    assert cm.layers[0].chip_crossings_out > 0
 
 
-def test_network_that_does_not_fit_names_what_overflows():
-    huge = [LayerGeometry("grid", "input", (2000, 2000, 16))]
-    with pytest.raises(UserError, match=r"needs \d+ neuro cores .* 8 chips x 120 .* grid"):
+def test_boards_differ_only_in_their_chips():
+    net = [LayerGeometry("in", "input", (512, 400, 3))]  # 2 columns per core: 256 cores
+    kapoho = partition(net, load_target("kapoho-point"))
+    assert kapoho.total_cores == partition(net, TARGET).total_cores == 256
+    with pytest.raises(UserError, match=r"oheo-gulch has 1 chips x 120"):
+        partition(net, load_target("oheo-gulch"))
+
+
+def test_network_that_does_not_fit_names_each_layers_cores():
+    huge = [LayerGeometry("grid", "input", (2048, 2000, 16))]
+    with pytest.raises(UserError, match=r"needs \d+ neuro cores .* 8 chips x 120 .* grid \d+"):
         partition(huge, TARGET)
 
 
-def test_layer_whose_neuron_does_not_fit_is_named():
-    wide = LayerGeometry("fc", "dense", (1, 1, 10), (1, 1, 200_000))
-    with pytest.raises(UserError, match=r"layer fc .* one neuron does not fit a core .*memory"):
+def test_layer_whose_neuron_does_not_fit_names_the_register():
+    wide = LayerGeometry("fc", "dense", (1, 1, 10), (1, 1, 20_000))
+    with pytest.raises(UserError, match=r"layer fc .* does not fit a core .*AxonIn 20000 > 4096"):
         partition([wide], TARGET)
 
 
 def test_limits_come_from_the_target(tmp_path):
-    text = TARGET.path.read_text().replace("max_neurons: {value: 8192", "max_neurons: {value: 1024")
-    small = tmp_path / "small.yaml"
-    small.write_text(text)
     layer = LayerGeometry("in", "input", (64, 64, 1))
-    assert partition([layer], load_target(small)).total_cores == 4
-    assert partition([layer], TARGET).total_cores == 1
+    assert partition([layer], board(tmp_path, max_neurons=1024)).total_cores == 4
+    assert partition([layer], TARGET).total_cores == 2  # 64 x 64 > 3584 neurons
 
 
-def test_hops_are_short_between_neighbouring_layers():
-    cm = partition(PILOTNET, TARGET)
-    for place in cm.layers[:-1]:
-        assert 0 <= place.mean_hops_out < sum(MODEL.mesh)
+def test_input_layer_without_bias_takes_no_core():
+    adapter = LayerGeometry("in", "input", (17, 9, 3), on_cores=False)
+    cm = partition([adapter, conv("c", (8, 4, 8), (17, 9, 3))], TARGET)
+    assert [p.num_cores for p in cm.layers] == [0, 1]
 
 
-def test_pilotnet_anchor():
-    """The core model against Intel's own mapping of PilotNet LIF (74 cores); docs/compiler.md
-    has the per-layer comparison. The model is not fitted to it."""
-    cm = partition(PILOTNET, TARGET)
-    assert abs(cm.total_cores - PILOTNET_CORES) <= 0.25 * PILOTNET_CORES
+def test_partition_is_deterministic():
+    assert partition(PILOTNET, TARGET).as_dict() == partition(PILOTNET, TARGET).as_dict()
 
 
-def test_conv_without_weight_sharing_needs_more_cores():
-    shared = MODEL
-    explicit = replace(MODEL, conv_weight_sharing=False)
-    layer = PILOTNET[2]
-    a = tile_load(layer, (4, 15, 36), shared)
-    b = tile_load(layer, (4, 15, 36), explicit)
-    assert a.synapse_bytes == 3 * 3 * 24 * 36 and b.synapse_bytes == 4 * 15 * 36 * 3 * 3 * 24
+@pytest.fixture
+def lava_dl_gts():
+    import site
+
+    for sp in site.getsitepackages():
+        p = Path(sp) / "tests/lava/lib/dl/netx/gts"
+        if p.is_dir():
+            return p
+    pytest.skip("lava-dl's test vectors are not installed")
+
+
+def test_pilotnet_netx_files(lava_dl_gts):
+    """lava-dl's PilotNet-LIF and the tutorial's PilotNet-SDNN (input through an adapter)."""
+    from snn_deploy.compiler.netx_layers import read_netx_layers
+
+    layers, _ = read_netx_layers(lava_dl_gts / "pilotnet_lif" / "network.net")
+    ours = [p.num_cores for p in partition(layers, TARGET).layers]
+    assert all(abs(o - t) <= max(1, 0.25 * t) for o, t in zip(ours, INTEL_CORES)), ours
+    sdnn = Path("/work/shared/anchors/pilotnet_sdnn_200x66.net")
+    if sdnn.is_file():
+        layers, _ = read_netx_layers(sdnn)
+        assert abs(partition(layers, TARGET).total_cores - 61) <= 6
