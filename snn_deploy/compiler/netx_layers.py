@@ -105,7 +105,7 @@ def read_netx_layers(
                             "input",
                             shape,
                             weight_bits=weight_bits,
-                            on_cores="bias" in g,
+                            on_cores=_str(g["neuron"]["type"]) != "SDNN",
                         )
                     )
                 prev = shape

@@ -19,8 +19,9 @@ AxonMem depend on the next layer's tiles and are checked after the search.
 **Placement**: cores are taken in layer order along a snake (boustrophedon) path over each
 chip's mesh, ``chip.usable_neuro_cores`` per chip, then the next chip of the board, so
 consecutive tiles and layers sit next to each other; each layer records the mean mesh hops and
-the chip crossings to the next layer's cores. An input layer with ``on_cores=False`` (no bias:
-its data arrives through an input adapter) takes no core. A network that needs more cores than
+the chip crossings to the next layer's cores. An input layer with ``on_cores=False`` (a sigma-delta
+encoder of the input frames, which lava-dl's SDNN networks run in the input adapter) takes no
+core. A network that needs more cores than
 the board has, or a layer of which not even one neuron fits a core, is a ``UserError`` that
 names the layer and the register.
 """
@@ -50,7 +51,8 @@ class LayerGeometry:
 
     ``shape``: output ``(x, y, f)`` (dense: ``(1, 1, n)``); ``in_shape``: what its synapses
     receive (None for an input layer); ``kernel``/``stride``/``padding``/``dilation`` in (x, y).
-    ``on_cores``: False for an input layer fed from outside (no bias to integrate on chip).
+    ``on_cores``: False for an input layer that encodes the input off the neuro cores (the
+    sigma-delta input of lava-dl's SDNN networks, fed through an input adapter).
     """
 
     name: str

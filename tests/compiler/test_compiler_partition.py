@@ -246,7 +246,7 @@ def test_limits_come_from_the_target(tmp_path):
     assert partition([layer], TARGET).total_cores == 2  # 64 x 64 > 3584 neurons
 
 
-def test_input_layer_without_bias_takes_no_core():
+def test_input_adapter_layer_takes_no_core():
     adapter = LayerGeometry("in", "input", (17, 9, 3), on_cores=False)
     cm = partition([adapter, conv("c", (8, 4, 8), (17, 9, 3))], TARGET)
     assert [p.num_cores for p in cm.layers] == [0, 1]

@@ -50,23 +50,22 @@ def test_schedule_groups_steps_into_scanline_updates():
         s.update_times([1, 2])
 
 
+def toy_costs(tmp_path, name="toy", **extra):
+    """loihi2 with round per-op costs (a file whose base is loihi2), so the estimate can be
+    computed by hand; ``extra`` replaces more ``cost`` figures."""
+    values = dict(time_synop_ns=1000.0, time_neuron_update_ns=10.0, time_barrier_us=5.0,
+                  time_synmem_word_ns=0.0, time_spike_ns=0.0, energy_synop_pj=1.0,
+                  energy_neuron_update_pj=2.0, energy_calibration=1.0)  # fmt: skip
+    values.update(extra)
+    body = "".join(f"  {k}: {{value: {v}}}\n" for k, v in values.items())
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(f"name: {name}\nbase: {load_target('loihi2').path}\ncost:\n{body}")
+    return load_target(path)
+
+
 @pytest.fixture
 def toy_neuro_target(tmp_path):
-    """loihi2.yaml with round per-op costs, so the estimate can be computed by hand."""
-    src = load_target("loihi2").path.read_text()
-    repl = {
-        "time_synop_ns: {value: 0.66": "time_synop_ns: {value: 1000.0",
-        "time_neuron_update_ns: {value: 4.0": "time_neuron_update_ns: {value: 10.0",
-        "time_barrier_us: {value: 10.0": "time_barrier_us: {value: 5.0",
-        "energy_synop_pj: {value: 23.6": "energy_synop_pj: {value: 1.0",
-        "energy_neuron_update_pj: {value: 52.0": "energy_neuron_update_pj: {value: 2.0",
-    }
-    for a, b in repl.items():
-        assert a in src
-        src = src.replace(a, b)
-    path = tmp_path / "toy.yaml"
-    path.write_text(src)
-    return load_target(path)
+    return toy_costs(tmp_path)
 
 
 def test_neuromorphic_estimate_by_hand(toy_neuro_target):
@@ -79,15 +78,45 @@ def test_neuromorphic_estimate_by_hand(toy_neuro_target):
         counter.observe(x, [np.zeros(g.out_shape)])
     sched = Schedule(2, 1, 1, scanline_period_s=0.001)
     r = estimate_neuromorphic(counter.result(), toy_neuro_target, sched)
-    # step times: 18 synops x 1 us, 8 x 1 us, then the 5 us barrier (32 neurons x 10 ns < 5 us)
-    assert r.t_bb_s == pytest.approx(31e-6)
-    assert r.t_bbtot_s == pytest.approx(0.002 + 8e-6 + 5e-6)
+    # step = slowest core + 5 us barrier: 18 synops x 1 us, 8 x 1 us, then 32 neurons x 10 ns
+    assert r.t_bb_s == pytest.approx((18 + 5 + 8 + 5 + 0.32 + 5) * 1e-6)
+    assert r.t_bbtot_s == pytest.approx(0.002 + (8 + 5 + 0.32 + 5) * 1e-6)
+    # static power of the one chip over the frame's run time, apart from E_dyn
+    assert r.e_static_j == pytest.approx(0.232 * r.t_bb_s)
     # 26 synops x 1 pJ + 32 neurons x 3 steps x 2 pJ; no messages leave a single layer
     assert r.e_dyn_j == pytest.approx(26e-12 + 192e-12)
     assert r.edp_js == pytest.approx(r.e_dyn_j * r.t_bbtot_s)
     assert r.synops == 26
     assert r.time_basis == "modelled"
     assert r.layers[0].synops == 26 and r.layers[0].neuron_updates == 96
+
+
+def test_synaptic_memory_reads_bound_the_step(tmp_path):
+    """A 2-channel conv tile holds 2 weights of 8 bits per row: one 64-bit word per 2 synops."""
+    target = toy_costs(tmp_path, "reads", time_synop_ns=0.0, time_synmem_word_ns=1000.0)
+    g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
+    counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),)))
+    x = np.zeros((4, 4, 1))
+    x[1, 1] = 1  # 9 positions x 2 channels = 18 synops = 9 words
+    counter.observe(x, [np.zeros(g.out_shape)])
+    r = estimate_neuromorphic(counter.result(), target, Schedule(1, 1, 0, 0.001))
+    assert r.t_bb_s == pytest.approx((9 + 5) * 1e-6)
+
+
+def test_energy_calibration_scales_the_dynamic_energy_only(tmp_path):
+    g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
+    cmap = CoreMap(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),))
+    rows = []
+    for k in (1.0, 0.5):
+        counter = ActivityCounter([g], cmap)
+        x = np.zeros((4, 4, 1))
+        x[1, 1] = 1
+        counter.observe(x, [np.zeros(g.out_shape)])
+        target = toy_costs(tmp_path, f"k{k}", energy_calibration=k)
+        rows.append(estimate_neuromorphic(counter.result(), target, Schedule(1, 1, 0, 0.001)))
+    assert rows[1].e_dyn_j == pytest.approx(0.5 * (18e-12 + 32 * 2e-12))
+    assert rows[0].e_dyn_j == pytest.approx(18e-12 + 32 * 2e-12)
+    assert rows[1].e_static_j == pytest.approx(rows[0].e_static_j)
 
 
 def test_neuromorphic_estimate_rejects_a_schedule_of_another_length(toy_neuro_target):
@@ -143,13 +172,7 @@ def test_shipped_host_targets_load_with_sources():
 
 
 def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target, tmp_path):
-    src = toy_neuro_target.path.read_text().replace(
-        "chip_link_binary_spikes_per_s: {value: 100000000",
-        "chip_link_binary_spikes_per_s: {value: 100000",
-    )
-    path = tmp_path / "slowlink.yaml"
-    path.write_text(src)
-    target = load_target(path)
+    target = toy_costs(tmp_path, "slowlink", chip_link_binary_spikes_per_s=100000)
     a = LayerGeometry(0, "in", "input", (4, 4, 1), (4, 4, 1))
     b = LayerGeometry(1, "fc", "dense", (16,), (2,))
     cmap = CoreMap(
@@ -167,8 +190,8 @@ def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target,
     counts = counter.result()
     assert counts.layers[0].chip_crossings_out[0, 0].tolist() == [8, 1, 0]
     r = estimate_neuromorphic(counts, target, Schedule(1, 1, 0, 0.001))
-    # chip 0 sends 8 messages over a 100 k/s link: 80 us, more than the barrier (5 us) and the
-    # 18 synops x 1 us on the dense layer's core
+    # chip 0 sends 8 messages over a 100 k/s link: 80 us, more than the dense layer's core
+    # (18 synops x 1 us) plus the 5 us barrier
     assert r.t_bb_s == pytest.approx(80e-6)
 
 

@@ -40,3 +40,50 @@ def test_netx_report_from_an_input_layer_bias(tmp_path, netx_writer):
     assert [lc["kind"] for lc in doc["layers"]] == ["input", "conv"]
     assert doc["layers"][0]["out_spikes"] > 0  # the bias drives the input layer
     assert doc["layers"][1]["synops"] > 0
+
+
+def _dense_file(path, rec: bool):
+    import h5py
+
+    rng = np.random.default_rng(0)
+    with h5py.File(path, "w") as f:
+        layers = f.create_group("layer")
+        for key, (kind, n, n_in) in enumerate([("dense", 64, 64), ("dense", 3000, 64)]):
+            g = layers.create_group(str(key))
+            kind = "dense_rec" if rec and key == 1 else kind
+            g.create_dataset("type", data=[kind.encode()])
+            g.create_dataset("shape", data=np.array([n]))
+            w = 2 * rng.integers(-60, 60, size=(n, n_in))
+            g.create_dataset("weight", data=w.astype(np.float32))
+            if kind == "dense_rec":
+                w_rec = 2 * rng.integers(-60, 60, size=(n, n))
+                g.create_dataset("weight_rec", data=w_rec.astype(np.float32))
+            neuron = g.create_group("neuron")
+            for k, v in dict(type=b"CUBA", iDecay=1024, vDecay=512, vThMant=80, refDelay=1,
+                             gradedSpike=0).items():  # fmt: skip
+                neuron.create_dataset(k, data=v)
+
+
+@pytest.mark.parametrize("rec", [False, True])
+def test_energy_prices_the_cores_partition_places(tmp_path, rec):
+    """One core map: the energy report's cores per layer are the partitioner's for the file
+    (a dense layer of 3000 neurons over several cores; recurrent or not). A file the emulator
+    cannot run is refused with a UserError, never priced on other cores."""
+    from snn_deploy.compiler.netx_layers import read_netx_layers
+    from snn_deploy.compiler.partition import partition
+    from snn_deploy.cost.report import netx_report
+    from snn_deploy.targets import load_target
+
+    net = tmp_path / "d.net"
+    _dense_file(net, rec)
+    npy = tmp_path / "in.npy"
+    np.save(npy, (np.random.default_rng(1).random((64, 4)) < 0.2).astype(np.int32))
+    layers, _ = read_netx_layers(net, None, 8)
+    placed = [p.num_cores for p in partition(layers, load_target("loihi2")).layers]
+    assert placed[1] > 1
+    try:
+        doc = netx_report(net, npy, progress=False, target_names=("loihi2",))
+    except UserError as exc:
+        assert rec, exc  # only the recurrent file may be refused (by the emulator)
+        return
+    assert [lc["cores"] for lc in doc["layers"]] == placed
