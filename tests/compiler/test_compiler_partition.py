@@ -152,7 +152,7 @@ def test_hops_are_short_between_neighbouring_layers(tmp_path):
         for k, ((x0, x1), (y0, y1), (f0, f1)) in enumerate(boxes(src.shape, src.tile)):
             s_owner[x0:x1, y0:y1, f0:f1] = k
         pairs = set()
-        for d, ((x0, x1), (y0, y1), (f0, f1)) in enumerate(boxes(dst.shape, dst.tile)):
+        for d, ((x0, x1), (y0, y1), _f) in enumerate(boxes(dst.shape, dst.tile)):
             for ox, oy in itertools.product(range(x0, x1), range(y0, y1)):
                 if g.kind == "dense":
                     pairs |= {(int(s), d) for s in np.unique(s_owner)}
