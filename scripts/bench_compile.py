@@ -72,10 +72,9 @@ def main() -> None:
             partition(layers, target)
             roomy, note = target, "fits loihi2"
         except UserError as exc:
-            text = target.path.read_text().replace(
-                "max_chips: {value: 8,", "max_chips: {value: 100000,"
+            (tmp / "loihi2-many.yaml").write_text(
+                f"name: loihi2-many\nbase: {target.path}\nboard: {{chips: {{value: 100000}}}}\n"
             )
-            (tmp / "loihi2-many.yaml").write_text(text.replace("name: loihi2", "name: loihi2-many"))
             roomy, note = load_target(tmp / "loihi2-many.yaml"), f"loihi2 refuses it: {exc}"
         core_map = timed("partition", partition, layers, roomy)
         out = tmp / "deploy"

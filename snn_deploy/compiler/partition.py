@@ -154,9 +154,10 @@ def choose_tile(layer: LayerGeometry, core) -> tuple[tuple[int, int, int], str]:
             break
         binding = " + ".join(c if c != "Synapses" else "SynMem" for c in excess)
     regs = tile_registers(layer, tuple(tile), core)
+    what = "one neuron" if tile == [1, 1, 1] else f"a tile of {tuple(tile)}"
     raise UserError(
-        f"layer {layer.name} ({layer.kind} {layer.shape}): a tile of {tuple(tile)} does not fit "
-        f"a core ({describe(over_limits(regs, core))})"
+        f"layer {layer.name} ({layer.kind} {layer.shape}): {what} does not fit a core "
+        f"({describe(over_limits(regs, core))})"
     )
 
 
@@ -360,6 +361,7 @@ def render_core_table(core_map: CoreMap, markdown: bool = False) -> str:
         rows.append([p.name, p.kind, str(tuple(p.shape)), tile, *regs, str(p.num_cores), p.binding])
     rows.append(["total", "", "", "", "", "", "", "", "", "", str(core_map.total_cores), ""])
     if markdown:
+        rows[-1] = [f"**{v}**" if v else "" for v in rows[-1]]
         lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows])
     width = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(head)]
