@@ -236,7 +236,9 @@ def test_network_that_does_not_fit_names_each_layers_cores():
 
 def test_layer_whose_neuron_does_not_fit_names_the_register():
     wide = LayerGeometry("fc", "dense", (1, 1, 10), (1, 1, 20_000))
-    with pytest.raises(UserError, match=r"layer fc .* one neuron does not fit a core .*AxonIn 20000 > 4096"):
+    with pytest.raises(
+        UserError, match=r"layer fc .* one neuron does not fit a core .*AxonIn 20000 > 4096"
+    ):
         partition([wide], TARGET)
 
 
