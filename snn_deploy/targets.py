@@ -152,6 +152,9 @@ class HostCost(_View):
         return v
 
 
+# Where a view that spans sections expects a field (for naming a missing one).
+_SECTION_OF = {"dynamic_w": "power"}
+
 # Per kind: the typed views a target must provide, as (attribute, section, model).
 _HOST_VIEWS = (("host_cost", ("compute", "power"), HostCost),)
 VIEWS: dict[str, tuple] = {
@@ -336,7 +339,8 @@ def load_target(name_or_path: str | Path) -> Target:
         except ValidationError as exc:
             err = exc.errors()[0]
             name = str(err["loc"][0]) if err["loc"] else "?"
-            section = next((s for s in sections if name in figures.get(s, {})), sections[0])
+            section = next((s for s in sections if name in figures.get(s, {})), None)
+            section = section or _SECTION_OF.get(name, sections[0])
             if err["type"] == "missing":
                 raise UserError(f"target {path}: missing field '{section}.{name}'") from None
             raise UserError(f"target {path}: field '{section}.{name}': {err['msg']}") from None
