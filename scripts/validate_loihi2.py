@@ -3,7 +3,8 @@
 ``python scripts/validate_loihi2.py [--calibrate] [--frames N]``
 
 1. Partitions lava-dl's PilotNet-LIF file on ``loihi2`` and prints, per layer, our per-core
-   registers and cores against Intel's compiler log; PilotNet-SDNN's total against 61 cores.
+   registers and cores against Intel's compiler log; PilotNet-SDNN's total against 61 cores
+   (``--sdnn FILE``: the tutorial's 200x66 file, skipped when absent).
 2. Runs PilotNet-LIF in the bit-exact emulator (``image.npy`` as the input layer's bias,
    ``reset_interval`` = 16 steps), prices the counts and prints the step time and the dynamic
    energy per frame against the measured 152.9 us and 1.094 mJ.
@@ -46,6 +47,7 @@ INTEL_LIF = [
 ]
 INTEL_LIF_CORES, INTEL_SDNN_CORES = 74, 61
 MEASURED_STEP_US, MEASURED_E_DYN_MJ, STEPS = 152.9, 1.094, 16
+# The tutorial's 200x66 PilotNet-SDNN netx file (not shipped with lava-dl's package); --sdnn.
 SDNN = Path("/work/shared/anchors/pilotnet_sdnn_200x66.net")
 
 
@@ -137,6 +139,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--calibrate", action="store_true")
     ap.add_argument("--frames", type=int, default=2, help="simulated edge frames (default 2)")
+    ap.add_argument("--sdnn", type=Path, default=SDNN, help="PilotNet-SDNN 200x66 netx file")
     args = ap.parse_args(argv)
     target = load_target("loihi2")
     if args.calibrate:
@@ -156,7 +159,7 @@ def main(argv=None) -> int:
               f"| {p.num_cores / intel[8]:.2f} |")  # fmt: skip
     total = cmap.total_cores
     print(f"| total | | | | | | | | {total} / {INTEL_LIF_CORES} | {total / INTEL_LIF_CORES:.2f} |")
-    sdnn = partition_file(SDNN, target).total_cores if SDNN.is_file() else None
+    sdnn = partition_file(args.sdnn, target).total_cores if args.sdnn.is_file() else None
     if sdnn is not None:
         print(
             f"\nPilotNet-SDNN (200x66): {sdnn} cores / {INTEL_SDNN_CORES} measured = "
