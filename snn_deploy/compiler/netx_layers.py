@@ -55,6 +55,8 @@ def read_netx_layers(
                 geom.dilation,
                 geom.groups,
                 weight_bits,
+                # lava-dl's sigma-delta input layers are fed by an input adapter, not neuro cores
+                on_cores=not (layer.kind == "input" and layer.neuron_type == "SDNN"),
             )  # fmt: skip
         )
     return layers, notes

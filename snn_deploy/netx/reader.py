@@ -387,7 +387,13 @@ def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_o
             n_out = int(np.prod(_shape(g, where)))
             wds = _need(g, fmt.WEIGHT, where)
             n_in_w = int(wds.shape[-1]) if len(wds.shape) == 2 else int(np.prod(wds.shape)) // n_out
-            prev = layers[-1].shape if layers else (first_input or (n_in_w,))
+            # a first dense layer takes (n,) input, whatever shape was given (netx ignores it)
+            prev = layers[-1].shape if layers else (n_in_w,)
+            if not layers and first_input is not None and int(np.prod(first_input)) != n_in_w:
+                raise UserError(
+                    f"{where}: dense weight takes {n_in_w} inputs, the input shape "
+                    f"{tuple(first_input)} has {int(np.prod(first_input))}"
+                )
             if int(np.prod(prev)) != n_in_w or (len(prev) > 1 and not flatten_next):
                 raise UserError(
                     f"{where}: dense weight takes {n_in_w} inputs but the previous layer has "
