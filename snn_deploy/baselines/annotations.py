@@ -25,7 +25,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -147,17 +146,11 @@ def format_annotations(annotations: list[Annotation]) -> str:
 
 def write_annotation_file(path: str | os.PathLike, annotations: list[Annotation]) -> None:
     """Write one frame's annotation file atomically (temp file + rename)."""
+    from snn_deploy.fsutil import atomic_write, make_dirs
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(format_annotations(annotations))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    make_dirs(path.parent)
+    atomic_write(path, format_annotations(annotations))
 
 
 def kitti_to_annotations(objects, calib) -> list[Annotation]:

@@ -6,8 +6,11 @@ and no command exists before its module does.
 
 from __future__ import annotations
 
+import errno
 import importlib
+import os
 import pkgutil
+import signal
 import sys
 
 import click
@@ -45,20 +48,107 @@ def cli() -> None:
     """
 
 
+DEBUG_ENV = "SNN_DEPLOY_DEBUG"
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM or SIGHUP, raised like Ctrl-C so that the same clean-up runs (Lava stopped, its
+    children ended, temporary directories removed); the command exits 128 + the signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+_OWNER_PID: int | None = None
+
+
+def _on_signal(signum, _frame) -> None:
+    if os.getpid() != _OWNER_PID:
+        # a forked child (a Lava worker) inherits this handler: end as the signal would
+        signal.signal(signum, signal.SIG_DFL)
+        os.kill(os.getpid(), signum)
+        return
+    # clean up once: a second SIGTERM must not cut the clean-up short (SIGKILL still works)
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, signal.SIG_IGN)
+    raise Interrupted(signum)
+
+
+def _install_signal_handlers() -> dict:
+    global _OWNER_PID
+    _OWNER_PID = os.getpid()
+    previous = {}
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        try:
+            previous[sig] = signal.signal(sig, _on_signal)
+        except (ValueError, OSError):  # not the main thread, or not a POSIX signal here
+            pass
+    return previous
+
+
+def _interrupt_signal(exc: BaseException) -> int:
+    """The signal behind an Abort (click wraps KeyboardInterrupt), SIGINT by default."""
+    seen = exc
+    while seen is not None:
+        if isinstance(seen, Interrupted):
+            return seen.signum
+        seen = seen.__cause__ or seen.__context__
+    return signal.SIGINT
+
+
+def _internal_error(exc: BaseException) -> str:
+    if isinstance(exc, MemoryError):
+        return "out of memory (the input asks for more than this machine has)"
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}no space left on the device"
+    text = str(exc).strip().splitlines()
+    detail = f": {text[0][:300]}" if text else ""
+    return (
+        f"internal error ({type(exc).__name__}{detail}); this is a bug in snn-deploy: please "
+        f"file a bug report with the command line and this message (rerun with {DEBUG_ENV}=1 "
+        "for the traceback)"
+    )
+
+
+def _click_message(exc: click.ClickException) -> str:
+    """A click usage error on one line, with where to read the command's options."""
+    message = " ".join(exc.format_message().split())
+    ctx = getattr(exc, "ctx", None)
+    if isinstance(exc, click.UsageError) and ctx is not None:
+        message += f" (see '{ctx.command_path} --help')"
+    return message
+
+
 def main(argv: list[str] | None = None) -> None:
+    previous = _install_signal_handlers()
     try:
         cli.main(args=argv, prog_name="snn-deploy", standalone_mode=False)
     except UserError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(1)
-    except click.exceptions.Abort:
-        click.echo("aborted", err=True)
-        sys.exit(130)
+    except click.exceptions.Abort as exc:
+        signum = _interrupt_signal(exc)
+        name = signal.Signals(signum).name
+        click.echo("aborted" if signum == signal.SIGINT else f"interrupted by {name}", err=True)
+        sys.exit(128 + signum)
     except click.ClickException as exc:
-        exc.show()
+        click.echo(f"error: {_click_message(exc)}", err=True)
         sys.exit(exc.exit_code if exc.exit_code != 2 else 1)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
+    except Interrupted as exc:  # raised outside click's invocation
+        click.echo(f"interrupted by {signal.Signals(exc.signum).name}", err=True)
+        sys.exit(128 + exc.signum)
+    except Exception as exc:  # the net under the validation: never a traceback for a user
+        if os.environ.get(DEBUG_ENV):
+            raise
+        click.echo(f"error: {_internal_error(exc)}", err=True)
+        sys.exit(1)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

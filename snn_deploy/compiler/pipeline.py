@@ -1,16 +1,14 @@
 """``compile``: checkpoint -> DEPLOY directory, pass by pass.
 
 ``import -> fuse_bn -> map_neurons -> quantise -> [finetune] -> partition -> emit``. The output is
-written into a temporary sibling directory and renamed into place only when every file is
-complete; an existing DEPLOY is refused unless ``force`` (then it is replaced, never merged).
+written into a temporary sibling directory and swapped into place only when every file is
+complete (``snn_deploy.fsutil``: claimed and locked first; an existing DEPLOY is replaced only with
+``force`` and only when it is a deployment; never a path that is, holds or lies in an input).
 """
 
 from __future__ import annotations
 
-import os
-import shutil
 import sys
-import tempfile
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -113,27 +111,6 @@ def geometry_of(graph) -> list:
     ]
 
 
-def _check_out_dir(out_dir: Path, force: bool) -> None:
-    if out_dir.exists() and not force:
-        raise UserError(f"{out_dir} exists; use --force to replace it")
-    if out_dir.exists() and not out_dir.is_dir():
-        raise UserError(f"{out_dir} exists and is not a directory")
-    parent = out_dir.parent
-    if not parent.is_dir():
-        raise UserError(f"{parent}: no such directory for the deployment")
-
-
-def _install(tmp: Path, out_dir: Path) -> None:
-    """Move the finished ``tmp`` into place (replacing ``out_dir`` if it exists)."""
-    old = None
-    if out_dir.exists():
-        old = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.old-"))
-        os.replace(out_dir, old / out_dir.name)
-    os.replace(tmp, out_dir)
-    if old is not None:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def emit_deployment(
     tmp: Path,
     graph,
@@ -153,6 +130,7 @@ def emit_deployment(
     from snn_deploy.compiler.emit.report import render_report
     from snn_deploy.compiler.importer import file_sha256
     from snn_deploy.compiler.schedule import lava_schedule
+    from snn_deploy.fsutil import atomic_write
 
     run = progress.run if progress is not None else (lambda _n, fn, *a, **k: fn(*a, **k))
     schedule = lava_schedule(graph)
@@ -168,7 +146,7 @@ def emit_deployment(
         files.append("backbone.nir")
     checkpoint = {"name": imported.name, "sha256": imported.sha256}
     report = render_report(graph, schedule, core_map, checkpoint, target_name, metrics, activity)
-    (tmp / "report.md").write_text(report)
+    atomic_write(tmp / "report.md", report)
     hashes = {f: file_sha256(tmp / f) for f in sorted(files)}
     manifest = man.build_manifest(
         graph,
@@ -181,7 +159,7 @@ def emit_deployment(
         hashes,
         metrics,
     )
-    (tmp / "manifest.json").write_text(man.dumps(manifest))
+    atomic_write(tmp / "manifest.json", man.dumps(manifest))
     return manifest
 
 
@@ -189,6 +167,16 @@ def compile_checkpoint(
     checkpoint: str, out_dir: str | Path, options: CompileOptions
 ) -> CompileResult:
     """Compile ``checkpoint`` (a path or ``default``) into ``out_dir``; see the module docstring."""
+    from snn_deploy.fsutil import claim_output_dir
+
+    out_dir = Path(out_dir)
+    inputs = (checkpoint, options.data, options.target if Path(options.target).exists() else None)
+    claim = claim_output_dir(out_dir, "deploy", options.force, inputs, option="-o DEPLOY")
+    with claim:
+        return _compile(checkpoint, claim, options)
+
+
+def _compile(checkpoint: str, claim, options: CompileOptions) -> CompileResult:
     from snn_deploy.compiler.importer import import_checkpoint
     from snn_deploy.compiler.partition import partition
     from snn_deploy.compiler.passes.fuse_bn import fuse_bn
@@ -196,8 +184,7 @@ def compile_checkpoint(
     from snn_deploy.compiler.passes.quantise import quantise
     from snn_deploy.targets import load_target
 
-    out_dir = Path(out_dir)
-    _check_out_dir(out_dir, options.force)
+    out_dir = claim.out
     target = load_target(options.target)
     if target.kind != "neuromorphic":
         raise UserError(f"target {target.name} is a {target.kind} target, not a neuromorphic one")
@@ -243,24 +230,19 @@ def compile_checkpoint(
             metrics["ap_metric"] = ft.AP_METRIC
             activity = ft.measure_activity(graph, ctx)
         core_map = bar.run("partition", partition, geometry_of(graph), target)
-        tmp = Path(tempfile.mkdtemp(dir=out_dir.parent, prefix=f".{out_dir.name}.tmp-"))
-        try:
-            manifest = emit_deployment(
-                tmp,
-                graph,
-                imported,
-                core_map,
-                target.name,
-                metrics,
-                options.emit_nir,
-                host_module,
-                activity,
-                bar,
-            )
-            _install(tmp, out_dir)
-        except BaseException:
-            shutil.rmtree(tmp, ignore_errors=True)
-            raise
+        manifest = emit_deployment(
+            claim.make_tmp(),
+            graph,
+            imported,
+            core_map,
+            target.name,
+            metrics,
+            options.emit_nir,
+            host_module,
+            activity,
+            bar,
+        )
+        claim.install()  # the temporary directory is removed by the claim on any failure
     finally:
         bar.close()
     return CompileResult(out_dir=out_dir, manifest=manifest, timings=bar.timings)

@@ -14,7 +14,6 @@ transforms). Only ``P2`` (left colour camera), ``R0_rect`` and ``Tr_velo_to_cam`
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -190,13 +189,7 @@ def write_calib(path: str | os.PathLike, calib: Calib) -> None:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from snn_deploy.fsutil import atomic_write, make_dirs
+
+    make_dirs(path.parent)
+    atomic_write(path, text)

@@ -11,7 +11,7 @@ import click
 @click.option(
     "-o", "--output", "out_dir", required=True, type=click.Path(), help="DEPLOY directory to write."
 )
-@click.option("--force", is_flag=True, help="Replace DEPLOY if it exists.")
+@click.option("--force", is_flag=True, help="Replace DEPLOY if it holds an earlier deployment.")
 @click.option(
     "--data", type=click.Path(), help="KITTI-format dataset: AP before/after, finetuning."
 )
@@ -54,7 +54,10 @@ def command(
     """
     import json
 
+    from snn_deploy.cli.options import check_device
     from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
+
+    check_device(device)
 
     options = CompileOptions(
         target=target,

@@ -14,7 +14,9 @@ import click
               help="ImageSets split, or 'all' for every frame.")  # fmt: skip
 @click.option("--backend", type=click.Choice(["emulator", "lava", "torch"]), default="emulator",
               show_default=True, help="How the backbone runs.")  # fmt: skip
-@click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option(
+    "--device", default="cpu", show_default=True, help="torch device: cpu, cuda or cuda:N."
+)
 @click.option(
     "--realtime",
     is_flag=True,
@@ -32,7 +34,7 @@ import click
 )
 @click.option("-o", "--out", "out_dir", required=True, type=click.Path(file_okay=False),
               help="Output directory (detections, PNGs, run.json).")  # fmt: skip
-@click.option("--force", is_flag=True, help="Replace an existing, non-empty output directory.")
+@click.option("--force", is_flag=True, help="Replace OUT if it holds an earlier run's output.")
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON summary to stdout.")
 def command(deploy, data, frames, split, backend, device, realtime, checkpoint, dense_checkpoint,
             out_dir, force, as_json) -> None:  # fmt: skip
@@ -42,8 +44,10 @@ def command(deploy, data, frames, split, backend, device, realtime, checkpoint, 
     end-to-end latency T_Tot beside the dense full-scan reference on this machine."""
     import json
 
+    from snn_deploy.cli.options import check_device
     from snn_deploy.runtime.run import run_deployment
 
+    check_device(device)
     s = run_deployment(
         deploy, data, out_dir, frames=frames, backend=backend, device=device, realtime=realtime,
         split=split, force=force, progress=not as_json, dense_checkpoint=dense_checkpoint,

@@ -16,7 +16,9 @@ import click
     show_default=True,
     help="urban: street with cars, pedestrians, cyclists; crowd: indoor conference hall.",
 )
-@click.option("--force", is_flag=True, help="Replace a non-empty output directory.")
+@click.option(
+    "--force", is_flag=True, help="Replace OUTPUT if it holds an earlier simulated dataset."
+)
 @click.option("--h-fov", type=float, help="Horizontal field of view, degrees [90].")
 @click.option("--h-res", type=float, help="Horizontal resolution, degrees [0.2].")
 @click.option("--v-fov", type=(float, float), help="Elevation range LOW HIGH, degrees [-24 4].")
@@ -42,10 +44,10 @@ def command(
     from tqdm import tqdm
 
     from snn_deploy.data.simulator import ScannerConfig, simulate_dataset
-    from snn_deploy.data.simulator.dataset import check_request
+    from snn_deploy.data.simulator.dataset import check_request, check_scanner
     from snn_deploy.errors import UserError
 
-    check_request(Path(output), frames, scene, force)
+    check_request(Path(output), frames, scene, force, seed)
 
     overrides = {
         "h_fov_deg": h_fov,
@@ -63,6 +65,7 @@ def command(
         )
     except ValueError as exc:
         raise UserError(f"scanner option: {exc}") from exc
+    check_scanner(scanner)
     with tqdm(
         total=frames, desc=f"simulate {scene}", unit="frame", file=click.get_text_stream("stderr")
     ) as bar:

@@ -23,7 +23,9 @@ import click
     "-o", "--output", required=True, type=click.Path(dir_okay=False), help="Checkpoint to write."
 )
 @click.option("--resume", is_flag=True, help="Continue from OUTPUT's last finished epoch.")
-@click.option("--device", type=click.Choice(["cpu", "cuda"]), default="cpu", show_default=True)
+@click.option(
+    "--device", default="cpu", show_default=True, help="torch device: cpu, cuda or cuda:N."
+)
 @click.option("--epochs", type=click.IntRange(min=1), default=None, help="Override train.epochs.")
 @click.option(
     "--threads", type=click.IntRange(min=1), default=None, help="torch CPU threads per process."

@@ -30,9 +30,11 @@ def command(deploy, data, frames, split, mode, device, spikes_only, as_json, qui
     from them. Exit 1 on any mismatch, naming the first diverging layer, step and neuron."""
     import json
 
+    from snn_deploy.cli.options import check_device
     from snn_deploy.errors import UserError
     from snn_deploy.verify.deployment import describe_failure, verify_deployment
 
+    check_device(device)
     variables = ("s",) if spikes_only else ("u", "v", "s")
     report = verify_deployment(
         deploy, data, frames=frames, split=split, device=device, mode=mode,

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,7 +25,7 @@ from snn_deploy.data.kitti import (
     write_velodyne,
 )
 from snn_deploy.data.labels import Object3D, project_box_to_image, write_label_file
-from snn_deploy.data.simulator.scanner import ScannerConfig, cast_scan
+from snn_deploy.data.simulator.scanner import ScannerConfig, cast_scan, estimate_scan_bytes
 from snn_deploy.data.simulator.scenes import SCENES
 from snn_deploy.errors import UserError
 
@@ -85,16 +83,46 @@ def split_ids(frame_ids: list[str]) -> dict[str, list[str]]:
     }
 
 
-def check_request(out: Path, frames: int, scene: str, force: bool) -> None:
+def check_request(out: Path, frames: int, scene: str, force: bool, seed: int = 0) -> None:
     """Refuse a bad request before any work: UserError naming the option or directory."""
     if frames < 1:
         raise UserError("--frames must be >= 1")
+    if frames > 999_999:
+        raise UserError(f"--frames {frames}: KITTI frame ids have 6 digits (at most 999999)")
+    if not 0 <= int(seed) < 2**63:
+        raise UserError(f"--seed {seed}: must be a non-negative integer below 2**63")
     if scene not in SCENES:
         raise UserError(f"unknown scene {scene!r}; choose one of {', '.join(SCENES)}")
     if out.exists() and not out.is_dir():
         raise UserError(f"{out}: exists and is not a directory")
-    if out.is_dir() and any(out.iterdir()) and not force:
-        raise UserError(f"{out}: directory is not empty (use --force to replace it)")
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def check_scanner(scanner: ScannerConfig) -> None:
+    """Refuse a scanner whose scans would not fit in memory, before allocating anything."""
+    need = estimate_scan_bytes(scanner)
+    have = _available_memory()
+    if have is not None and need > have:
+        rays = scanner.num_columns * scanner.num_scanlines
+        raise UserError(
+            f"scanner options: one scan of {scanner.num_columns} columns x "
+            f"{scanner.num_scanlines} scanlines ({rays:,} rays) needs about {need / 2**30:.1f} "
+            f"GiB, this machine has {have / 2**30:.1f} GiB available: raise --h-res or lower "
+            "--scanlines / --h-fov"
+        )
 
 
 def simulate_dataset(
@@ -113,14 +141,17 @@ def simulate_dataset(
     replaces ``out_dir`` only when complete; a non-empty ``out_dir`` is refused unless ``force``.
     ``progress`` is an optional callable invoked once per finished frame.
     """
+    from snn_deploy.fsutil import atomic_write, claim_output_dir, make_dirs
+
     out = Path(out_dir)
-    check_request(out, frames, scene, force)
+    check_request(out, frames, scene, force, seed)
     scanner = scanner or ScannerConfig()
+    check_scanner(scanner)
     calib = Calib.kitti_default()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.tmp-"))
+    make_dirs(out.parent)
     counts = {"points": 0, "objects": {}}
-    try:
+    with claim_output_dir(out, "dataset", force, option="-o OUTPUT") as claim:
+        tmp = claim.make_tmp()  # removed by the claim on any failure
         ids = [f"{i:06d}" for i in range(frames)]
         part = tmp / "training"
         for i, fid in enumerate(ids):
@@ -138,17 +169,7 @@ def simulate_dataset(
         write_image_sets(tmp, split_ids(ids))
         meta = scanner.sensor_meta()
         meta["simulation"] = {"scene": scene, "seed": int(seed), "frames": int(frames)}
-        (tmp / SENSOR_FILE).write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
-        os.chmod(tmp, 0o755)
-        if out.exists():
-            trash = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-"))
-            os.replace(out, trash / "old")
-            os.replace(tmp, out)
-            shutil.rmtree(trash)
-        else:
-            os.replace(tmp, out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+        atomic_write(tmp / SENSOR_FILE, json.dumps(meta, indent=2, sort_keys=True) + "\n")
+        claim.install()
     counts["frames"] = frames
     return counts

@@ -110,6 +110,16 @@ class ScannerConfig:
         return meta
 
 
+#: Peak bytes ``cast_scan`` allocates per ray (tracemalloc peak over the urban and crowd scenes at
+#: h_res 0.2 / 0.02 / 0.01 degrees: 274-286 bytes), rounded up.
+SCAN_BYTES_PER_RAY = 300
+
+
+def estimate_scan_bytes(scanner: ScannerConfig) -> int:
+    """About how much memory one scan of ``scanner`` needs (see ``SCAN_BYTES_PER_RAY``)."""
+    return scanner.num_columns * scanner.num_scanlines * SCAN_BYTES_PER_RAY
+
+
 @dataclass
 class Ground:
     """Ground ``z = -h + sx * x + sy * y + undulation``; optional flat ceiling at ``ceiling_z``."""

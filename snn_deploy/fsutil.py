@@ -1,0 +1,460 @@
+"""Writing outputs: atomic files, claimed output directories, atomic replacement, sha256.
+
+Every command that writes goes through here, so the rules hold everywhere:
+
+- A file appears complete or not at all: it is written to a hidden temporary sibling and renamed
+  over its path. Its mode is what ``open()`` would give (``0666 & ~umask``), not mkstemp's 0600;
+  a directory's is ``0777 & ~umask``. A symbolic link at the output path is refused (never
+  followed). A missing parent directory, an unwritable one or a full disk is a ``UserError``
+  naming the path.
+- An output directory is *claimed* before any work (:func:`claim_output_dir`): never ``/``, the
+  home directory, the current directory or one of its parents; never a path that is, contains or
+  lies inside one of the command's inputs (with or without ``--force``); an existing non-empty
+  directory only with ``--force`` and only when it is recognisably the same kind of output of
+  this tool (its manifest or marker file, see :data:`KINDS`). The claim holds a lock
+  (``.NAME.lock`` beside it), so a second command writing the same output fails at once.
+- The new directory is built in a hidden sibling and swapped into place atomically
+  (``renameat2(RENAME_EXCHANGE)`` on Linux; elsewhere the old directory is kept aside until the
+  new one is in place, and put back on failure). Signals are held off during the swap.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import ctypes.util
+import errno
+import hashlib
+import json
+import os
+import shutil
+import signal
+import tempfile
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+from snn_deploy.errors import UserError
+
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
+def umask() -> int:
+    """The process's umask (read without changing it for longer than a call)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
+    """Hex sha256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(chunk), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _os_error(path: Path, exc: OSError, doing: str) -> UserError:
+    if exc.errno == errno.ENOSPC:
+        return UserError(f"{path}: no space left on the device while {doing}")
+    if exc.errno == errno.EDQUOT:
+        return UserError(f"{path}: disk quota exceeded while {doing}")
+    if exc.errno in (errno.EACCES, errno.EPERM, errno.EROFS):
+        return UserError(f"{path}: permission denied while {doing}")
+    return UserError(f"{path}: {exc.strerror or exc} while {doing}")
+
+
+# --- files --------------------------------------------------------------------------------------
+
+
+def check_output_file(
+    path: str | os.PathLike,
+    suffixes: Iterable[str] | None = None,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    option: str = "output",
+) -> Path:
+    """Refuse, before any work, an output file that cannot be written where it is asked for:
+    a missing parent directory, an existing directory or symbolic link, an unsupported suffix,
+    or a path that is or lies inside one of ``inputs``. Returns the path."""
+    path = Path(path)
+    if suffixes is not None:
+        allowed = sorted({s.lower() for s in suffixes})
+        if path.suffix.lower() not in allowed:
+            raise UserError(
+                f"{path}: {option} must end in one of {', '.join(allowed)} "
+                f"(got {path.suffix or 'no extension'!r})"
+            )
+    if path.is_symlink():
+        raise UserError(f"{path}: is a symbolic link; {option} writes only plain files")
+    if path.is_dir():
+        raise UserError(f"{path}: is a directory; {option} names a file to write")
+    parent = path.parent
+    if not parent.is_dir():
+        raise UserError(f"{parent}: no such directory for {option} {path.name}")
+    if not os.access(parent, os.W_OK):
+        raise UserError(f"{parent}: not writable (for {option} {path.name})")
+    _refuse_inputs(path, inputs, option)
+    return path
+
+
+@contextlib.contextmanager
+def atomic_path(path: str | os.PathLike, mode: int | None = None) -> Iterator[Path]:
+    """Yield a hidden temporary path beside ``path`` for a writer that wants a file name
+    (matplotlib, h5py, torch); on success it becomes ``path`` (mode ``0666 & ~umask`` unless
+    ``mode``), on any failure it is removed."""
+    path = Path(path)
+    if path.is_symlink():
+        raise UserError(f"{path}: is a symbolic link; refusing to write through it")
+    if not path.parent.is_dir():
+        raise UserError(f"{path.parent}: no such directory for {path.name}")
+    try:
+        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+    except OSError as exc:
+        raise _os_error(path, exc, "creating a temporary file") from exc
+    os.close(fd)
+    tmp = Path(tmp_name)
+    try:
+        yield tmp
+        os.chmod(tmp, (0o666 & ~umask()) if mode is None else mode)
+        os.replace(tmp, path)
+    except OSError as exc:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise _os_error(path, exc, "writing") from exc
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            tmp.unlink()
+        raise
+
+
+def atomic_write(path: str | os.PathLike, data: bytes | str, mode: int | None = None) -> Path:
+    """Write ``data`` (text as UTF-8) to ``path`` atomically; see :func:`atomic_path`."""
+    payload = data.encode() if isinstance(data, str) else data
+    path = Path(path)
+    with atomic_path(path, mode) as tmp:
+        with open(tmp, "wb") as fh:
+            fh.write(payload)
+    return path
+
+
+def make_dirs(path: str | os.PathLike) -> Path:
+    """``mkdir -p`` whose directories get the umask's mode; an OSError becomes a UserError."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError as exc:
+        raise UserError(f"{path}: exists and is not a directory") from exc
+    except OSError as exc:
+        raise _os_error(path, exc, "creating the directory") from exc
+    return path
+
+
+# --- what an output directory is ----------------------------------------------------------------
+
+
+def _json_file(path: Path) -> dict | None:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _is_deploy(d: Path) -> bool:
+    doc = _json_file(d / "manifest.json")
+    return bool(doc) and doc.get("format") == "snn-deploy.deployment"
+
+
+def _is_run(d: Path) -> bool:
+    doc = _json_file(d / "run.json")
+    return bool(doc) and "T_Tot_ratio_streaming_over_dense" in doc and "frames" in doc
+
+
+def _is_dataset(d: Path) -> bool:
+    doc = _json_file(d / "sensor.json")
+    return bool(doc) and isinstance(doc.get("simulation"), dict)
+
+
+DEMO_MARKER = ".snn-deploy-demo"
+
+
+def _is_demo(d: Path) -> bool:
+    return (d / DEMO_MARKER).is_file()
+
+
+#: kind -> (what it is called, how it is recognised, the file that says so)
+KINDS: dict[str, tuple[str, Callable[[Path], bool], str]] = {
+    "deploy": ("a deployment (snn-deploy compile)", _is_deploy, "manifest.json"),
+    "run": ("a run's output (snn-deploy run)", _is_run, "run.json"),
+    "dataset": ("a simulated dataset (snn-deploy simulate)", _is_dataset, "sensor.json"),
+    "demo": ("a demo's output (snn-deploy demo)", _is_demo, DEMO_MARKER),
+}
+
+
+def recognise(path: str | os.PathLike) -> str | None:
+    """The kind of snn-deploy output ``path`` holds, or None."""
+    d = Path(path)
+    for kind, (_, test, _) in KINDS.items():
+        if test(d):
+            return kind
+    return None
+
+
+# --- claiming -----------------------------------------------------------------------------------
+
+
+def _real(path: str | os.PathLike) -> Path:
+    return Path(os.path.realpath(os.path.abspath(path)))
+
+
+def _inside(a: Path, b: Path) -> bool:
+    """``a`` is ``b`` or lies inside it (both resolved)."""
+    return a == b or b in a.parents
+
+
+def _refuse_inputs(out: Path, inputs: Iterable[str | os.PathLike | None], option: str) -> None:
+    real = _real(out)
+    for given in inputs:
+        if given is None or str(given) == "default":
+            continue
+        inp = _real(given)
+        if real == inp:
+            how = "is"
+        elif inp in real.parents:
+            how = "lies inside"
+        elif real in inp.parents:
+            how = "contains"
+        else:
+            continue
+        raise UserError(
+            f"{out}: the {option} {how} the input {given}; writing it would change or replace "
+            f"the input (with or without --force): choose another {option}"
+        )
+
+
+def _refuse_protected(out: Path, option: str) -> None:
+    real = _real(out)
+    home = _real(Path.home())
+    cwd = _real(os.getcwd())
+    if real == Path(real.anchor):
+        raise UserError(f"{out}: refusing to use the root directory as the {option}")
+    if _inside(home, real):
+        raise UserError(f"{out}: refusing to use the home directory (or a parent) as the {option}")
+    if _inside(cwd, real):
+        raise UserError(
+            f"{out}: refusing to use the current directory (or a parent) as the {option}: "
+            "name a new directory inside it"
+        )
+
+
+@dataclass
+class Claim:
+    """An output directory claimed for writing: build in :attr:`tmp`, then :meth:`install`.
+
+    Use as a context manager: on leaving, the lock is released and an uninstalled temporary
+    directory is removed (on success, failure and KeyboardInterrupt alike)."""
+
+    out: Path
+    kind: str
+    tmp: Path | None = None
+    _lock: _Lock | None = None
+
+    def __enter__(self) -> Claim:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def make_tmp(self) -> Path:
+        """A fresh hidden sibling of the output (mode ``0777 & ~umask``) to build it in."""
+        if self.tmp is None:
+            try:
+                self.tmp = Path(
+                    tempfile.mkdtemp(dir=self.out.parent, prefix=f".{self.out.name}.tmp-")
+                )
+            except OSError as exc:
+                raise _os_error(self.out, exc, "creating a temporary directory") from exc
+            os.chmod(self.tmp, 0o777 & ~umask())
+        return self.tmp
+
+    def install(self) -> Path:
+        """Swap the finished temporary directory into place (atomically; see module doc)."""
+        if self.tmp is None:
+            raise RuntimeError("install() before make_tmp()")
+        replace_dir(self.tmp, self.out)
+        self.tmp = None
+        return self.out
+
+    def close(self) -> None:
+        if self.tmp is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            self.tmp = None
+        if self._lock is not None:
+            self._lock.release()
+            self._lock = None
+
+
+def claim_output_dir(
+    out: str | os.PathLike,
+    kind: str,
+    force: bool = False,
+    inputs: Iterable[str | os.PathLike | None] = (),
+    option: str = "output directory",
+    replace_own: bool = False,
+) -> Claim:
+    """Claim ``out`` for a new output of ``kind`` (a key of :data:`KINDS`); see the module doc.
+
+    ``inputs``: the command's input paths (files or directories; None and ``default`` are
+    skipped). ``replace_own``: replace a recognised output of ``kind`` even without ``force``
+    (``demo``'s behaviour). Raises ``UserError`` saying what is in the way and what to do."""
+    out = Path(out)
+    what, _, proof = KINDS[kind]
+    _refuse_protected(out, option)
+    _refuse_inputs(out, inputs, option)
+    if out.is_symlink():
+        raise UserError(f"{out}: is a symbolic link; name a real directory as the {option}")
+    if out.exists() and not out.is_dir():
+        raise UserError(f"{out}: exists and is not a directory")
+    parent = out.parent
+    if not parent.is_dir():
+        raise UserError(f"{parent}: no such directory (for the {option} {out.name})")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise UserError(f"{parent}: not writable (for the {option} {out.name})")
+    lock = _Lock.acquire(parent / f".{out.name}.lock", out)
+    try:
+        if out.is_dir() and any(out.iterdir()):
+            found = recognise(out)
+            ours = found == kind
+            if not ours and found is not None:
+                raise UserError(
+                    f"{out}: holds {KINDS[found][0]}, not {what}; --force replaces only {what}: "
+                    f"choose another {option}"
+                )
+            if not ours:
+                raise UserError(
+                    f"{out}: exists, is not empty and is not {what} (no {proof} of one); it is "
+                    f"left alone even with --force: remove it yourself or choose another {option}"
+                )
+            if not (force or replace_own):
+                raise UserError(
+                    f"{out}: exists and is not empty ({what}); use --force to replace it, "
+                    f"or choose another {option}"
+                )
+    except BaseException:
+        lock.release()
+        raise
+    return Claim(out=out, kind=kind, _lock=lock)
+
+
+class _Lock:
+    """An exclusive ``flock`` on a lock file beside the output, removed on release."""
+
+    def __init__(self, path: Path, fd: int) -> None:
+        self.path, self.fd = path, fd
+
+    @classmethod
+    def acquire(cls, path: Path, out: Path) -> _Lock:
+        import fcntl
+
+        while True:
+            try:
+                fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
+            except OSError as exc:
+                raise _os_error(path, exc, "creating the lock file") from exc
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                os.close(fd)
+                raise UserError(
+                    f"{out}: another snn-deploy command is writing it now (lock {path.name}); "
+                    "wait for it to finish or choose another output"
+                ) from None
+            # the holder before us may have removed the file after we opened it: retry then
+            try:
+                same = os.fstat(fd).st_ino == os.stat(path).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                return cls(path, fd)
+            os.close(fd)
+
+    def release(self) -> None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(self.path)
+        os.close(self.fd)
+
+
+# --- replacing ----------------------------------------------------------------------------------
+
+_RENAME_EXCHANGE = 2
+_AT_FDCWD = -100
+
+
+def _renameat2() -> Callable | None:
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name or "libc.so.6", use_errno=True)
+        fn = libc.renameat2
+    except (OSError, AttributeError):
+        return None
+    fn.argtypes = [ctypes.c_int, ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p, ctypes.c_uint]
+    fn.restype = ctypes.c_int
+    return fn
+
+
+def exchange(a: str | os.PathLike, b: str | os.PathLike) -> bool:
+    """Swap two existing paths in one step (Linux ``renameat2(RENAME_EXCHANGE)``); False where
+    the system or the file system cannot."""
+    fn = _renameat2()
+    if fn is None:
+        return False
+    rc = fn(_AT_FDCWD, os.fsencode(a), _AT_FDCWD, os.fsencode(b), _RENAME_EXCHANGE)
+    if rc == 0:
+        return True
+    err = ctypes.get_errno()
+    if err in (errno.EINVAL, errno.ENOSYS, errno.ENOTSUP, errno.EOPNOTSUPP):
+        return False
+    raise OSError(err, os.strerror(err), os.fspath(b))
+
+
+@contextlib.contextmanager
+def _signals_held() -> Iterator[None]:
+    """Defer SIGINT/SIGTERM/SIGHUP (delivered after the block) so a swap is never cut in two."""
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _SIGNALS)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def replace_dir(new: str | os.PathLike, out: str | os.PathLike, _swap=exchange) -> None:
+    """Put the directory ``new`` at ``out``; an existing ``out`` is replaced atomically and then
+    deleted. At every instant ``out`` holds either the old or the new directory."""
+    new, out = Path(new), Path(out)
+    old: Path | None = None
+    with _signals_held():
+        if not out.exists():
+            os.rename(new, out)
+            return
+        if out.is_dir() and not any(out.iterdir()):
+            os.rename(new, out)  # rename(2) replaces an empty directory in one step
+            return
+        if _swap(new, out):
+            old = new  # after the exchange ``new`` names the old directory
+        else:
+            # fallback: keep the old one aside until the new one is in place; put it back on
+            # failure
+            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old-")) / "old"
+            os.rename(out, old)
+            try:
+                os.rename(new, out)
+            except BaseException:
+                os.rename(old, out)
+                shutil.rmtree(old.parent, ignore_errors=True)
+                raise
+            old = old.parent
+    shutil.rmtree(old, ignore_errors=True)
