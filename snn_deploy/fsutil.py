@@ -37,6 +37,8 @@ from pathlib import Path
 from snn_deploy.errors import UserError
 
 _SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+#: what ``--plot`` writes (matplotlib picks the format from the suffix)
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
 
 
 def umask() -> int:
@@ -109,7 +111,9 @@ def atomic_path(path: str | os.PathLike, mode: int | None = None) -> Iterator[Pa
     if not path.parent.is_dir():
         raise UserError(f"{path.parent}: no such directory for {path.name}")
     try:
-        fd, tmp_name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".part")
+        fd, tmp_name = tempfile.mkstemp(
+            dir=path.parent, prefix=f".{path.name}.", suffix=f".part{path.suffix}"
+        )
     except OSError as exc:
         raise _os_error(path, exc, "creating a temporary file") from exc
     os.close(fd)
@@ -135,6 +139,15 @@ def atomic_write(path: str | os.PathLike, data: bytes | str, mode: int | None = 
     with atomic_path(path, mode) as tmp:
         with open(tmp, "wb") as fh:
             fh.write(payload)
+    return path
+
+
+def save_figure(fig, path: str | os.PathLike, **savefig_kwargs) -> Path:
+    """``fig.savefig`` atomically (a failed or interrupted save leaves no partial file)."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=fmt, **savefig_kwargs)
     return path
 
 

@@ -216,5 +216,9 @@ def plot_report(report: dict, path) -> None:
         ax.set_ylabel(f"{key} [{unit}] per frame")
         ax.set_title(f"{key} (hatched: modelled, solid: measured)", fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from snn_deploy.fsutil import save_figure
+
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)

@@ -40,5 +40,9 @@ def plot_spikecloud(
     )
     fig.colorbar(sc, ax=ax, label="scanline (time step)", shrink=0.8)
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    from snn_deploy.fsutil import save_figure
+
+    try:
+        save_figure(fig, path, dpi=120)
+    finally:
+        plt.close(fig)

@@ -23,7 +23,6 @@ import io
 import os
 import platform
 import sys
-import tempfile
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -136,7 +135,7 @@ def save_checkpoint(
     metrics: dict | None = None,
     train_state: dict | None = None,
 ) -> Path:
-    """Write a checkpoint atomically (temp file + ``os.replace``).
+    """Write a checkpoint atomically (``snn_deploy.fsutil.atomic_write``: the umask's mode).
 
     Serialised in memory first, so the bytes do not depend on the file name: the same model,
     recipe and metrics give a byte-identical file.
@@ -158,20 +157,11 @@ def save_checkpoint(
         payload["train_state"] = train_state
     buf = io.BytesIO()
     torch.save(_canonical(payload), buf)
+    from snn_deploy.fsutil import atomic_write, make_dirs
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(buf.getvalue())
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp's 0600 would make the file private
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    make_dirs(path.parent)
+    atomic_write(path, buf.getvalue())
     return path
 
 

@@ -7,6 +7,7 @@ ran fixed-point process models and moved spikes between processes.
 
 from __future__ import annotations
 
+import sys
 import time
 from dataclasses import dataclass
 
@@ -21,8 +22,15 @@ class SmokeResult:
 
 
 def run_conv_lif_smoke(num_steps: int = 16, size: int = 8) -> SmokeResult:
+    import multiprocessing
+
+    from snn_deploy.errors import UserError
     from snn_deploy.lava_env import prepare_lava
 
+    if num_steps < 1:  # Lava waits forever for a run of zero steps
+        raise UserError(f"--steps must be >= 1, got {num_steps}")
+    if size < 1:
+        raise UserError(f"size must be >= 1, got {size}")
     prepare_lava()
     from lava.magma.core.run_conditions import RunSteps
     from lava.magma.core.run_configs import Loihi2SimCfg
@@ -49,10 +57,16 @@ def run_conv_lif_smoke(num_steps: int = 16, size: int = 8) -> SmokeResult:
         sinks.append(sink)
         prev, prev_shape = lif, out_shape
 
+    from snn_deploy.verify.lava_run import stop_runtime
+
     t0 = time.perf_counter()
-    src.run(condition=RunSteps(num_steps=num_steps), run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))
+    before = {p.pid for p in multiprocessing.active_children()}
     try:
+        src.run(
+            condition=RunSteps(num_steps=num_steps), run_cfg=Loihi2SimCfg(select_tag="fixed_pt")
+        )
         counts = tuple(int(np.count_nonzero(s.data.get())) for s in sinks)
     finally:
-        src.stop()
+        # also on errors, Ctrl-C, SIGTERM: no Lava process or shared memory left behind
+        stop_runtime(src, before, timeout_s=5.0 if sys.exc_info()[0] else 20.0)
     return SmokeResult(num_steps, counts, time.perf_counter() - t0)

@@ -64,8 +64,12 @@ def plot_bev(
     ax.legend(loc="upper right", fontsize=8)
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from snn_deploy.fsutil import save_figure
+
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)
 
 
 @dataclass(frozen=True)
@@ -102,5 +106,9 @@ def plot_latency_pipeline(path: str | os.PathLike, rows: Sequence[LatencyRow], t
     ax.set_ylim(0, len(rows) + 0.4)
     ax.set_title(title, fontsize=9)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    from snn_deploy.fsutil import save_figure
+
+    try:
+        save_figure(fig, path, dpi=110)
+    finally:
+        plt.close(fig)

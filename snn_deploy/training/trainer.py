@@ -131,6 +131,7 @@ def train(
     output: str | os.PathLike,
     *,
     resume: bool = False,
+    force: bool = False,
     device: str = "cpu",
     epochs: int | None = None,
     progress: bool = True,
@@ -141,12 +142,24 @@ def train(
     """Train ``recipe`` on ``data_root`` and write the checkpoint ``output`` after every epoch.
 
     ``epochs`` overrides ``recipe.train.epochs`` (the checkpoint records the value used);
-    ``max_steps`` stops each epoch after that many steps (for smoke tests). Returns the metrics
-    stored in the final checkpoint.
+    ``max_steps`` stops each epoch after that many steps (for smoke tests). An existing
+    ``output`` is continued with ``resume`` (after the checks of ``load_checkpoint``) and
+    replaced only with ``force``. Returns the metrics stored in the final checkpoint.
     """
     import torch
 
     from snn_deploy.training.recipe import load_recipe
+
+    out = Path(output)
+    if out.is_dir():
+        raise UserError(f"{out}: is a directory; -o names the checkpoint file to write")
+    if out.exists() and not (resume or force):
+        raise UserError(
+            f"{out}: exists; use --resume to continue it or --force to replace it (or choose "
+            "another -o)"
+        )
+    if not out.parent.is_dir():
+        raise UserError(f"{out.parent}: no such directory for the checkpoint {out.name}")
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
     recipe = load_recipe(recipe)
@@ -181,6 +194,69 @@ def train(
                 dist.destroy_process_group()
 
 
+def _resume_state(output: Path, recipe) -> tuple[dict, int, int, dict | None, list]:
+    """The checkpoint to continue, checked as ``load_checkpoint`` checks one (format, recipe,
+    finite weights, every tensor present with its shape) plus its training state's types."""
+    from snn_deploy.models.checkpoint import load_checkpoint
+
+    ckpt = load_checkpoint(output, architecture=None)
+    raw = ckpt.raw
+    if _recipe_without_epochs(raw["recipe"]) != _recipe_without_epochs(recipe.to_dict()):
+        raise UserError(
+            f"{output}: --resume with a different recipe than the checkpoint's "
+            "(only train.epochs may change)"
+        )
+    metrics = raw.get("metrics", {})
+    if not isinstance(metrics, dict):
+        raise UserError(f"{output}: checkpoint metrics is a {type(metrics).__name__}, not a dict")
+    history = metrics.get("history", [])
+    if not isinstance(history, list) or not all(isinstance(h, dict) for h in history):
+        raise UserError(f"{output}: checkpoint metrics.history is not a list of records")
+    ts = raw.get("train_state") or {}
+    if not isinstance(ts, dict):
+        raise UserError(f"{output}: checkpoint train_state is a {type(ts).__name__}, not a dict")
+    counters = {}
+    for key in ("epoch", "step"):
+        value = ts.get(key, 0)
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise UserError(f"{output}: checkpoint train_state.{key} must be an integer >= 0")
+        counters[key] = value
+    opt_state = ts.get("optimizer")
+    if opt_state is not None and not (
+        isinstance(opt_state, dict) and {"state", "param_groups"} <= set(opt_state)
+    ):
+        raise UserError(f"{output}: checkpoint train_state.optimizer is not an optimizer state")
+    return raw, counters["epoch"], counters["step"], opt_state, list(history)
+
+
+def _load_optimizer_state(optimizer, opt_state: dict, output: Path) -> None:
+    """Load AdamW's state, refusing one made for other parameters (torch would fail later, or
+    silently step with moments of the wrong shape)."""
+    import torch
+
+    try:
+        optimizer.load_state_dict(opt_state)
+    except (ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise UserError(
+            f"{output}: train_state.optimizer does not fit this model's parameter groups ({exc})"
+        ) from exc
+    for group in optimizer.param_groups:
+        for p in group["params"]:
+            for name, value in optimizer.state.get(p, {}).items():
+                if name == "step":
+                    continue
+                if not isinstance(value, torch.Tensor) or value.shape != p.shape:
+                    raise UserError(
+                        f"{output}: train_state.optimizer holds {name!r} of shape "
+                        f"{tuple(getattr(value, 'shape', ()))} for a parameter of shape "
+                        f"{tuple(p.shape)}"
+                    )
+                if value.is_floating_point() and not bool(torch.isfinite(value).all()):
+                    raise UserError(
+                        f"{output}: train_state.optimizer {name!r} has NaN/infinite values"
+                    )
+
+
 def _train(
     recipe, data_root, output, dist_info, device, resume, progress, evaluate_at_end, max_steps, log
 ) -> dict[str, Any]:
@@ -205,17 +281,8 @@ def _train(
     history: list[dict] = []
     opt_state = None
     if resume and output.exists():
-        _, raw = read_raw_checkpoint(output)
-        if _recipe_without_epochs(raw["recipe"]) != _recipe_without_epochs(recipe.to_dict()):
-            raise UserError(
-                f"{output}: --resume with a different recipe than the checkpoint's "
-                "(only train.epochs may change)"
-            )
+        raw, start_epoch, step, opt_state, history = _resume_state(output, recipe)
         model.load_state_dict(raw["state_dict"])
-        ts = raw.get("train_state") or {}
-        start_epoch, step = int(ts.get("epoch", 0)), int(ts.get("step", 0))
-        opt_state = ts.get("optimizer")
-        history = list(raw.get("metrics", {}).get("history", []))
         log(f"resuming {output} after epoch {start_epoch}")
     model.to(torch_device)
     net = model
@@ -227,7 +294,7 @@ def _train(
         )
     optimizer = torch.optim.AdamW(_param_groups(model, cfg.weight_decay), lr=cfg.lr)
     if opt_state is not None:
-        optimizer.load_state_dict(opt_state)
+        _load_optimizer_state(optimizer, opt_state, output)
     loss_fn = SpikeCloudLoss(
         cfg.loss_weights, cfg.lambda_reg, (tcfg.x_min, tcfg.y_min, tcfg.cell_x, tcfg.cell_y)
     )

@@ -7,8 +7,9 @@ an input layer is driven by replacing its neuron's ``bias_mant``. Every layer's 
 neuron's ``u`` and ``v`` (after each step) are written to files by the recorders of
 :mod:`snn_deploy.verify.recorders.process` (``Var.get()`` would move them one element per message).
 
-The runtime is always stopped: on success, on any exception and on KeyboardInterrupt, and any
-child process it leaves is ended by pid.
+The runtime is always stopped: on success, on any exception and on KeyboardInterrupt (which the
+CLI also raises for SIGTERM and SIGHUP), any child process it leaves is ended by pid, and any
+shared-memory segment Lava did not free is unlinked.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import io
 import multiprocessing
+import os
 import sys
 import tempfile
 import threading
@@ -162,6 +164,7 @@ def stop_runtime(net, children_before: set[int], timeout_s: float = 20.0) -> Non
     that: its stop joins processes that would otherwise wait for commands forever."""
     runtime = getattr(net, "runtime", None)
     started = bool(runtime is not None and getattr(runtime, "_is_started", False))
+    segments = shared_memory_names(runtime)
     if started:
         _stop_with_timeout(net, timeout_s)
     for child in multiprocessing.active_children():
@@ -175,6 +178,24 @@ def stop_runtime(net, children_before: set[int], timeout_s: float = 20.0) -> Non
                 multiprocessing.Process.join(child, 5)
     if not started:
         _stop_with_timeout(net, timeout_s)
+    release_shared_memory(segments)
+
+
+def shared_memory_names(runtime) -> list[str]:
+    """Names of the shared-memory segments Lava's message infrastructure made for ``runtime``
+    (its ``SharedMemoryManager`` keeps a handle per channel buffer)."""
+    infra = getattr(runtime, "_messaging_infrastructure", None)
+    smm = getattr(infra, "smm", None) or getattr(infra, "_smm", None)
+    handles = getattr(smm, "_shared_memory_handles", None) or []
+    return [h.name for h in handles if getattr(h, "name", None)]
+
+
+def release_shared_memory(names: list[str]) -> None:
+    """Unlink segments that outlived the runtime: Lava frees them only when its stop completes,
+    which a stuck or killed worker prevents (they would stay in /dev/shm until reboot)."""
+    for name in names:
+        with contextlib.suppress(OSError):
+            os.unlink(os.path.join("/dev/shm", name.lstrip("/")))
 
 
 def _stop_with_timeout(net, timeout_s: float) -> None:

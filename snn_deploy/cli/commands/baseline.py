@@ -62,11 +62,13 @@ def people_rfc(
     """
     import json
     import os
-    import tempfile
 
     from snn_deploy.baselines.people_rfc import format_table, load_frames, run_experiment
     from snn_deploy.errors import UserError
+    from snn_deploy.fsutil import atomic_write, check_output_file
 
+    if out is not None:
+        check_output_file(out, inputs=(data,), option="--out")
     names = tuple(m.strip() for m in models.split(",") if m.strip())
     if max_frames is not None and max_frames < 2:
         raise UserError(f"--max-frames must be >= 2 for an 80/20 frame split, got {max_frames}")
@@ -75,11 +77,7 @@ def people_rfc(
     report["data"] = str(data)
     text = json.dumps(report, indent=2)
     if out is not None:
-        target = os.path.abspath(out)
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(target), prefix=".people-rfc.")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text + "\n")
-        os.replace(tmp, target)
+        atomic_write(out, text + "\n")
     if as_json:
         click.echo(text)
     else:
@@ -113,6 +111,7 @@ def convert_labels(src: str, dst: str, target: str) -> None:
     from snn_deploy.errors import UserError
 
     src_path, dst_path = Path(src), Path(dst)
+    outputs: dict[Path, object] = {}  # every file converted first, written only if all convert
     if target == "paper":
         dataset = KittiDataset(src_path, split="all")
         for fid in dataset.frame_ids:
@@ -120,20 +119,30 @@ def convert_labels(src: str, dst: str, target: str) -> None:
             if not label_path.exists() or not calib_path.exists():
                 raise UserError(f"{src_path}: frame {fid} lacks {label_path.name} or its calib")
             anns = kitti_to_annotations(parse_label_file(label_path), read_calib(calib_path))
-            write_annotation_file(dst_path / f"{fid}.json", anns)
-        click.echo(f"wrote {len(dataset.frame_ids)} annotation files to {dst_path}")
-        return
-    files = sorted(src_path.glob("*.json"))
-    if not files:
-        raise UserError(f"{src_path}: no *.json annotation files")
-    for path in files:
-        calib_path = dst_path / "training" / "calib" / f"{path.stem}.txt"
-        if not calib_path.exists():
-            raise UserError(
-                f"{calib_path}: frame {path.stem} needs a calib file to place its boxes"
+            outputs[dst_path / f"{fid}.json"] = anns
+        write, where = write_annotation_file, dst_path
+    else:
+        files = sorted(src_path.glob("*.json"))
+        if not files:
+            raise UserError(f"{src_path}: no *.json annotation files")
+        for path in files:
+            calib_path = dst_path / "training" / "calib" / f"{path.stem}.txt"
+            if not calib_path.exists():
+                raise UserError(
+                    f"{calib_path}: frame {path.stem} needs a calib file to place its boxes"
+                )
+            objects = annotations_to_kitti(
+                read_annotation_file(path), read_calib(calib_path), str(path)
             )
-        objects = annotations_to_kitti(
-            read_annotation_file(path), read_calib(calib_path), str(path)
+            outputs[dst_path / "training" / "label_2" / f"{path.stem}.txt"] = objects
+        write, where = write_label_file, dst_path / "training" / "label_2"
+    existing = [p for p in outputs if p.exists() or p.is_symlink()]
+    if existing:
+        raise UserError(
+            f"{existing[0]}: exists ({len(existing)} of the {len(outputs)} files to write do); "
+            f"convert-labels never overwrites labels: remove them or choose another DST"
         )
-        write_label_file(dst_path / "training" / "label_2" / f"{path.stem}.txt", objects)
-    click.echo(f"wrote {len(files)} label files to {dst_path / 'training' / 'label_2'}")
+    for path, content in outputs.items():
+        write(path, content)
+    kind = "annotation" if target == "paper" else "label"
+    click.echo(f"wrote {len(outputs)} {kind} files to {where}")

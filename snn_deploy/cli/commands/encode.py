@@ -27,7 +27,10 @@ def command(data, frame_id, recipe, encoding, mode, as_json, plot) -> None:
     from snn_deploy.encoding.config import load_encoding_config
     from snn_deploy.encoding.metrics import BYTES_PER_MB, sensor_footprint
     from snn_deploy.encoding.spikecloud import encode_points
+    from snn_deploy.fsutil import PLOT_SUFFIXES, check_output_file
 
+    if plot:
+        check_output_file(plot, PLOT_SUFFIXES, inputs=(data, recipe), option="--plot")
     ds = KittiDataset(data, split="all")
     cfg = load_encoding_config(recipe, {"encoding": encoding, "mode": mode}, ds.sensor)
     points = ds.load_points(frame_id)

@@ -57,7 +57,13 @@ def command(network, data, frames, split, input_npy, steps, input_message_bits, 
     from snn_deploy.cost.report import DEFAULT_TARGETS, deployment_report, netx_report
     from snn_deploy.cost.tables import plot_report, render_csv, render_markdown
     from snn_deploy.errors import UserError
+    from snn_deploy.fsutil import PLOT_SUFFIXES, atomic_write, check_output_file
 
+    inputs = (network, data, input_npy)
+    if out_file:
+        check_output_file(out_file, inputs=inputs, option="-o")
+    if plot:
+        check_output_file(plot, PLOT_SUFFIXES, inputs=inputs, option="--plot")
     names = tuple(targets) or DEFAULT_TARGETS
     progress = fmt != "json"
     path = Path(network)
@@ -71,7 +77,7 @@ def command(network, data, frames, split, input_npy, steps, input_message_bits, 
         report = netx_report(path, input_npy, steps, input_message_bits, names, progress)
     text = _render(report, fmt, render_markdown, render_csv)
     if out_file:
-        _write_atomic(Path(out_file), text)
+        atomic_write(out_file, text)
     if plot:
         plot_report(report, plot)
     click.echo(text, nl=False)
@@ -83,14 +89,3 @@ def _render(report, fmt, md, csv) -> str:
     if fmt == "json":
         return json.dumps(report, indent=2) + "\n"
     return md(report) if fmt == "md" else csv(report)
-
-
-def _write_atomic(path, text: str) -> None:
-    import os
-    import tempfile
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(text)
-    os.replace(tmp, path)

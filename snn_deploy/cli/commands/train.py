@@ -23,6 +23,7 @@ import click
     "-o", "--output", required=True, type=click.Path(dir_okay=False), help="Checkpoint to write."
 )
 @click.option("--resume", is_flag=True, help="Continue from OUTPUT's last finished epoch.")
+@click.option("--force", is_flag=True, help="Replace an existing OUTPUT (without --resume).")
 @click.option(
     "--device", default="cpu", show_default=True, help="torch device: cpu, cuda or cuda:N."
 )
@@ -35,6 +36,7 @@ def command(
     data: str,
     output: str,
     resume: bool,
+    force: bool,
     device: str,
     epochs: int | None,
     threads: int | None,
@@ -46,6 +48,12 @@ def command(
     """
     import json
 
+    from snn_deploy.cli.options import check_device
+    from snn_deploy.fsutil import check_output_file
+
+    check_output_file(output, inputs=(data, recipe_path), option="-o")
+    check_device(device)
+
     import torch
 
     from snn_deploy.training.recipe import load_recipe
@@ -54,7 +62,7 @@ def command(
     if threads is not None:
         torch.set_num_threads(threads)
     recipe = load_recipe(recipe_path)
-    metrics = train(recipe, data, output, resume=resume, device=device, epochs=epochs)
+    metrics = train(recipe, data, output, resume=resume, force=force, device=device, epochs=epochs)
     ap = metrics.get("val_ap")
     if ap:
         click.echo(json.dumps({"checkpoint": output, "val_ap": ap}, indent=2), err=True)
