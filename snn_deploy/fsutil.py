@@ -70,6 +70,29 @@ def _os_error(path: Path, exc: OSError, doing: str) -> UserError:
 # --- files --------------------------------------------------------------------------------------
 
 
+def read_text(path: str | os.PathLike, what: str = "file") -> str:
+    """A user's text file as UTF-8; unreadable or binary content is a ``UserError`` naming it."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except IsADirectoryError as exc:
+        raise UserError(f"{path}: is a directory, not a {what}") from exc
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read {what} ({exc.strerror or exc})") from exc
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise UserError(
+            f"{path}: not a text {what} (byte 0x{data[exc.start]:02x} at offset {exc.start} is "
+            "not UTF-8)"
+        ) from None
+    if "\x00" in text:
+        raise UserError(
+            f"{path}: not a text {what} (holds NUL bytes at offset {text.index(chr(0))})"
+        )
+    return text
+
+
 def check_output_file(
     path: str | os.PathLike,
     suffixes: Iterable[str] | None = None,

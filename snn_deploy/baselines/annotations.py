@@ -128,10 +128,9 @@ def parse_annotations(data: object, where: str = "<annotations>") -> list[Annota
 def read_annotation_file(path: str | os.PathLike) -> list[Annotation]:
     """Read one frame's annotation file; anything that does not parse is a UserError naming it."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read annotation file ({exc.strerror})") from exc
+    from snn_deploy.fsutil import read_text
+
+    text = read_text(path, "annotation file")
     try:
         data = json.loads(text)
     except json.JSONDecodeError as exc:

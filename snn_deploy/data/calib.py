@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import read_text
 
 _REQUIRED = {"P2": 12, "R0_rect": 9, "Tr_velo_to_cam": 12}
 # Alternative spellings found in KITTI-derived datasets (e.g. the raw-data calib conversion).
@@ -129,10 +130,7 @@ class Calib:
 def read_calib(path: str | os.PathLike) -> Calib:
     """Read a KITTI object calib file; a malformed line raises UserError naming file and line."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read calib file ({exc.strerror})") from exc
+    text = read_text(path, "calib file")
     values: dict[str, np.ndarray] = {}
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():

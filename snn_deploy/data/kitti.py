@@ -21,6 +21,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,9 +31,27 @@ import numpy as np
 from snn_deploy.data.calib import Calib, read_calib
 from snn_deploy.data.labels import Object3D, parse_label_file
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import read_text
 
 SPLITS_DIR = "ImageSets"
 SENSOR_FILE = "sensor.json"
+
+
+_FRAME_ID = re.compile(r"[0-9]{1,12}")
+
+
+def is_frame_id(text: str) -> bool:
+    """KITTI frame ids are digits (``000042``): never a path, so never read outside the tree."""
+    return bool(_FRAME_ID.fullmatch(text))
+
+
+def check_frame_id(frame_id: str, where: str = "--frame") -> str:
+    if not isinstance(frame_id, str) or not is_frame_id(frame_id):
+        raise UserError(
+            f"{where} {str(frame_id)[:40]!r}: not a frame id (frame ids are plain names of "
+            "digits, e.g. 000042)"
+        )
+    return frame_id
 
 
 def read_velodyne(path: str | os.PathLike) -> np.ndarray:
@@ -123,8 +142,8 @@ def read_sensor_meta(root: str | os.PathLike) -> dict | None:
     if not path.exists():
         return None
     try:
-        meta = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        meta = json.loads(read_text(path, "sensor description"))
+    except json.JSONDecodeError as exc:
         raise UserError(f"{path}: not a readable JSON sensor description ({exc})") from exc
     if not isinstance(meta, dict):
         raise UserError(f"{path}: sensor description must be a JSON object")
@@ -179,9 +198,14 @@ class KittiDataset:
             split_file = self.root / SPLITS_DIR / f"{split}.txt"
             if not split_file.exists():
                 raise UserError(f"{split_file}: split file not found (use split='all')")
-            self.frame_ids = [
-                ln.strip() for ln in split_file.read_text().splitlines() if ln.strip()
-            ]
+            text = read_text(split_file, "split file")
+            self.frame_ids = [ln.strip() for ln in text.splitlines() if ln.strip()]
+            for lineno, fid in enumerate(self.frame_ids, start=1):
+                if not is_frame_id(fid):
+                    raise UserError(
+                        f"{split_file}: entry {lineno} {fid[:40]!r} is not a frame id (frame ids "
+                        "are plain names of digits, e.g. 000042)"
+                    )
         self.sensor = read_sensor_meta(self.root)
 
     def __len__(self) -> int:
@@ -191,15 +215,19 @@ class KittiDataset:
         return (self.load(fid) for fid in self.frame_ids)
 
     def velodyne_path(self, frame_id: str) -> Path:
+        check_frame_id(frame_id, "frame")
         return self.part / "velodyne" / f"{frame_id}.bin"
 
     def label_path(self, frame_id: str) -> Path:
+        check_frame_id(frame_id, "frame")
         return self.part / "label_2" / f"{frame_id}.txt"
 
     def calib_path(self, frame_id: str) -> Path:
+        check_frame_id(frame_id, "frame")
         return self.part / "calib" / f"{frame_id}.txt"
 
     def scanline_path(self, frame_id: str) -> Path:
+        check_frame_id(frame_id, "frame")
         return self.part / "scanline" / f"{frame_id}.npz"
 
     def load_points(self, frame_id: str) -> np.ndarray:

@@ -22,6 +22,7 @@ import numpy as np
 
 from snn_deploy.data.calib import Calib, _atomic_write_text
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import read_text
 
 #: KITTI's object classes (label_2 ``type`` field).
 KITTI_CLASSES = (
@@ -264,10 +265,7 @@ def parse_label_line(line: str, where: str = "<label>") -> Object3D:
 def parse_label_file(path: str | os.PathLike) -> list[Object3D]:
     """All objects of a label_2 file; a malformed line raises UserError naming file and line."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read label file ({exc.strerror})") from exc
+    text = read_text(path, "label file")
     return [
         parse_label_line(line, where=f"{path}:{lineno}")
         for lineno, line in enumerate(text.splitlines(), start=1)

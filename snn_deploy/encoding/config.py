@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -113,14 +112,14 @@ def load_encoding_config(
     Bad YAML or fields raise UserError naming the file and field."""
     import yaml
 
+    from snn_deploy.fsutil import read_text
+
     data: dict = {}
     where = "default encoding"
     if recipe is not None:
         where = str(recipe)
         try:
-            doc = yaml.safe_load(Path(recipe).read_text())
-        except OSError as exc:
-            raise UserError(f"{recipe}: cannot read recipe ({exc.strerror})") from exc
+            doc = yaml.safe_load(read_text(recipe, "recipe"))
         except yaml.YAMLError as exc:
             raise UserError(f"{recipe}: not valid YAML ({exc})") from exc
         if not isinstance(doc, dict) or "encoding" not in doc:

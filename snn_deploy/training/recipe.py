@@ -115,10 +115,9 @@ def load_recipe(path_or_dict: str | os.PathLike | dict | Recipe) -> Recipe:
         import yaml
 
         path = Path(path_or_dict)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise UserError(f"{path}: cannot read recipe ({exc.strerror})") from exc
+        from snn_deploy.fsutil import read_text
+
+        text = read_text(path, "recipe")
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:

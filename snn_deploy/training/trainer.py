@@ -63,6 +63,45 @@ def head_grid(recipe) -> tuple[int, int]:
     return x, y
 
 
+def activation_bytes(recipe) -> int:
+    """A lower bound of one training step's memory: the float32 input tensor [B, T, C, X, Y]
+    and every block's output over the T steps, which backpropagation through time keeps."""
+    from snn_deploy.models.backbone import block_strides, strided_size
+
+    enc = recipe.encoding
+    x, y = enc.grid.shape
+    per_step = enc.num_channels * x * y
+    for stride, channels in zip(
+        block_strides(recipe.model.num_blocks), recipe.model.block_channels, strict=True
+    ):
+        x, y = strided_size(x, stride), strided_size(y, stride)
+        per_step += channels * x * y
+    return 4 * recipe.train.batch_size * enc.num_scanlines * per_step
+
+
+def check_memory(recipe, source: str = "recipe", device: str = "cpu") -> None:
+    """Refuse a recipe whose training step cannot fit in the device's free memory, before
+    allocating anything (an empty recipe's paper-size grid asks for about 6 GiB per sample)."""
+    from snn_deploy.data.simulator.dataset import _available_memory
+
+    if device.startswith("cuda"):
+        import torch
+
+        have = int(torch.cuda.mem_get_info(torch.device(device))[0])
+    else:
+        have = _available_memory()
+    need = activation_bytes(recipe)
+    if have is not None and need > have:
+        x, y = recipe.encoding.grid.shape
+        raise UserError(
+            f"{source}: one training step needs at least {need / 2**30:.1f} GiB (batch "
+            f"{recipe.train.batch_size} x {recipe.encoding.num_scanlines} steps on a {x} x {y} "
+            f"grid, blocks {recipe.model.block_channels} channels), {device} has "
+            f"{have / 2**30:.1f} GiB free: lower train.batch_size, model.channels or the "
+            "grid size (encoding.grid ranges / dx, dy)"
+        )
+
+
 def target_config(recipe):
     """``TargetConfig`` of the recipe's head grid."""
     from snn_deploy.models.decode import DecodeConfig
@@ -162,6 +201,7 @@ def train(
         raise UserError(f"{out.parent}: no such directory for the checkpoint {out.name}")
 
     log = log or (lambda msg: print(msg, file=sys.stderr))
+    recipe_source = recipe if isinstance(recipe, str | os.PathLike) else "recipe"
     recipe = load_recipe(recipe)
     if epochs is not None:
         recipe = load_recipe(
@@ -174,6 +214,7 @@ def train(
         torch.backends.cudnn.benchmark = False
     elif device != "cpu":
         raise UserError(f"device must be cpu or cuda, got {device!r}")
+    check_memory(recipe, str(recipe_source), device)
     dist_info = _init_distributed(device)
     deterministic = (
         torch.are_deterministic_algorithms_enabled(),

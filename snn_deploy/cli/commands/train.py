@@ -61,8 +61,8 @@ def command(
 
     if threads is not None:
         torch.set_num_threads(threads)
-    recipe = load_recipe(recipe_path)
-    metrics = train(recipe, data, output, resume=resume, force=force, device=device, epochs=epochs)
+    load_recipe(recipe_path)  # a bad recipe is refused before anything else
+    metrics = train(recipe_path, data, output, resume=resume, force=force, device=device, epochs=epochs)
     ap = metrics.get("val_ap")
     if ap:
         click.echo(json.dumps({"checkpoint": output, "val_ap": ap}, indent=2), err=True)
