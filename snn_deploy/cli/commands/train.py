@@ -62,7 +62,9 @@ def command(
     if threads is not None:
         torch.set_num_threads(threads)
     load_recipe(recipe_path)  # a bad recipe is refused before anything else
-    metrics = train(recipe_path, data, output, resume=resume, force=force, device=device, epochs=epochs)
+    metrics = train(
+        recipe_path, data, output, resume=resume, force=force, device=device, epochs=epochs
+    )
     ap = metrics.get("val_ap")
     if ap:
         click.echo(json.dumps({"checkpoint": output, "val_ap": ap}, indent=2), err=True)
