@@ -121,12 +121,21 @@ def _click_message(exc: click.ClickException) -> str:
     return message
 
 
+def _say_error(message: str) -> None:
+    """``error: ...`` at the start of a line: a progress bar (tqdm) ends its line with ``\r``
+    only, so after one a log would show the error glued to the bar."""
+    prefix = ""
+    if "tqdm" in sys.modules:
+        prefix = "\r\033[K" if sys.stderr.isatty() else "\n"
+    click.echo(f"{prefix}error: {message}", err=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     previous = _install_signal_handlers()
     try:
         cli.main(args=argv, prog_name="snn-deploy", standalone_mode=False)
     except UserError as exc:
-        click.echo(f"error: {exc}", err=True)
+        _say_error(str(exc))
         sys.exit(1)
     except click.exceptions.Abort as exc:
         signum = _interrupt_signal(exc)
@@ -134,7 +143,7 @@ def main(argv: list[str] | None = None) -> None:
         click.echo("aborted" if signum == signal.SIGINT else f"interrupted by {name}", err=True)
         sys.exit(128 + signum)
     except click.ClickException as exc:
-        click.echo(f"error: {_click_message(exc)}", err=True)
+        _say_error(_click_message(exc))
         sys.exit(exc.exit_code if exc.exit_code != 2 else 1)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
@@ -144,7 +153,7 @@ def main(argv: list[str] | None = None) -> None:
     except Exception as exc:  # the net under the validation: never a traceback for a user
         if os.environ.get(DEBUG_ENV):
             raise
-        click.echo(f"error: {_internal_error(exc)}", err=True)
+        _say_error(_internal_error(exc))
         sys.exit(1)
     finally:
         for sig, handler in previous.items():

@@ -254,6 +254,8 @@ def load_checkpoint(
     model.load_state_dict(state)
     model.eval()
     metrics = raw.get("metrics") or {}
+    if not isinstance(metrics, dict):
+        raise UserError(f"{path}: checkpoint metrics is a {type(metrics).__name__}, not a dict")
     return Checkpoint(model=model, recipe=recipe, metrics=dict(metrics), raw=raw, path=path)
 
 

@@ -42,7 +42,7 @@ def test_compile_json_summary(tiny_checkpoint, tmp_path, capsys):
         "partition",
     }
     code, _, err = run(capsys, "compile", str(tiny_checkpoint), "-o", str(tmp_path / "d"))
-    assert code == 1 and "exists; use --force" in err
+    assert code == 1 and "use --force to replace it" in err
 
 
 def test_compile_bad_input_exits_1_and_writes_nothing(tiny_checkpoint, tmp_path, capsys):
