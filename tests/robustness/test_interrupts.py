@@ -1,0 +1,151 @@
+"""SIGTERM, SIGHUP and SIGINT stop a command cleanly: exit 128 + signal, no process, temporary
+directory, hidden partial output or shared-memory segment left; an interrupted ``--force``
+leaves the old or the new output in place, never none."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+CLI = [sys.executable, "-m", "snn_deploy.cli.main"]
+
+
+def _env(tmpdir: Path) -> dict:
+    env = dict(os.environ, TMPDIR=str(tmpdir))
+    root = str(Path(__file__).resolve().parents[2])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    return env
+
+
+def _shm() -> set[str]:
+    return {s for s in os.listdir("/dev/shm") if s.startswith("psm_")}
+
+
+def _processes_naming(text: str) -> list[int]:
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()
+        except OSError:
+            continue
+        if text in cmd:
+            found.append(int(pid))
+    return found
+
+
+def _wait_for(pred, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if pred():
+            return True
+        time.sleep(0.2)
+    return False
+
+
+def _interrupt(argv, tmp_path, started, sig, after_s=1.0, bound_s=30.0):
+    """Start ``argv``, wait until ``started()``, wait ``after_s``, send ``sig`` to the process
+    alone (as ``kill`` does); returns (exit code, stderr) and asserts it stopped in ``bound_s``."""
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir(exist_ok=True)
+    proc = subprocess.Popen(CLI + argv, env=_env(tmpdir), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        assert _wait_for(lambda: started(tmpdir) or proc.poll() is not None, 180)
+        assert proc.poll() is None, "finished before it could be interrupted"
+        time.sleep(after_s)
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=bound_s)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    return proc.returncode, err, tmpdir
+
+
+@pytest.mark.lava
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_signal_during_verify_leaves_nothing(inputs, tmp_path, sig):
+    deploy = tmp_path / "dep"
+    os.symlink(inputs["deploy"], deploy)  # a path only this test's processes name
+    shm = _shm()
+
+    def lava_started(tmpdir):
+        return any(p.name.startswith("snn-deploy-lava-") for p in tmpdir.iterdir())
+
+    code, err, tmpdir = _interrupt(
+        ["verify", str(deploy), "--data", str(inputs["data"]), "--frames", "2", "--quiet"],
+        tmp_path, lava_started, sig,
+    )  # fmt: skip
+    assert code == 128 + sig, err[-2000:]
+    assert "Traceback" not in err
+    assert _wait_for(lambda: not list(tmpdir.iterdir()), 5), list(tmpdir.iterdir())
+    assert _wait_for(lambda: not _processes_naming(str(deploy)), 5)
+    assert not _shm() - shm
+
+
+@pytest.mark.lava
+@pytest.mark.slow
+def test_sigterm_during_run_on_lava_leaves_nothing(inputs, tmp_path):
+    deploy = tmp_path / "dep"
+    os.symlink(inputs["deploy"], deploy)
+    out = tmp_path / "out"
+    shm = _shm()
+
+    def lava_started(tmpdir):
+        return any(p.name.startswith("snn-deploy-lava-") for p in tmpdir.iterdir())
+
+    code, err, tmpdir = _interrupt(
+        ["run", str(deploy), "--data", str(inputs["data"]), "--frames", "2", "--backend",
+         "lava", "-o", str(out), "--json"],
+        tmp_path, lava_started, signal.SIGTERM,
+    )  # fmt: skip
+    assert code == 128 + signal.SIGTERM, err[-2000:]
+    assert _wait_for(lambda: not list(tmpdir.iterdir()), 5)
+    assert _wait_for(lambda: not _processes_naming(str(deploy)), 5)
+    assert not _shm() - shm
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["dep", "tmp"]  # no .out.tmp-*
+
+
+@pytest.mark.slow
+def test_sigterm_during_simulate_leaves_no_hidden_partial_output(tmp_path):
+    out = tmp_path / "sim"
+
+    def building(_tmpdir):
+        return any(p.name.startswith(".sim.tmp-") for p in tmp_path.iterdir())
+
+    code, err, _ = _interrupt(["simulate", "-o", str(out), "--frames", "500"], tmp_path,
+                              building, signal.SIGTERM, after_s=0.5)  # fmt: skip
+    assert code == 128 + signal.SIGTERM, err[-2000:]
+    assert "interrupted by SIGTERM" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["tmp"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("after_s", [0.0, 0.3, 0.8])
+def test_an_interrupted_force_replacement_leaves_a_whole_output(tmp_path, after_s):
+    """SIGTERM at several moments of ``simulate --force``: the old dataset or the new one is
+    there, complete, and nothing hidden is left beside it."""
+    from snn_deploy.data.simulator import simulate_dataset
+
+    out = tmp_path / "sim"
+    simulate_dataset(out, 1, seed=0)
+    old = sorted(p.relative_to(out) for p in out.rglob("*"))
+
+    def building(_tmpdir):
+        return any(p.name.startswith(".sim.") for p in tmp_path.iterdir())
+
+    _interrupt(["simulate", "-o", str(out), "--frames", "3", "--seed", "1", "--force"],
+               tmp_path, building, signal.SIGTERM, after_s=after_s)  # fmt: skip
+    now = sorted(p.relative_to(out) for p in out.rglob("*"))
+    assert now == old or len(now) > len(old)  # the old one, or the complete new one
+    assert (out / "sensor.json").is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sim", "tmp"]
