@@ -6,12 +6,14 @@ and no command exists before its module does.
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import importlib
 import os
 import pkgutil
 import signal
 import sys
+import threading
 
 import click
 
@@ -52,38 +54,68 @@ DEBUG_ENV = "SNN_DEPLOY_DEBUG"
 
 
 class Interrupted(KeyboardInterrupt):
-    """SIGTERM or SIGHUP, raised like Ctrl-C so that the same clean-up runs (Lava stopped, its
-    children ended, temporary directories removed); the command exits 128 + the signal."""
+    """SIGTERM, SIGHUP or SIGINT, raised like Ctrl-C so that the same clean-up runs (Lava
+    stopped, its children ended, temporary directories removed); the command exits
+    128 + the signal."""
 
     def __init__(self, signum: int) -> None:
         super().__init__(signum)
         self.signum = signum
 
 
+class _ChildInterrupted(SystemExit):
+    """The same signal in a forked child (a Lava worker, multiprocessing's manager): exit
+    through ``SystemExit`` so that its finalizers remove its temporary state."""
+
+
+_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
 _OWNER_PID: int | None = None
 
 
 def _on_signal(signum, _frame) -> None:
+    for sig in _SIGNALS:  # clean up once: a second signal must not cut it short (SIGKILL works)
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(sig, signal.SIG_IGN)
     if os.getpid() != _OWNER_PID:
-        # a forked child (a Lava worker) inherits this handler: end as the signal would
-        signal.signal(signum, signal.SIG_DFL)
-        os.kill(os.getpid(), signum)
-        return
-    # clean up once: a second SIGTERM must not cut the clean-up short (SIGKILL still works)
-    for sig in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(sig, signal.SIG_IGN)
+        raise _ChildInterrupted(128 + signum)
     raise Interrupted(signum)
+
+
+def _unraisable(hook):
+    """A handler's exception is swallowed where Python cannot raise (an at-fork hook, a
+    ``__del__``): deliver the signal again, so it is raised at the next ordinary line."""
+
+    def handle(unraisable) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, Interrupted | _ChildInterrupted):
+            signum = exc.signum if isinstance(exc, Interrupted) else int(exc.code) - 128
+            for sig in _SIGNALS:
+                with contextlib.suppress(ValueError, OSError):
+                    signal.signal(sig, _on_signal)
+            # from another thread, a moment later: here it would be raised inside this hook
+            timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+            timer.daemon = True
+            timer.start()
+            return
+        hook(unraisable)
+
+    return handle
 
 
 def _install_signal_handlers() -> dict:
     global _OWNER_PID
     _OWNER_PID = os.getpid()
     previous = {}
-    for sig in (signal.SIGTERM, signal.SIGHUP):
+    for sig in _SIGNALS:
         try:
+            if sig == signal.SIGINT and signal.getsignal(sig) is signal.SIG_IGN:
+                continue  # started in the background with Ctrl-C ignored: keep it so
             previous[sig] = signal.signal(sig, _on_signal)
         except (ValueError, OSError):  # not the main thread, or not a POSIX signal here
             pass
+    if previous:
+        previous["unraisablehook"] = sys.unraisablehook
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
     return previous
 
 
@@ -156,6 +188,9 @@ def main(argv: list[str] | None = None) -> None:
         _say_error(_internal_error(exc))
         sys.exit(1)
     finally:
+        hook = previous.pop("unraisablehook", None)
+        if hook is not None:
+            sys.unraisablehook = hook
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
