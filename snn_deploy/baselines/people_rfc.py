@@ -53,8 +53,13 @@ class PeopleRfcConfig:
     min_person_points: int = 10
     majority: float = 0.5
     test_fraction: float = 0.2
+    #: points farther than this (or not finite) are dropped before the ground grid, whose size
+    #: follows the cloud's extent: the range of KITTI's Velodyne HDL-64E and of the simulator
+    max_range_m: float = 120.0
 
     def __post_init__(self) -> None:
+        if not self.max_range_m > 0:
+            raise ValueError(f"max_range_m must be > 0, got {self.max_range_m}")
         if not 0.0 < self.test_fraction < 1.0:
             raise ValueError(f"test_fraction must be in (0, 1), got {self.test_fraction}")
         if not 0.0 <= self.majority < 1.0 or self.min_person_points < 1:
@@ -109,6 +114,16 @@ class _StageTimer:
         self.cpu[self.name] = 1e3 * (time.process_time() - self.c0)
 
 
+def in_detection_range(points: np.ndarray, max_range_m: float) -> np.ndarray:
+    """Mask of the finite points within ``max_range_m`` of the sensor: one outlier 30 km away
+    (or at float32's maximum) would otherwise stretch the ground grid to gigabytes."""
+    xyz = np.asarray(points, dtype=np.float64)[:, :3]
+    with np.errstate(over="ignore", invalid="ignore"):
+        ok = np.isfinite(xyz).all(axis=1)
+        ok &= np.einsum("ij,ij->i", xyz, xyz) <= max_range_m**2
+    return ok
+
+
 def process_points(
     points: np.ndarray,
     person_boxes: np.ndarray,
@@ -121,6 +136,7 @@ def process_points(
     ``person_boxes`` (M, 7) are the frame's ground-truth people ``[x, y, z, l, w, h, yaw]``.
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 4)
+    points = points[in_detection_range(points, config.max_range_m)]
     boxes = np.asarray(person_boxes, dtype=np.float64).reshape(-1, 7)
     ms: dict[str, float] = {}
     cpu_ms: dict[str, float] = {}

@@ -73,10 +73,13 @@ _OWNER_PID: int | None = None
 
 
 def _on_signal(signum, _frame) -> None:
-    for sig in _SIGNALS:  # clean up once: a second signal must not cut it short (SIGKILL works)
+    child = os.getpid() != _OWNER_PID
+    for sig in _SIGNALS:
+        # the command cleans up once: a second signal must not cut that short (SIGKILL still
+        # works); a child's second signal (the parent ending it) kills it outright
         with contextlib.suppress(ValueError, OSError):
-            signal.signal(sig, signal.SIG_IGN)
-    if os.getpid() != _OWNER_PID:
+            signal.signal(sig, signal.SIG_DFL if child else signal.SIG_IGN)
+    if child:
         raise _ChildInterrupted(128 + signum)
     raise Interrupted(signum)
 
@@ -87,8 +90,11 @@ def _unraisable(hook):
 
     def handle(unraisable) -> None:
         exc = unraisable.exc_value
-        if isinstance(exc, Interrupted | _ChildInterrupted):
-            signum = exc.signum if isinstance(exc, Interrupted) else int(exc.code) - 128
+        if isinstance(exc, _ChildInterrupted):
+            os.kill(os.getpid(), int(exc.code) - 128)  # default action now: end this child
+            return
+        if isinstance(exc, Interrupted):
+            signum = exc.signum
             for sig in _SIGNALS:
                 with contextlib.suppress(ValueError, OSError):
                     signal.signal(sig, _on_signal)

@@ -8,8 +8,9 @@
     5. the energy / latency table (Table VII style)                   -> OUT/energy.{md,json,png}
 
 Each stage calls the library function behind its command. ``OUT`` (default ``demo-out``) is
-replaced when it holds a previous demo's output (a ``.snn-deploy-demo`` marker) and refused
-otherwise unless ``force``: a demo never deletes a directory it did not make.
+replaced when it holds a previous demo's output (a ``.snn-deploy-demo`` marker); any other
+non-empty directory is refused, with ``force`` too: a demo never deletes a directory it did not
+make.
 """
 
 from __future__ import annotations
@@ -23,8 +24,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import DEMO_MARKER as MARKER
 
-MARKER = ".snn-deploy-demo"
 STAGES = ("simulate", "compile", "verify", "run", "energy")
 
 
@@ -39,19 +40,23 @@ class DemoResult:
     pngs: list[str] = field(default_factory=list)
 
 
-def _claim_out_dir(out_dir: Path, force: bool) -> None:
-    if out_dir.exists():
-        if not out_dir.is_dir():
-            raise UserError(f"{out_dir}: exists and is not a directory")
-        ours = (out_dir / MARKER).is_file()
-        if any(out_dir.iterdir()) and not ours and not force:
-            raise UserError(
-                f"{out_dir}: exists and is not a previous demo's output; use --force to replace "
-                "it or --out to choose another directory"
-            )
-        shutil.rmtree(out_dir)
-    out_dir.mkdir(parents=True)
-    (out_dir / MARKER).write_text("written by snn-deploy demo; replaced by the next demo run\n")
+def _claim_out_dir(out_dir: Path, force: bool):
+    """Claim OUT (``snn_deploy.fsutil``: a previous demo's output is replaced, anything else is
+    left alone) and start it afresh with the marker; returns the held claim."""
+    from snn_deploy.fsutil import atomic_write, claim_output_dir
+
+    claim = claim_output_dir(out_dir, "demo", force, option="--out", replace_own=True)
+    try:
+        if out_dir.exists():
+            shutil.rmtree(out_dir)
+        out_dir.mkdir()
+        atomic_write(
+            out_dir / MARKER, "written by snn-deploy demo; replaced by the next demo run\n"
+        )
+    except BaseException:
+        claim.close()
+        raise
+    return claim
 
 
 def _say(msg: str) -> None:
@@ -66,17 +71,23 @@ def run_demo(
     verify_frames: int = 1,
 ) -> DemoResult:
     """Run the five stages (see the module docstring); progress goes to stderr."""
-    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
-    from snn_deploy.cost.report import deployment_report
-    from snn_deploy.cost.tables import plot_report, render_markdown
-    from snn_deploy.data.simulator import simulate_dataset
-    from snn_deploy.runtime.run import run_deployment
-    from snn_deploy.verify.deployment import describe_failure, verify_deployment
 
     if frames < 1:
         raise UserError(f"--frames must be >= 1, got {frames}")
     out = Path(out_dir)
-    _claim_out_dir(out, force)
+    with _claim_out_dir(out, force):
+        return _run_demo(out, frames, seed, verify_frames)
+
+
+def _run_demo(out: Path, frames: int, seed: int, verify_frames: int) -> DemoResult:
+    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
+    from snn_deploy.cost.report import deployment_report
+    from snn_deploy.cost.tables import plot_report, render_markdown
+    from snn_deploy.data.simulator import simulate_dataset
+    from snn_deploy.fsutil import atomic_write
+    from snn_deploy.runtime.run import run_deployment
+    from snn_deploy.verify.deployment import describe_failure, verify_deployment
+
     result = DemoResult(out)
     data, deploy, run_dir = out / "data", out / "deploy", out / "run"
 
@@ -97,7 +108,7 @@ def run_demo(
     # `snn-deploy verify` (their Lava monitors cost one process per layer and variable).
     report = verify_deployment(deploy, data, frames=verify_frames, variables=("s",))
     result.verify_mismatches = report.total
-    (out / "verify.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
+    atomic_write(out / "verify.json", json.dumps(report.as_dict(), indent=2) + "\n")
     if report.total:
         raise UserError(f"demo: verification failed: {describe_failure(report)}")
     _say(f"      0 mismatches: every layer's spikes at all {report.frames[0].num_steps} steps, "
@@ -113,8 +124,8 @@ def run_demo(
     energy = deployment_report(deploy, data, frames=min(frames, 2))
     result.energy = energy
     result.energy_markdown = render_markdown(energy)
-    (out / "energy.md").write_text(result.energy_markdown)
-    (out / "energy.json").write_text(json.dumps(energy, indent=2) + "\n")
+    atomic_write(out / "energy.md", result.energy_markdown)
+    atomic_write(out / "energy.json", json.dumps(energy, indent=2) + "\n")
     plot_report(energy, out / "energy.png")
     result.seconds["energy"] = time.perf_counter() - t
     result.pngs = sorted(str(p.relative_to(out)) for p in out.rglob("*.png"))

@@ -22,8 +22,6 @@ class SmokeResult:
 
 
 def run_conv_lif_smoke(num_steps: int = 16, size: int = 8) -> SmokeResult:
-    import multiprocessing
-
     from snn_deploy.errors import UserError
     from snn_deploy.lava_env import prepare_lava
 
@@ -57,10 +55,10 @@ def run_conv_lif_smoke(num_steps: int = 16, size: int = 8) -> SmokeResult:
         sinks.append(sink)
         prev, prev_shape = lif, out_shape
 
-    from snn_deploy.verify.lava_run import stop_runtime
+    from snn_deploy.verify.lava_run import children_now, stop_runtime
 
     t0 = time.perf_counter()
-    before = {p.pid for p in multiprocessing.active_children()}
+    before = children_now()
     try:
         src.run(
             condition=RunSteps(num_steps=num_steps), run_cfg=Loihi2SimCfg(select_tag="fixed_pt")

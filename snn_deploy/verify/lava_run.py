@@ -132,7 +132,7 @@ def run_netx(
                     recorder.ref.connect_var(getattr(layer.neuron, name))
             files.append(names)
 
-        before = {p.pid for p in multiprocessing.active_children()}
+        before = children_now()
         try:
             net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # compile + start
             t2 = time.perf_counter()
@@ -178,7 +178,51 @@ def stop_runtime(net, children_before: set[int], timeout_s: float = 20.0) -> Non
                 multiprocessing.Process.join(child, 5)
     if not started:
         _stop_with_timeout(net, timeout_s)
+    _end_untracked_children(children_before)
     release_shared_memory(segments)
+
+
+def children_now() -> set[int]:
+    """The child processes to leave alone when a runtime is stopped (see ``stop_runtime``)."""
+    return {p.pid for p in multiprocessing.active_children()} | _child_pids()
+
+
+def _child_pids() -> set[int]:
+    """This process's children from /proc (multiprocessing lists only those it registered: a
+    fork interrupted by a signal before registration is missing there)."""
+    me, found = os.getpid(), set()
+    with contextlib.suppress(OSError):
+        for entry in os.scandir("/proc"):
+            if not entry.name.isdigit():
+                continue
+            try:
+                with open(f"/proc/{entry.name}/stat", "rb") as fh:
+                    stat = fh.read().rsplit(b")", 1)[1].split()
+            except OSError:
+                continue
+            if int(stat[1]) == me and stat[0] != b"Z":
+                found.add(int(entry.name))
+    return found
+
+
+def _end_untracked_children(children_before: set[int], grace_s: float = 3.0) -> None:
+    import signal
+
+    pids = _child_pids() - children_before
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGTERM)
+    deadline = time.monotonic() + grace_s
+    while pids and time.monotonic() < deadline:
+        for pid in list(pids):
+            with contextlib.suppress(ChildProcessError, OSError):
+                if os.waitpid(pid, os.WNOHANG)[0] == pid:
+                    pids.discard(pid)
+        time.sleep(0.05)
+    for pid in pids:
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
+            os.waitpid(pid, 0)
 
 
 def shared_memory_names(runtime) -> list[str]:

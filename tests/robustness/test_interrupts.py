@@ -27,6 +27,20 @@ def _shm() -> set[str]:
     return {s for s in os.listdir("/dev/shm") if s.startswith("psm_")}
 
 
+def _leaked(names: set[str]) -> set[str]:
+    """The segments among ``names`` that no live process maps (others' running Lava jobs map
+    theirs)."""
+    mapped = set()
+    for pid in os.listdir("/proc"):
+        if pid.isdigit():
+            try:
+                maps = Path(f"/proc/{pid}/maps").read_text()
+            except OSError:
+                continue
+            mapped.update(n for n in names if n in maps)
+    return {n for n in names if n not in mapped and os.path.exists(f"/dev/shm/{n}")}
+
+
 def _processes_naming(text: str) -> list[int]:
     found = []
     for pid in os.listdir("/proc"):
@@ -89,7 +103,7 @@ def test_signal_during_verify_leaves_nothing(inputs, tmp_path, sig):
     assert "Traceback" not in err
     assert _wait_for(lambda: not list(tmpdir.iterdir()), 5), list(tmpdir.iterdir())
     assert _wait_for(lambda: not _processes_naming(str(deploy)), 5)
-    assert not _shm() - shm
+    assert not _leaked(_shm() - shm)
 
 
 @pytest.mark.lava
@@ -111,7 +125,7 @@ def test_sigterm_during_run_on_lava_leaves_nothing(inputs, tmp_path):
     assert code == 128 + signal.SIGTERM, err[-2000:]
     assert _wait_for(lambda: not list(tmpdir.iterdir()), 5)
     assert _wait_for(lambda: not _processes_naming(str(deploy)), 5)
-    assert not _shm() - shm
+    assert not _leaked(_shm() - shm)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["dep", "tmp"]  # no .out.tmp-*
 
 

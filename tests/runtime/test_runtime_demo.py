@@ -10,21 +10,20 @@ from snn_deploy.runtime.demo import MARKER, _claim_out_dir
 
 def test_a_previous_demo_output_is_replaced(tmp_path):
     out = tmp_path / "demo-out"
-    _claim_out_dir(out, force=False)
+    _claim_out_dir(out, force=False).close()
     (out / "old.png").write_bytes(b"x")
-    _claim_out_dir(out, force=False)
+    _claim_out_dir(out, force=False).close()
     assert sorted(p.name for p in out.iterdir()) == [MARKER]
 
 
-def test_a_foreign_directory_needs_force(tmp_path):
+def test_a_foreign_directory_is_never_replaced(tmp_path):
     out = tmp_path / "mine"
     out.mkdir()
     (out / "thesis.tex").write_text("keep me")
-    with pytest.raises(UserError, match="--force"):
-        _claim_out_dir(out, force=False)
-    assert (out / "thesis.tex").exists()
-    _claim_out_dir(out, force=True)
-    assert not (out / "thesis.tex").exists() and (out / MARKER).exists()
+    for force in (False, True):
+        with pytest.raises(UserError, match="left alone even with --force"):
+            _claim_out_dir(out, force=force)
+    assert sorted(p.name for p in out.iterdir()) == ["thesis.tex"]
 
 
 def test_demo_command_is_listed():

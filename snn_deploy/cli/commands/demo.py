@@ -11,7 +11,9 @@ import click
               help="Output directory; a previous demo's output there is replaced.")  # fmt: skip
 @click.option("--frames", default=3, show_default=True, help="Simulated frames to run.")
 @click.option("--seed", default=7, show_default=True, help="Simulation seed.")
-@click.option("--force", is_flag=True, help="Replace OUT even if a demo did not write it.")
+@click.option("--force", is_flag=True,
+              help="Kept for old scripts: a previous demo's OUT is always replaced, any other "
+              "non-empty directory never.")  # fmt: skip
 def command(out_dir, frames, seed, force) -> None:
     """The main job on the embedded default, with nothing prepared: simulate a few frames,
     compile the default SpikeCloudNet for Loihi 2, verify Lava against the emulator bit for bit,
