@@ -75,14 +75,21 @@ def test_two_compiles_are_byte_identical(tiny_checkpoint, tiny_deploy, tmp_path)
 
 
 def test_existing_deploy_is_refused_without_force(tiny_checkpoint, tmp_path):
+    force = CompileOptions(force=True, progress=False)
     out = tmp_path / "d"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
-    with pytest.raises(UserError, match="exists; use --force"):
+    for options in (QUIET, force):  # not a deployment: left alone even with --force
+        with pytest.raises(UserError, match="left alone even with --force"):
+            compile_checkpoint(str(tiny_checkpoint), out, options)
+    assert sorted(p.name for p in out.iterdir()) == ["keep.txt"]
+    (out / "keep.txt").unlink()
+    compile_checkpoint(str(tiny_checkpoint), out, QUIET)  # an empty directory is claimed
+    (out / "report.md").write_text("edited")
+    with pytest.raises(UserError, match="use --force to replace it"):
         compile_checkpoint(str(tiny_checkpoint), out, QUIET)
-    assert (out / "keep.txt").read_text() == "mine"
-    compile_checkpoint(str(tiny_checkpoint), out, CompileOptions(force=True, progress=False))
-    assert not (out / "keep.txt").exists() and (out / "manifest.json").is_file()
+    compile_checkpoint(str(tiny_checkpoint), out, force)  # an earlier deployment is replaced
+    assert (out / "report.md").read_text() != "edited" and (out / "manifest.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["d"]
 
 

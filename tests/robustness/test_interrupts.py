@@ -157,9 +157,35 @@ def test_an_interrupted_force_replacement_leaves_a_whole_output(tmp_path, after_
     def building(_tmpdir):
         return any(p.name.startswith(".sim.") for p in tmp_path.iterdir())
 
-    _interrupt(["simulate", "-o", str(out), "--frames", "3", "--seed", "1", "--force"],
-               tmp_path, building, signal.SIGTERM, after_s=after_s)  # fmt: skip
+    code, err, _ = _interrupt(
+        ["simulate", "-o", str(out), "--frames", "40", "--seed", "1", "--force"],
+        tmp_path, building, signal.SIGTERM, after_s=after_s,
+    )  # fmt: skip
+    assert code == 128 + signal.SIGTERM, err[-2000:]
     now = sorted(p.relative_to(out) for p in out.rglob("*"))
     assert now == old or len(now) > len(old)  # the old one, or the complete new one
     assert (out / "sensor.json").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sim", "tmp"]
+
+
+@pytest.mark.slow
+def test_two_compiles_into_the_same_deploy_cannot_both_succeed(inputs, tmp_path):
+    out = tmp_path / "dep"
+    cmd = CLI + ["compile", str(inputs["ckpt"]), "-o", str(out), "--quiet"]
+    env = _env(tmp_path)
+    first = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                             text=True)  # fmt: skip
+    try:
+        assert _wait_for(lambda: (tmp_path / ".dep.lock").exists() or first.poll() is not None, 60)
+        second = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120)
+        first.communicate(timeout=120)
+    finally:
+        if first.poll() is None:
+            first.kill()
+    if (tmp_path / ".dep.lock").exists() or first.returncode != 0:
+        pytest.fail("the first compile did not finish cleanly")
+    assert first.returncode == 0
+    assert second.returncode == 1
+    assert "another snn-deploy command is writing it" in second.stderr or "use --force" in (
+        second.stderr
+    )
