@@ -69,14 +69,13 @@ def partition_file(net: Path, target):
 
 def pilotnet_counts(target):
     """PilotNet-LIF's operation counts over one frame of 16 steps (the emulator's spikes)."""
-    from snn_deploy.cost.netx_layers import read_netx_layers
-    from snn_deploy.cost.report import _partition_netx, count_emulated
-
+    from snn_deploy.app.energy import _partition_netx, count_emulated
     from snn_deploy.emulator import Emulator
+    from snn_deploy.netx import read_netx
 
     gts = lava_dl_gts("pilotnet_lif")
     net = gts / "network.net"
-    geometry = read_netx_layers(net, None, 0)
+    geometry = read_netx(net).geometry
     core_map = _partition_netx(net, geometry, target)
     emu = Emulator.from_netx(net)
     bias = np.load(gts / "image.npy")
@@ -84,11 +83,10 @@ def pilotnet_counts(target):
 
 
 def price(counts, target):
-    from snn_deploy.cost.schedule import Schedule
-
     from snn_deploy.cost.estimate import estimate_neuromorphic
+    from snn_deploy.timeline import ScanTiming
 
-    r = estimate_neuromorphic(counts, target, Schedule(STEPS, 1, 0, scanline_period_s=0.0))
+    r = estimate_neuromorphic(counts, target, ScanTiming(STEPS, 1, 0, scanline_period_s=0.0))
     return r.t_bb_s / STEPS * 1e6, r.e_dyn_j * 1e3, r
 
 

@@ -227,10 +227,9 @@ def load_recipe(path_or_dict: str | os.PathLike | dict | Recipe) -> Recipe:
         path = Path(path_or_dict)
         if not path.exists() and str(path_or_dict) in packaged_recipes():
             path = packaged_recipe(str(path_or_dict))
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise UserError(f"{path}: cannot read recipe ({exc.strerror})") from exc
+        from snn_deploy.fsutil import read_text
+
+        text = read_text(path, "recipe")
         try:
             data = yaml.safe_load(text)
         except yaml.YAMLError as exc:

@@ -6,9 +6,14 @@ and no command exists before its module does.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import importlib
+import os
 import pkgutil
+import signal
 import sys
+import threading
 
 import click
 
@@ -45,20 +50,155 @@ def cli() -> None:
     """
 
 
+DEBUG_ENV = "SNN_DEPLOY_DEBUG"
+
+
+class Interrupted(KeyboardInterrupt):
+    """SIGTERM, SIGHUP or SIGINT, raised like Ctrl-C so that the same clean-up runs (Lava
+    stopped, its children ended, temporary directories removed); the command exits
+    128 + the signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum
+
+
+class _ChildInterrupted(SystemExit):
+    """The same signal in a forked child (a Lava worker, multiprocessing's manager): exit
+    through ``SystemExit`` so that its finalizers remove its temporary state."""
+
+
+_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGINT)
+_OWNER_PID: int | None = None
+
+
+def _on_signal(signum, _frame) -> None:
+    child = os.getpid() != _OWNER_PID
+    for sig in _SIGNALS:
+        # the command cleans up once: a second signal must not cut that short (SIGKILL still
+        # works); a child's second signal (the parent ending it) kills it outright
+        with contextlib.suppress(ValueError, OSError):
+            signal.signal(sig, signal.SIG_DFL if child else signal.SIG_IGN)
+    if child:
+        raise _ChildInterrupted(128 + signum)
+    raise Interrupted(signum)
+
+
+def _unraisable(hook):
+    """A handler's exception is swallowed where Python cannot raise (an at-fork hook, a
+    ``__del__``): deliver the signal again, so it is raised at the next ordinary line."""
+
+    def handle(unraisable) -> None:
+        exc = unraisable.exc_value
+        if isinstance(exc, _ChildInterrupted):
+            os.kill(os.getpid(), int(exc.code) - 128)  # default action now: end this child
+            return
+        if isinstance(exc, Interrupted):
+            signum = exc.signum
+            for sig in _SIGNALS:
+                with contextlib.suppress(ValueError, OSError):
+                    signal.signal(sig, _on_signal)
+            # from another thread, a moment later: here it would be raised inside this hook
+            timer = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+            timer.daemon = True
+            timer.start()
+            return
+        hook(unraisable)
+
+    return handle
+
+
+def _install_signal_handlers() -> dict:
+    global _OWNER_PID
+    _OWNER_PID = os.getpid()
+    previous = {}
+    for sig in _SIGNALS:
+        try:
+            if sig == signal.SIGINT and signal.getsignal(sig) is signal.SIG_IGN:
+                continue  # started in the background with Ctrl-C ignored: keep it so
+            previous[sig] = signal.signal(sig, _on_signal)
+        except (ValueError, OSError):  # not the main thread, or not a POSIX signal here
+            pass
+    if previous:
+        previous["unraisablehook"] = sys.unraisablehook
+        sys.unraisablehook = _unraisable(sys.unraisablehook)
+    return previous
+
+
+def _interrupt_signal(exc: BaseException) -> int:
+    """The signal behind an Abort (click wraps KeyboardInterrupt), SIGINT by default."""
+    seen = exc
+    while seen is not None:
+        if isinstance(seen, Interrupted):
+            return seen.signum
+        seen = seen.__cause__ or seen.__context__
+    return signal.SIGINT
+
+
+def _internal_error(exc: BaseException) -> str:
+    if isinstance(exc, MemoryError):
+        return "out of memory (the input asks for more than this machine has)"
+    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+        where = f"{exc.filename}: " if exc.filename else ""
+        return f"{where}no space left on the device"
+    text = str(exc).strip().splitlines()
+    detail = f": {text[0][:300]}" if text else ""
+    return (
+        f"internal error ({type(exc).__name__}{detail}); this is a bug in snn-deploy: please "
+        f"file a bug report with the command line and this message (rerun with {DEBUG_ENV}=1 "
+        "for the traceback)"
+    )
+
+
+def _click_message(exc: click.ClickException) -> str:
+    """A click usage error on one line, with where to read the command's options."""
+    message = " ".join(exc.format_message().split())
+    ctx = getattr(exc, "ctx", None)
+    if isinstance(exc, click.UsageError) and ctx is not None:
+        message += f" (see '{ctx.command_path} --help')"
+    return message
+
+
+def _say_error(message: str) -> None:
+    """``error: ...`` at the start of a line: a progress bar (tqdm) ends its line with ``\r``
+    only, so after one a log would show the error glued to the bar."""
+    prefix = ""
+    if "tqdm" in sys.modules:
+        prefix = "\r\033[K" if sys.stderr.isatty() else "\n"
+    click.echo(f"{prefix}error: {message}", err=True)
+
+
 def main(argv: list[str] | None = None) -> None:
+    previous = _install_signal_handlers()
     try:
         cli.main(args=argv, prog_name="snn-deploy", standalone_mode=False)
     except UserError as exc:
-        click.echo(f"error: {exc}", err=True)
+        _say_error(str(exc))
         sys.exit(1)
-    except click.exceptions.Abort:
-        click.echo("aborted", err=True)
-        sys.exit(130)
+    except click.exceptions.Abort as exc:
+        signum = _interrupt_signal(exc)
+        name = signal.Signals(signum).name
+        click.echo("aborted" if signum == signal.SIGINT else f"interrupted by {name}", err=True)
+        sys.exit(128 + signum)
     except click.ClickException as exc:
-        exc.show()
+        _say_error(_click_message(exc))
         sys.exit(exc.exit_code if exc.exit_code != 2 else 1)
     except click.exceptions.Exit as exc:
         sys.exit(exc.exit_code)
+    except Interrupted as exc:  # raised outside click's invocation
+        click.echo(f"interrupted by {signal.Signals(exc.signum).name}", err=True)
+        sys.exit(128 + exc.signum)
+    except Exception as exc:  # the net under the validation: never a traceback for a user
+        if os.environ.get(DEBUG_ENV):
+            raise
+        _say_error(_internal_error(exc))
+        sys.exit(1)
+    finally:
+        hook = previous.pop("unraisablehook", None)
+        if hook is not None:
+            sys.unraisablehook = hook
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

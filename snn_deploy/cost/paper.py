@@ -52,7 +52,7 @@ def edge_geometry(recipe_path: str | Path):
 
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.models.backbone import block_strides, strided_size
-    from snn_deploy.models.config import ModelConfig
+    from snn_deploy.recipe import ModelConfig
     from snn_deploy.netx import LayerGeometry
 
     recipe = yaml.safe_load(Path(recipe_path).read_text())

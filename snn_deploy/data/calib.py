@@ -14,13 +14,13 @@ transforms). Only ``P2`` (left colour camera), ``R0_rect`` and ``Tr_velo_to_cam`
 from __future__ import annotations
 
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import read_text
 
 _REQUIRED = {"P2": 12, "R0_rect": 9, "Tr_velo_to_cam": 12}
 # Alternative spellings found in KITTI-derived datasets (e.g. the raw-data calib conversion).
@@ -130,10 +130,7 @@ class Calib:
 def read_calib(path: str | os.PathLike) -> Calib:
     """Read a KITTI object calib file; a malformed line raises UserError naming file and line."""
     path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise UserError(f"{path}: cannot read calib file ({exc.strerror})") from exc
+    text = read_text(path, "calib file")
     values: dict[str, np.ndarray] = {}
     for lineno, line in enumerate(text.splitlines(), start=1):
         if not line.strip():
@@ -190,13 +187,7 @@ def write_calib(path: str | os.PathLike, calib: Calib) -> None:
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            fh.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    from snn_deploy.fsutil import atomic_write, make_dirs
+
+    make_dirs(path.parent)
+    atomic_write(path, text)
