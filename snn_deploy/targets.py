@@ -287,10 +287,13 @@ def _read_doc(path: Path, chain: tuple[Path, ...] = ()) -> dict:
     """The file's mapping with its ``base`` merged in (sections field by field)."""
     import yaml
 
+    from snn_deploy.fsutil import read_text
+
     if path.resolve() in chain:
         raise UserError(f"target {path}: 'base' refers back to itself")
+    text = read_text(path, "target file")
     try:
-        doc = yaml.safe_load(path.read_text())
+        doc = yaml.safe_load(text)
     except yaml.YAMLError as exc:
         raise UserError(f"target {path}: not valid YAML: {exc}") from None
     if not isinstance(doc, dict):

@@ -80,8 +80,8 @@ def run_demo(
 
 
 def _run_demo(out: Path, frames: int, seed: int, verify_frames: int) -> DemoResult:
-    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
     from snn_deploy.app.energy import deployment_report
+    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
     from snn_deploy.cost.tables import plot_report, render_markdown
     from snn_deploy.data.simulator import simulate_dataset
     from snn_deploy.fsutil import atomic_write

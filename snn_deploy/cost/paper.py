@@ -52,8 +52,8 @@ def edge_geometry(recipe_path: str | Path):
 
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.models.backbone import block_strides, strided_size
-    from snn_deploy.recipe import ModelConfig
     from snn_deploy.netx import LayerGeometry
+    from snn_deploy.recipe import ModelConfig
 
     recipe = yaml.safe_load(Path(recipe_path).read_text())
     enc = EncodingConfig.model_validate(recipe["encoding"])

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.timeline import KITTI_SCAN_PERIOD_S
 from snn_deploy.errors import UserError
+from snn_deploy.timeline import KITTI_SCAN_PERIOD_S
 
 
 def scanline_period_s(sensor: dict | None, num_scanlines: int) -> tuple[float, str]:
@@ -108,13 +108,25 @@ def run_deployment(
         ds = KittiDataset(data, split=split)
         ids = select_frames(ds, frames)
         summary = _run(spec, ds, ids, claim, backend, device, realtime, dense_checkpoint,
-                       checkpoint, progress)  # fmt: skip
+                       checkpoint, progress, score_threshold)  # fmt: skip
         atomic_write(claim.tmp / "run.json", json.dumps(summary.as_dict(), indent=2) + "\n")
         claim.install()
     return summary
 
 
-def _run(spec, ds, ids, claim, backend, device, realtime, dense_checkpoint, checkpoint, progress):
+def _run(
+    spec,
+    ds,
+    ids,
+    claim,
+    backend,
+    device,
+    realtime,
+    dense_checkpoint,
+    checkpoint,
+    progress,
+    score_threshold,
+):
     from tqdm import tqdm
 
     from snn_deploy.data.labels import Object3D, write_label_file

@@ -22,7 +22,6 @@ import numpy as np
 import pytest
 import torch
 
-OWNED = "owned by the contract/targets work"
 NO_CUDA = not torch.cuda.is_available()
 
 
@@ -211,32 +210,31 @@ CASES = [
     # the deployment contract (manifest fields, netx files, targets): validated in deploy.py,
     # the netx package and targets.py
     Case("run-manifest-num-scanlines-0", RUN + " -o {tmp}/o", "num_scanlines",
-         manifest(_set_all("num_scanlines", 0)), xfail=OWNED),
+         manifest(_set_all("num_scanlines", 0))),
     Case("run-manifest-recipe-string", RUN + " -o {tmp}/o", "recipe",
-         manifest(lambda m: m.__setitem__("recipe", "oops")), xfail=OWNED),
+         manifest(lambda m: m.__setitem__("recipe", "oops"))),
     Case("run-manifest-host-string", RUN + " -o {tmp}/o", "host",
-         manifest(lambda m: m.__setitem__("host", "oops")), xfail=OWNED),
+         manifest(lambda m: m.__setitem__("host", "oops"))),
     Case("run-manifest-hashes-null", RUN + " -o {tmp}/o", "hashes",
-         manifest(lambda m: m.__setitem__("hashes", None)), xfail=OWNED),
+         manifest(lambda m: m.__setitem__("hashes", None))),
     Case("run-manifest-layers-null", RUN + " -o {tmp}/o", "layers",
-         manifest(lambda m: m.__setitem__("layers", None)), xfail=OWNED),
+         manifest(lambda m: m.__setitem__("layers", None))),
     Case("run-manifest-input-shape-strings", RUN + " -o {tmp}/o", "input_shape",
-         manifest(lambda m: m.__setitem__("input_shape", ["a", "b", "c"])), xfail=OWNED),
+         manifest(lambda m: m.__setitem__("input_shape", ["a", "b", "c"]))),
     Case("run-manifest-tap-layer-99", RUN + " -o {tmp}/o", "taps",
-         manifest(_set_all("layer", 99)), xfail=OWNED),
+         manifest(_set_all("layer", 99))),
     Case("run-manifest-flush-steps-negative", RUN + " -o {tmp}/o", "flush_steps",
-         manifest(_set_all("flush_steps", -3)), xfail=OWNED),
-    Case("run-manifest-hash-outside-deploy", RUN + " -o {tmp}/o", "outside",
-         manifest(lambda m: m["hashes"].__setitem__("../../etc/passwd", "0" * 64)), xfail=OWNED),
+         manifest(_set_all("flush_steps", -3))),
+    Case("run-manifest-hash-outside-deploy", RUN + " -o {tmp}/o", "inside DEPLOY",
+         manifest(lambda m: m["hashes"].__setitem__("../../etc/passwd", "0" * 64))),
     Case("run-manifest-host-file-absolute", RUN + " -o {tmp}/o", "host.file",
-         manifest(lambda m: m["host"].__setitem__("file", "/etc/passwd")), xfail=OWNED),
+         manifest(lambda m: m["host"].__setitem__("file", "/etc/passwd"))),
     Case("compile-target-binary", "compile {ckpt} -o {tmp}/d --target {tmp}/t.yaml", "t.yaml",
-         binary("tmp", "t.yaml"), xfail=OWNED),
+         binary("tmp", "t.yaml")),
     Case("compile-target-string-number", "compile {ckpt} -o {tmp}/d --target {tmp}/t.yaml",
-         "t.yaml", text("tmp", "t.yaml", "name: t\nkind: neuromorphic\ncore:\n  neurons: many\n"),
-         xfail=OWNED),
+         "t.yaml", text("tmp", "t.yaml", "name: t\nkind: neuromorphic\ncore:\n  neurons: many\n"),),
     Case("partition-conv-first-zero-shape", "partition {deploy}/backbone.net --input-shape 0,0,1",
-         "input", xfail=OWNED),
+         "input"),
 ]  # fmt: skip
 
 

@@ -107,8 +107,8 @@ def test_resume_refuses_a_checkpoint_with_a_nan_weight(inputs, tmp_path):
 
 
 def test_an_empty_recipe_is_refused_with_its_memory_figure(monkeypatch):
-    from snn_deploy.training import trainer
     from snn_deploy.recipe import load_recipe
+    from snn_deploy.training import trainer
 
     recipe = load_recipe({})
     need = trainer.activation_bytes(recipe)
