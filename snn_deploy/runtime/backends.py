@@ -196,6 +196,9 @@ class LavaBackbone(Backbone):
 
     def __init__(self, spec: StreamSpec, device: str, **options) -> None:
         super().__init__(spec, device, **options)
+        from snn_deploy.lava_env import require_lava
+
+        require_lava("the lava backend")
         if device != "cpu":
             raise UserError("the lava backend is Lava's CPU simulation: use --device cpu")
 

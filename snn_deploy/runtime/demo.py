@@ -3,7 +3,7 @@
     1. simulate a few frames of the MEMS LiDAR (KITTI layout)        -> OUT/data/
     2. compile the default checkpoint for Loihi 2                     -> OUT/deploy/
     3. verify: Lava's fixed-point simulation == the emulator, bit for bit (one frame: spikes of
-       every layer and step, spike sums, boxes)
+       every layer and step, spike sums, boxes); skipped, saying why, where Lava is not installed
     4. run the split deployment (emulator backbone, host.onnx)        -> OUT/run/ (PNGs, results)
     5. the energy / latency table (Table VII style)                   -> OUT/energy.{md,json,png}
 
@@ -33,6 +33,7 @@ class DemoResult:
     out_dir: Path
     seconds: dict[str, float] = field(default_factory=dict)
     verify_mismatches: int = 0
+    verify_skipped: str | None = None  # why the Lava comparison did not run (Lava not installed)
     run: dict = field(default_factory=dict)
     energy: dict = field(default_factory=dict)
     energy_markdown: str = ""
@@ -70,6 +71,7 @@ def run_demo(
     from snn_deploy.cost.report import deployment_report
     from snn_deploy.cost.tables import plot_report, render_markdown
     from snn_deploy.data.simulator import simulate_dataset
+    from snn_deploy.lava_env import require_lava
     from snn_deploy.runtime.run import run_deployment
     from snn_deploy.verify.deployment import describe_failure, verify_deployment
 
@@ -93,16 +95,22 @@ def run_demo(
     result.seconds["compile"] = time.perf_counter() - t
 
     t = stage(3, "verify", f"Lava fixed_pt simulation vs the emulator, {verify_frames} frame(s)")
-    # Spikes of every layer at every step, the tap spike sums and the boxes; u and v are left to
-    # `snn-deploy verify` (their Lava monitors cost one process per layer and variable).
-    report = verify_deployment(deploy, data, frames=verify_frames, variables=("s",))
-    result.verify_mismatches = report.total
-    (out / "verify.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
-    if report.total:
-        raise UserError(f"demo: verification failed: {describe_failure(report)}")
-    _say(f"      0 mismatches: every layer's spikes at all {report.frames[0].num_steps} steps, "
-         "the tap spike sums and the decoded boxes")  # fmt: skip
-    result.seconds["verify"] = time.perf_counter() - t
+    try:
+        require_lava("the demo's Lava comparison")
+    except UserError as missing:
+        result.verify_skipped = str(missing)
+        _say(f"      skipped: {missing}")
+    else:
+        # Spikes of every layer at every step, the tap spike sums and the boxes; u and v are left
+        # to `snn-deploy verify` (their Lava monitors cost one process per layer and variable).
+        report = verify_deployment(deploy, data, frames=verify_frames, variables=("s",))
+        result.verify_mismatches = report.total
+        (out / "verify.json").write_text(json.dumps(report.as_dict(), indent=2) + "\n")
+        if report.total:
+            raise UserError(f"demo: verification failed: {describe_failure(report)}")
+        _say(f"      0 mismatches: every layer's spikes at all {report.frames[0].num_steps} "
+             "steps, the tap spike sums and the decoded boxes")  # fmt: skip
+        result.seconds["verify"] = time.perf_counter() - t
 
     t = stage(4, "run", f"stream {frames} frames through the split deployment -> {run_dir}")
     summary = run_deployment(deploy, data, run_dir, frames=frames, backend="emulator")

@@ -3,12 +3,19 @@ with trained-looking BatchNorm statistics, saved as a real checkpoint."""
 
 from __future__ import annotations
 
-# Lava's message infrastructure calls multiprocessing.set_start_method("fork") when first
-# imported, which fails once anything (a tqdm bar's lock) has fixed the start method: import it
-# before any test draws a progress bar.
-import lava.magma.runtime.message_infrastructure.multiprocessing  # noqa: F401
 import pytest
 from compiler_fixtures import TINY_RECIPE, make_tiny_model
+
+from snn_deploy.errors import UserError
+from snn_deploy.lava_env import prepare_lava
+
+# Lava's message infrastructure calls multiprocessing.set_start_method("fork") when first
+# imported, which fails once anything (a tqdm bar's lock) has fixed the start method: import it
+# before any test draws a progress bar (where Lava is installed; tests that need it are marked).
+try:
+    prepare_lava()
+except UserError:
+    pass
 
 
 @pytest.fixture(scope="session")

@@ -140,6 +140,7 @@ def test_partition_bad_files(tmp_path, capsys):
 
 
 @pytest.mark.slow
+@pytest.mark.lava
 def test_partition_of_a_lava_dl_slayer_export(tmp_path, capsys):
     """lava-dl's PilotNet LIF architecture built with slayer blocks and exported by their own
     ``export_hdf5``: the partitioner reads the file and lands near Intel's 74 cores for it."""

@@ -37,7 +37,7 @@ def test_deploy_files_and_manifest(tiny_deploy):
     assert man["checkpoint"]["name"] == "tiny.pt"
 
 
-def test_netx_file_has_even_integer_weights_and_lava_loads_it(tiny_deploy):
+def test_netx_file_has_even_integer_weights(tiny_deploy):
     with h5py.File(tiny_deploy / "backbone.net") as f:
         layers = f["layer"]
         assert sorted(layers, key=int) == ["0", "1", "2", "3", "4"]
@@ -46,6 +46,10 @@ def test_netx_file_has_even_integer_weights_and_lava_loads_it(tiny_deploy):
             assert np.all(w == np.round(w)) and np.all(np.mod(w, 2) == 0)
             assert w.min() >= -256 and w.max() <= 254
             assert int(layers[k]["neuron/iDecay"][()]) == 4096
+
+
+@pytest.mark.lava
+def test_lava_loads_the_netx_file(tiny_deploy):
     from lava.lib.dl import netx
 
     dep = load_deployment(tiny_deploy)

@@ -42,6 +42,7 @@ def lava_lif_step(u, v, a_in, du, dv, bias_mant, vth):
     return m.u, m.v, s
 
 
+@pytest.mark.lava
 @settings(max_examples=150, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), wide=st.booleans())
 def test_cuba_step_equals_lava_lif_model(seed, wide):
@@ -92,6 +93,7 @@ def test_wrap_int():
     assert wrap_int(x, 24).tolist() == [-(2**23), 2**23 - 1, 5, 7]
 
 
+@pytest.mark.lava
 @settings(max_examples=40, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1), graded=st.sampled_from([0, 8, 32]))
 def test_conv_synapse_equals_lava_conv(seed, graded):
@@ -120,6 +122,7 @@ def test_conv_synapse_equals_lava_conv(seed, graded):
     assert np.array_equal(got[0].numpy().transpose(2, 1, 0), ref)
 
 
+@pytest.mark.lava
 @settings(max_examples=80, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_netx_dense_weights_equal_netx_and_lava(seed):

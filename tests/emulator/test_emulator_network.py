@@ -26,8 +26,24 @@ from snn_deploy.emulator import Emulator, native
 from snn_deploy.emulator.netx_reader import read_netx
 from snn_deploy.errors import UserError
 
-NETX_TESTS = Path(__file__).resolve().parents[2] / (
-    ".venv/lib/python3.10/site-packages/tests/lava/lib/dl/netx"
+
+def _lava_dl_netx_tests() -> Path | None:
+    """lava-dl's netx test data (chip-recorded traces; lava-dl installs it as site-packages/tests):
+    from this interpreter's lava-dl, else from the checkout's CPython 3.10 .venv (the core
+    environment on 3.12 has no lava-dl of its own)."""
+    import site
+
+    checkout_venv = Path(__file__).resolve().parents[2] / ".venv/lib/python3.10/site-packages"
+    for root in (*site.getsitepackages(), checkout_venv):
+        path = Path(root) / "tests/lava/lib/dl/netx"
+        if (path / "gts/pilotnet_lif/network.net").is_file():
+            return path
+    return None
+
+
+NETX_TESTS = _lava_dl_netx_tests()
+needs_lava_dl_data = pytest.mark.skipif(
+    NETX_TESTS is None, reason="lava-dl's netx test data (gts/pilotnet_lif) is not installed"
 )
 
 
@@ -133,6 +149,7 @@ def test_input_layer_takes_bias_not_spikes(tmp_path):
     assert trace.layers[1].u[..., 0].max() == 0 and (trace.layers[1].u[..., 1] == 40 * 64).all()
 
 
+@needs_lava_dl_data
 def test_reads_lava_dl_files_like_netx():
     specs = read_netx(NETX_TESTS / "gts/pilotnet_lif/network.net")
     assert [s.kind for s in specs] == ["input"] + ["conv"] * 5 + ["dense"] * 4
@@ -143,6 +160,7 @@ def test_reads_lava_dl_files_like_netx():
     assert tiny[1].stride == (2, 2) and tiny[2].shape == (1, 1, 36)
 
 
+@needs_lava_dl_data
 def test_pilotnet_matches_lava_dl_ground_truth():
     """lava-dl's own recorded PilotNet-LIF run (netx test data; used with reset_interval 16 and
     the image as input bias): u and s of every layer at every step. Its v is recorded before the

@@ -6,6 +6,7 @@ import onnxruntime
 import pytest
 import torch
 
+from snn_deploy.compiler.emit.onnx import torchscript_exporter
 from snn_deploy.models.checkpoint import build_model
 from snn_deploy.models.decode import HEAD_OUTPUTS
 from snn_deploy.training.recipe import load_recipe
@@ -71,6 +72,7 @@ def test_host_exports_to_onnx_and_runs(tmp_path):
         opset_version=17,
         input_names=["fine", "coarse"],
         output_names=list(HEAD_OUTPUTS),
+        **torchscript_exporter(),
     )
     sess = onnxruntime.InferenceSession(str(path))
     assert [o.name for o in sess.get_outputs()] == list(HEAD_OUTPUTS)

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
+from snn_deploy import lava_env
 from snn_deploy.cli.main import main
 from snn_deploy.emulator.network import LayerTrace, Trace
 from snn_deploy.errors import UserError
@@ -81,6 +82,7 @@ def test_verify_reports_the_first_divergence(deployment, capsys, monkeypatch):
         return lava_run.LavaRun(trace, 0.0, 0.0, 0.0)
 
     monkeypatch.setattr(lava_run, "run_netx", fake_run_netx)
+    monkeypatch.setattr(lava_env, "require_lava", lambda what: None)  # the fake needs no Lava
     report = verify_deployment(deploy, data, frames=1, progress=False)
     assert report.per_layer()["1"] == 1 and report.total >= 1
     frame, first = report.first

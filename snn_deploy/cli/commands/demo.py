@@ -25,8 +25,12 @@ def command(out_dir, frames, seed, force) -> None:
     r = run_demo(out_dir, frames=frames, seed=seed, force=force)
     click.echo(r.energy_markdown)
     run = r.run
+    if r.verify_skipped:
+        verify = f"verify: skipped, {r.verify_skipped}"
+    else:
+        verify = f"verify: {r.verify_mismatches} mismatches (Lava fixed_pt vs emulator)"
     click.echo(
-        f"verify: {r.verify_mismatches} mismatches (Lava fixed_pt vs emulator)\n"
+        f"{verify}\n"
         f"run: T_Tot streaming {run['T_Tot_streaming_ms']:.1f} ms vs dense full scan "
         f"{run['T_Tot_dense_reference_ms']:.1f} ms (ratio "
         f"{run['T_Tot_ratio_streaming_over_dense']:.3f}, measured on this machine, "

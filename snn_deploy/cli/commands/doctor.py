@@ -4,27 +4,38 @@ from __future__ import annotations
 
 import click
 
+# What the core needs (pyproject's dependencies, the ones worth a version line) and what the
+# `lava` extra adds.
+CORE = ("torch", "numpy", "onnxruntime", "onnx", "h5py", "nir", "open3d")
+LAVA_EXTRA = ("lava-nc", "lava-dl")
+
 
 @click.command()
 @click.option(
-    "--steps", default=16, show_default=True, help="Time steps of the Lava smoke network."
+    "--steps", default=16, show_default=True, help="Time steps of the Lava smoke network (>= 1)."
 )
 def command(steps: int) -> None:
-    """Print library versions and CUDA visibility, then run a 2-layer conv+LIF network on Lava's
-    CPU backend (Loihi2SimCfg, fixed_pt). Exit 0 only if all of that worked."""
+    """Print library versions (installed and missing) and CUDA visibility, then, where the `lava`
+    extra is installed, run a 2-layer conv+LIF network on Lava's CPU backend (Loihi2SimCfg,
+    fixed_pt). Exit 0 only if the core is complete and everything that is installed worked."""
     import platform
     from importlib import metadata
 
     from snn_deploy.errors import UserError
+    from snn_deploy.lava_env import require_lava
 
+    if steps < 1:
+        raise UserError(f"--steps must be >= 1, got {steps}")
     click.echo(f"python       {platform.python_version()} ({platform.python_implementation()})")
     failed = []
-    for dist in ("lava-nc", "lava-dl", "torch", "numpy", "onnxruntime", "h5py", "onnx", "nir"):
+    for dist in CORE + LAVA_EXTRA:
         try:
             click.echo(f"{dist:<12} {metadata.version(dist)}")
         except metadata.PackageNotFoundError:
-            click.echo(f"{dist:<12} MISSING")
-            failed.append(dist)
+            optional = " (optional: the `lava` extra)" if dist in LAVA_EXTRA else ""
+            click.echo(f"{dist:<12} MISSING{optional}")
+            if not optional:
+                failed.append(dist)
     try:
         import torch
 
@@ -35,19 +46,24 @@ def command(steps: int) -> None:
         click.echo(f"cuda         error: {exc}")
         failed.append("torch")
 
-    from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke
-
     try:
-        result = run_conv_lif_smoke(num_steps=steps)
-    except Exception as exc:
-        raise UserError(f"Lava CPU backend (Loihi2SimCfg fixed_pt) failed: {exc}") from exc
-    click.echo(
-        f"lava cpu     2-layer conv+LIF, {result.num_steps} steps, fixed_pt: "
-        f"{result.spikes_per_layer[0]} + {result.spikes_per_layer[1]} spikes "
-        f"in {result.seconds:.2f} s"
-    )
-    if sum(result.spikes_per_layer) == 0:
-        failed.append("lava-smoke (no spikes)")
+        require_lava("the Lava smoke network (and `snn-deploy verify`, `run --backend lava`)")
+    except UserError as missing:
+        click.echo(f"lava cpu     skipped: {missing}")
+    else:
+        from snn_deploy.runtime.lava_smoke import run_conv_lif_smoke
+
+        try:
+            result = run_conv_lif_smoke(num_steps=steps)
+        except Exception as exc:
+            raise UserError(f"Lava CPU backend (Loihi2SimCfg fixed_pt) failed: {exc}") from exc
+        click.echo(
+            f"lava cpu     2-layer conv+LIF, {result.num_steps} steps, fixed_pt: "
+            f"{result.spikes_per_layer[0]} + {result.spikes_per_layer[1]} spikes "
+            f"in {result.seconds:.2f} s"
+        )
+        if sum(result.spikes_per_layer) == 0:
+            failed.append("lava-smoke (no spikes)")
     if failed:
         raise UserError("doctor found problems: " + ", ".join(failed))
     click.echo("ok")

@@ -31,6 +31,9 @@ def command(deploy, data, frames, split, mode, device, spikes_only, as_json, qui
     import json
 
     from snn_deploy.errors import UserError
+    from snn_deploy.lava_env import require_lava
+
+    require_lava("`snn-deploy verify`")  # before any work: nothing half-done without Lava
     from snn_deploy.verify.deployment import describe_failure, verify_deployment
 
     variables = ("s",) if spikes_only else ("u", "v", "s")

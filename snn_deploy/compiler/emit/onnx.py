@@ -17,6 +17,17 @@ OPSET = 17
 INPUT_NAMES = ("fine", "coarse")
 
 
+def torchscript_exporter() -> dict:
+    """Keywords that keep ``torch.onnx.export`` on its TorchScript exporter: torch >= 2.9 defaults
+    to the dynamo exporter (which needs onnxscript and writes another graph); torch < 2.5 has no
+    ``dynamo`` keyword and only that exporter."""
+    import inspect
+
+    import torch
+
+    return {"dynamo": False} if "dynamo" in inspect.signature(torch.onnx.export).parameters else {}
+
+
 def export_host(host, tap_shapes: list[tuple[int, int, int]], path: str | Path) -> dict:
     """Write ``host`` (an ``nn.Module`` taking ``(fine, coarse)``) to ``path``; returns the
     manifest's ``host`` section (file, inputs with shapes, outputs)."""
@@ -39,6 +50,7 @@ def export_host(host, tap_shapes: list[tuple[int, int, int]], path: str | Path) 
             dynamic_axes=axes,
             opset_version=OPSET,
             do_constant_folding=True,
+            **torchscript_exporter(),
         )
     Path(path).write_bytes(buf.getvalue())
     return {

@@ -1,0 +1,80 @@
+"""Record Lava's integer traces of small random netx networks as test fixtures (CPython 3.10 with
+the `lava` extra):
+
+    PYTHONPATH=$PWD .venv/bin/python scripts/record_lava_traces.py [--out DIR]
+
+Each case is a random network of ``tests/emulator/netx_fixtures.random_case`` (conv, dense or
+bias-driven input layer first; binary or graded input; with and without netx's reset), run on
+``Loihi2SimCfg(select_tag="fixed_pt")`` by ``snn_deploy.verify.lava_run.run_netx``. Written per
+case: ``NAME.net`` (the network) and ``NAME.npz`` (the netx keywords as JSON, the input, and every
+layer's u, v, s at every step). Where Lava is not installed (CPython 3.12+), the test suite
+compares the emulator against these files by equality.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+NUM_STEPS = 10
+# (name, seed, first layer, graded input bits): seeds chosen so that every layer spikes and half
+# of the cases use netx's reset
+CASES = (
+    ("conv_binary", 207, "conv", 0),
+    ("conv_graded8", 302, "conv", 8),
+    ("conv_graded24", 400, "conv", 24),
+    ("dense_binary", 511, "dense", 0),
+    ("dense_graded8", 605, "dense", 8),
+    ("dense_graded24", 701, "dense", 24),
+    ("input_bias", 802, "input", 0),
+    ("input_bias_deep", 906, "input", 0),
+)
+
+
+def _netx_fixtures():
+    sys.path.insert(0, str(ROOT / "tests/emulator"))
+    import netx_fixtures
+
+    return netx_fixtures
+
+
+def record_case(out_dir: Path, name: str, seed: int, first: str, bits: int) -> Path:
+    """Write ``out_dir/name.net`` and Lava's trace of it, ``out_dir/name.npz``; returns the npz."""
+    from snn_deploy.verify.lava_run import run_netx
+
+    net = out_dir / f"{name}.net"
+    depth = None if name.endswith("_deep") else 3
+    kw, inputs = _netx_fixtures().random_case(
+        net, seed, first, bits, depth=depth, columns=NUM_STEPS
+    )
+    trace = run_netx(net, NUM_STEPS, **kw, **inputs).trace
+    arrays = {"netx_keywords": np.array(json.dumps(kw, sort_keys=True))}
+    arrays.update({k: np.asarray(v) for k, v in inputs.items()})
+    for i, layer in enumerate(trace.layers):
+        for var in ("u", "v", "s"):
+            a = np.asarray(getattr(layer, var))
+            # 24-bit state and int8 spikes: int32 holds them exactly and halves the files
+            assert np.array_equal(a.astype(np.int32), a), (name, i, var)
+            arrays[f"layer{i}_{var}"] = a.astype(np.int32)
+    path = out_dir / f"{name}.npz"
+    np.savez_compressed(path, **arrays)
+    return path
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--out", type=Path, default=ROOT / "tests/emulator/lava_traces")
+    args = ap.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    for name, seed, first, bits in CASES:
+        path = record_case(args.out, name, seed, first, bits)
+        print(f"{path.relative_to(ROOT) if path.is_relative_to(ROOT) else path}")
+
+
+if __name__ == "__main__":
+    main()
