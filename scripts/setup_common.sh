@@ -31,9 +31,10 @@ ensure_libusb() {
 }
 
 # pip_install VENV CONSTRAINTS EXTRAS: the checkout, editable, with the pins of CONSTRAINTS.
+# (pip warns about this image's absent local index folders; those lines are noise)
 pip_install() {
-  "$1/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip<25"
-  # (pip warns about this image's absent local index folders; those lines are noise)
+  "$1/bin/python" -m pip install -q --disable-pip-version-check --upgrade "pip<25" \
+    2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
   "$1/bin/python" -m pip install -q --disable-pip-version-check -c "$2" -e ".[$3]" \
     2> >(grep -v "is ignored: it is neither a file nor a directory" >&2)
 }
