@@ -66,10 +66,11 @@ def test_doctor_without_lava_reports_it_missing_and_passes(without_lava, capsys)
     assert out.rstrip().endswith("ok")
 
 
-def test_doctor_refuses_zero_steps_up_front(capsys):
-    code, out, err = _cli(capsys, "doctor", "--steps", "0")
-    assert code == 1 and out == ""
-    assert err.strip() == "error: --steps must be >= 1, got 0"
+@pytest.mark.parametrize("steps", ["0", "7"])
+def test_doctor_refuses_too_few_steps_up_front(capsys, steps):
+    code, out, err = _cli(capsys, "doctor", "--steps", steps)
+    assert code == 1 and out == ""  # refused before any version line or Lava run
+    assert err.strip().startswith("error: --steps must be >= 8") and err.strip().endswith(steps)
 
 
 def test_core_modules_import_no_lava():

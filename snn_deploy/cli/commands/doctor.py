@@ -8,11 +8,17 @@ import click
 # `lava` extra adds.
 CORE = ("torch", "numpy", "onnxruntime", "onnx", "h5py", "nir", "open3d")
 LAVA_EXTRA = ("lava-nc", "lava-dl")
+# The smoke network's second layer first spikes at step 8 (its input layer integrates a bias
+# first): fewer steps could only report "no spikes".
+MIN_STEPS = 8
 
 
 @click.command()
 @click.option(
-    "--steps", default=16, show_default=True, help="Time steps of the Lava smoke network (>= 1)."
+    "--steps",
+    default=16,
+    show_default=True,
+    help=f"Time steps of the Lava smoke network (>= {MIN_STEPS}).",
 )
 def command(steps: int) -> None:
     """Print library versions (installed and missing) and CUDA visibility, then, where the `lava`
@@ -24,8 +30,11 @@ def command(steps: int) -> None:
     from snn_deploy.errors import UserError
     from snn_deploy.lava_env import require_lava
 
-    if steps < 1:
-        raise UserError(f"--steps must be >= 1, got {steps}")
+    if steps < MIN_STEPS:
+        raise UserError(
+            f"--steps must be >= {MIN_STEPS} (the smoke network's second layer first spikes at "
+            f"step {MIN_STEPS}), got {steps}"
+        )
     click.echo(f"python       {platform.python_version()} ({platform.python_implementation()})")
     failed = []
     for dist in CORE + LAVA_EXTRA:
