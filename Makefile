@@ -1,12 +1,16 @@
 # The two commands of the README. Each creates .venv/ (CPython 3.10, with Lava) first when it is
-# missing. `make test-core` runs the suite on the core without Lava, in .venv-core312/ (CPython 3.12).
+# missing. `make test-core` runs the suite on the core without Lava, in .venv-core312/ (CPython 3.12;
+# `make test-core CORE=3.13` for .venv-core313/ on 3.13).
 .PHONY: demo test test-core lint env env-core
+
+CORE ?= 3.12
+CORE_VENV := .venv-core$(subst .,,$(CORE))
 
 env:
 	@bash scripts/setup_env.sh
 
 env-core:
-	@bash scripts/setup_env_core.sh 3.12
+	@bash scripts/setup_env_core.sh $(CORE)
 
 demo: env
 	.venv/bin/snn-deploy demo
@@ -17,7 +21,7 @@ test: env
 	.venv/bin/python -m pytest -q
 
 test-core: env-core
-	.venv-core312/bin/python -m pytest -q -rs
+	$(CORE_VENV)/bin/python -m pytest -q -rs
 
 lint: env
 	.venv/bin/ruff format snn_deploy tests scripts
