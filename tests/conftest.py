@@ -1,13 +1,31 @@
-"""Session set-up for every test: Lava (where installed) is made importable first.
+"""Session set-up for every test.
 
-Lava's message infrastructure sets multiprocessing's start method when first imported, which
-fails once anything (a tqdm bar's lock, joblib) has fixed it; ``prepare_lava`` runs before any
-test can do that, whatever order the tests run in.
+Tests marked ``lava`` need Lava (the ``lava`` extra, CPython 3.10 only): where it is not installed
+they are skipped, with the reason :func:`snn_deploy.lava.env.require_lava` gives. Where it is,
+``prepare_lava`` runs before any test: Lava's message infrastructure sets multiprocessing's start
+method when first imported, which fails once anything (a tqdm bar's lock, joblib) has fixed it.
 """
 
-import importlib.util
+from __future__ import annotations
 
-if importlib.util.find_spec("lava") is not None:
-    from snn_deploy.lava.env import prepare_lava
+import pytest
 
+from snn_deploy.errors import UserError
+from snn_deploy.lava.env import prepare_lava, require_lava
+
+try:
+    require_lava("this test")
+    LAVA_MISSING = None
+except UserError as missing:
+    LAVA_MISSING = str(missing)
+else:
     prepare_lava()
+
+
+def pytest_collection_modifyitems(config, items):
+    if LAVA_MISSING is None:
+        return
+    skip = pytest.mark.skip(reason=LAVA_MISSING)
+    for item in items:
+        if item.get_closest_marker("lava") is not None:
+            item.add_marker(skip)

@@ -32,6 +32,9 @@ def command(deploy, data, frames, split, mode, device, spikes_only, as_json, qui
 
     from snn_deploy.cli.options import check_device
     from snn_deploy.errors import UserError
+    from snn_deploy.lava.env import require_lava
+
+    require_lava("`snn-deploy verify`")  # before any work: nothing half-done without Lava
     from snn_deploy.verify.deployment import describe_failure, verify_deployment
 
     check_device(device)
