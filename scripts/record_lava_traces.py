@@ -3,7 +3,7 @@ the `lava` extra):
 
     PYTHONPATH=$PWD .venv/bin/python scripts/record_lava_traces.py [--out DIR]
 
-Each case is a random network of ``tests/emulator/netx_fixtures.random_case`` (conv, dense or
+Each case is a random network of ``snn_deploy.netx.testing.random_case`` (conv, dense or
 bias-driven input layer first; binary or graded input; with and without netx's reset), run on
 ``Loihi2SimCfg(select_tag="fixed_pt")`` by ``snn_deploy.lava.run.run_netx``. Written per
 case: ``NAME.net`` (the network) and ``NAME.npz`` (the netx keywords as JSON, the input, and every
@@ -15,10 +15,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
+
+from snn_deploy.netx.testing import random_case
 
 ROOT = Path(__file__).resolve().parents[1]
 NUM_STEPS = 10
@@ -36,22 +37,13 @@ CASES = (
 )
 
 
-def _netx_fixtures():
-    sys.path.insert(0, str(ROOT / "tests/emulator"))
-    import netx_fixtures
-
-    return netx_fixtures
-
-
 def record_case(out_dir: Path, name: str, seed: int, first: str, bits: int) -> Path:
     """Write ``out_dir/name.net`` and Lava's trace of it, ``out_dir/name.npz``; returns the npz."""
     from snn_deploy.lava.run import run_netx
 
     net = out_dir / f"{name}.net"
     depth = None if name.endswith("_deep") else 3
-    kw, inputs = _netx_fixtures().random_case(
-        net, seed, first, bits, depth=depth, columns=NUM_STEPS
-    )
+    kw, inputs = random_case(net, seed, first, bits, depth=depth, columns=NUM_STEPS)
     trace = run_netx(net, NUM_STEPS, **kw, **inputs).trace
     arrays = {"netx_keywords": np.array(json.dumps(kw, sort_keys=True))}
     arrays.update({k: np.asarray(v) for k, v in inputs.items()})

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
-from snn_deploy import lava_env
 from snn_deploy.cli.main import main
 from snn_deploy.emulator.network import LayerTrace, Trace
 from snn_deploy.errors import UserError
+from snn_deploy.lava import env as lava_env
 from snn_deploy.lava import run as lava_run
 from snn_deploy.verify.compare import compare_traces
 from snn_deploy.verify.deployment import describe_failure, verify_deployment
