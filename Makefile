@@ -19,6 +19,8 @@ test: env
 	.venv/bin/ruff check snn_deploy tests scripts
 	.venv/bin/ruff format --check snn_deploy tests scripts
 	.venv/bin/python -m pytest -q
+	@echo "[test] the emulator's torch paths again, with the native kernels disabled"
+	SNN_DEPLOY_NO_NATIVE=1 .venv/bin/python -m pytest -q -m "not lava" tests/emulator tests/netx tests/verify tests/runtime
 
 test-core: env-core
 	$(CORE_VENV)/bin/python -m pytest -q -rs

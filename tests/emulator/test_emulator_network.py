@@ -115,6 +115,7 @@ def test_an_abi_mismatch_falls_back_with_the_reason(monkeypatch):
 
 
 def test_a_failed_build_keeps_the_compilers_message(tmp_path, monkeypatch):
+    monkeypatch.delenv(native.DISABLE_ENV, raising=False)
     bad = tmp_path / "kernels.c"
     bad.write_text("this is not C\n")
     monkeypatch.setattr(native, "SOURCE_PATH", bad)

@@ -90,3 +90,16 @@ def test_core_modules_import_no_lava():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
     assert out.returncode == 0, out.stderr[-2000:]
     assert int(out.stdout.split()[-1]) > 50
+
+
+def test_doctor_says_whether_the_native_kernels_are_built(without_lava, capsys, monkeypatch):
+    from snn_deploy.emulator import native
+
+    monkeypatch.setattr(native, "status", lambda: ("fallback", "no C compiler (cc or gcc) on PATH"))
+    main(["doctor"])
+    out, _ = capsys.readouterr()
+    assert "native       emulator kernels: fallback (no C compiler (cc or gcc) on PATH)" in out
+    monkeypatch.setattr(native, "status", lambda: ("built", None))
+    main(["doctor"])
+    out, _ = capsys.readouterr()
+    assert "native       emulator kernels: built\n" in out

@@ -21,7 +21,8 @@ MIN_STEPS = 8
     help=f"Time steps of the Lava smoke network (>= {MIN_STEPS}).",
 )
 def command(steps: int) -> None:
-    """Print library versions (installed and missing) and CUDA visibility, then, where the `lava`
+    """Print library versions (installed and missing), CUDA visibility and whether the
+    emulator's native kernels are built or fall back (and why), then, where the `lava`
     extra is installed, run a 2-layer conv+LIF network on Lava's CPU backend (Loihi2SimCfg,
     fixed_pt). Exit 0 only if the core is complete and everything that is installed worked."""
     import platform
@@ -55,6 +56,14 @@ def command(steps: int) -> None:
         click.echo(f"cuda         error: {exc}")
         failed.append("torch")
 
+    import warnings
+
+    from snn_deploy.emulator import native
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # the status line says it
+        state, reason = native.status()
+    click.echo(f"native       emulator kernels: {state}" + (f" ({reason})" if reason else ""))
     try:
         require_lava("the Lava smoke network (and `snn-deploy verify`, `run --backend lava`)")
     except UserError as missing:
