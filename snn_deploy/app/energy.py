@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.cost.coremap import CoreMap, box_shape
+from snn_deploy.cost.coremap import CoreMap
 from snn_deploy.cost.counts import ActivityCounter, RunCounts
 from snn_deploy.cost.estimate import (
     MEASURED,
@@ -314,7 +314,7 @@ def _partition_netx(net, geometry: list[LayerGeometry], target: Target) -> CoreM
     from snn_deploy.compiler.partition import partition
 
     first = geometry[0]
-    in_shape = None if first.kind == "input" else box_shape(first.in_shape)
+    in_shape = None if first.kind == "input" else first.in_shape
     layers, _ = read_for_partition(net, in_shape, target.bits.weight)
     return CoreMap.from_partition(partition(layers, target).as_dict(), geometry)
 

@@ -1,8 +1,9 @@
 """Pass 5: place every layer's neurons and synapses on neuro cores (``partition``).
 
 ``partition(layers, target) -> CoreMap`` is a pure, deterministic function of layer geometries
-and the target's figures; it does not know where the layers came from (the compiler's IR or any
-lava-dl netx file, see ``snn_deploy.compiler.netx_layers``).
+(:class:`snn_deploy.netx.LayerGeometry`, tiled as ``shape`` (x, y, f) boxes) and the target's
+figures; it does not know where the layers came from (the compiler's IR or any lava-dl netx
+file, see ``snn_deploy.compiler.netx_layers``).
 
 **Core model**: ``snn_deploy.compiler.resources``: a tile of ``tx x ty x tf`` output neurons is
 one core, with the registers of Intel's compiler log (AxonIn, NeuronGr, Neurons, Synapses =
@@ -19,11 +20,10 @@ AxonMem depend on the next layer's tiles and are checked after the search.
 **Placement**: cores are taken in layer order along a snake (boustrophedon) path over each
 chip's mesh, ``chip.usable_neuro_cores`` per chip, then the next chip of the board, so
 consecutive tiles and layers sit next to each other; each layer records the mean mesh hops and
-the chip crossings to the next layer's cores. An input layer with ``on_cores=False`` (a sigma-delta
-encoder of the input frames, which lava-dl's SDNN networks run in the input adapter) takes no
-core. A network that needs more cores than
-the board has, or a layer of which not even one neuron fits a core, is a ``UserError`` that
-names the layer and the register.
+the chip crossings to the next layer's cores. An input layer with ``on_cores=False`` (a
+sigma-delta encoder of the input frames, which lava-dl's SDNN networks run in the input
+adapter) takes no core. A network that needs more cores than the board has, or a layer of which
+not even one neuron fits a core, is a ``UserError`` that names the layer and the register.
 """
 
 from __future__ import annotations
@@ -41,73 +41,7 @@ from snn_deploy.compiler.resources import (
     tile_registers,
 )
 from snn_deploy.errors import UserError
-
-KINDS = ("input", "conv", "dense")
-
-
-@dataclass(frozen=True)
-class LayerGeometry:
-    """One layer as the partitioner sees it (netx order).
-
-    ``shape``: output ``(x, y, f)`` (dense: ``(1, 1, n)``); ``in_shape``: what its synapses
-    receive (None for an input layer); ``kernel``/``stride``/``padding``/``dilation`` in (x, y).
-    ``on_cores``: False for an input layer that encodes the input off the neuro cores (the
-    sigma-delta input of lava-dl's SDNN networks, fed through an input adapter).
-    """
-
-    name: str
-    kind: str
-    shape: tuple[int, int, int]
-    in_shape: tuple[int, int, int] | None = None
-    kernel: tuple[int, int] = (1, 1)
-    stride: tuple[int, int] = (1, 1)
-    padding: tuple[int, int] = (0, 0)
-    dilation: tuple[int, int] = (1, 1)
-    groups: int = 1
-    weight_bits: int = 8
-    on_cores: bool = True
-
-    def __post_init__(self) -> None:
-        if self.kind not in KINDS:
-            raise ValueError(f"layer {self.name}: kind must be one of {KINDS}, got {self.kind!r}")
-        if len(self.shape) != 3 or min(self.shape) < 1:
-            raise ValueError(f"layer {self.name}: shape must be (x, y, f) >= 1, got {self.shape}")
-        if self.kind != "input" and (self.in_shape is None or min(self.in_shape) < 1):
-            raise ValueError(f"layer {self.name}: a {self.kind} layer needs its input shape")
-        if self.kind == "conv" and self.in_shape[2] % self.groups:
-            raise ValueError(
-                f"layer {self.name}: {self.in_shape[2]} channels, {self.groups} groups"
-            )
-        if not self.on_cores and self.kind != "input":
-            raise ValueError(f"layer {self.name}: only an input layer can stay off the cores")
-
-    @property
-    def neurons(self) -> int:
-        return int(np.prod(self.shape))
-
-    @property
-    def fan_in(self) -> int:
-        """Synapses of one (interior) neuron."""
-        if self.kind == "conv":
-            return self.kernel[0] * self.kernel[1] * self.in_shape[2] // self.groups
-        if self.kind == "dense":
-            return int(np.prod(self.in_shape))
-        return 0
-
-    @property
-    def synapses(self) -> int:
-        """Connections (neurons x fan-in): the synaptic ops one step at full input activity."""
-        return self.neurons * self.fan_in
-
-    @property
-    def input_neurons(self) -> int:
-        return int(np.prod(self.in_shape)) if self.in_shape else 0
-
-    @property
-    def stored_weights(self) -> int:
-        if self.kind == "conv":
-            return self.fan_in * self.shape[2]
-        return self.synapses
+from snn_deploy.netx import LayerGeometry
 
 
 def _pow2_floor(n: int) -> int:

@@ -92,23 +92,24 @@ class _Progress:
 
 
 def geometry_of(graph) -> list:
-    """The partitioner's view of the backbone's netx layers."""
+    """The backbone's netx layers as the partitioner sees them."""
     from snn_deploy.compiler.emit.netx import netx_shape
-    from snn_deploy.compiler.partition import LayerGeometry
+    from snn_deploy.netx import LayerGeometry
 
     return [
         LayerGeometry(
+            index=i,
             name=layer.name,
             kind="conv",
-            shape=tuple(netx_shape(layer.out_shape)),
             in_shape=tuple(netx_shape(layer.in_shape)),
+            out_shape=tuple(netx_shape(layer.out_shape)),
             kernel=layer.kernel,
             stride=layer.stride,
             padding=layer.padding,
             groups=layer.groups,
             weight_bits=layer.quant.weight_bits if layer.quant else 8,
         )
-        for layer in graph.layers
+        for i, layer in enumerate(graph.layers)
     ]
 
 

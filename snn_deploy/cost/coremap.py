@@ -16,15 +16,7 @@ import numpy as np
 
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry
-
-
-def box_shape(shape: Sequence[int]) -> tuple[int, int, int]:
-    """A layer's shape as (x, y, c): dense (n,) layers are (1, 1, n)."""
-    if len(shape) == 3:
-        return int(shape[0]), int(shape[1]), int(shape[2])
-    if len(shape) == 1:
-        return 1, 1, int(shape[0])
-    raise ValueError(f"layer shape must be (x, y, c) or (n,), got {tuple(shape)}")
+from snn_deploy.netx.geometry import box
 
 
 @dataclass(frozen=True)
@@ -75,7 +67,7 @@ class CoreMap:
         for g, cores in zip(geometry, self.layers, strict=True):
             if not cores:
                 raise UserError(f"core map: layer {g.name} has no cores")
-            shape = box_shape(g.out_shape)
+            shape = box(g.out_shape)
             for c in cores:
                 if c.x[1] > shape[0] or c.y[1] > shape[1] or c.f[1] > shape[2]:
                     raise UserError(f"core map: layer {g.name} core {c.core} lies outside {shape}")
@@ -98,7 +90,7 @@ class CoreMap:
 
     def owner(self, layer: int, shape: Sequence[int]) -> np.ndarray:
         """Index into ``layers[layer]`` of the core holding each neuron, shaped (x, y, c)."""
-        out = np.empty(box_shape(shape), dtype=np.int32)
+        out = np.empty(box(shape), dtype=np.int32)
         for k, c in enumerate(self.layers[layer]):
             out[c.x[0] : c.x[1], c.y[0] : c.y[1], c.f[0] : c.f[1]] = k
         return out
@@ -116,7 +108,7 @@ class CoreMap:
             raise UserError(f"core map has {len(entries)} layers, the network {len(geometry)}")
         layers, core = [], 0
         for g, e in zip(geometry, entries, strict=True):
-            shape = box_shape(g.out_shape)
+            shape = box(g.out_shape)
             try:
                 tile = [int(v) for v in e["tile"]]
                 positions = [tuple(int(v) for v in p) for p in e["positions"]]
@@ -150,23 +142,9 @@ class CoreMap:
     def place(cls, geometry: Sequence[LayerGeometry], target) -> CoreMap:
         """Place layers with the compiler's partitioner (``snn_deploy.compiler.partition``:
         this module has no placement of its own)."""
+        from dataclasses import replace
+
         from snn_deploy.compiler import partition as part
 
-        layers = []
-        for g in geometry:
-            kind = g.kind
-            layers.append(
-                part.LayerGeometry(
-                    name=g.name,
-                    kind=kind,
-                    shape=box_shape(g.out_shape),
-                    in_shape=None if kind == "input" else box_shape(g.in_shape),
-                    kernel=g.kernel,
-                    stride=g.stride,
-                    padding=g.padding,
-                    dilation=g.dilation,
-                    groups=g.groups,
-                    weight_bits=target.bits.weight,
-                )
-            )
+        layers = [replace(g, weight_bits=target.bits.weight) for g in geometry]
         return cls.from_partition(part.partition(layers, target).as_dict(), geometry)

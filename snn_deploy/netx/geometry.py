@@ -1,9 +1,10 @@
 """One layer's geometry as every stage sees it: shapes, kernel, fan-in/out, footprints.
 
-A ``LayerGeometry`` is what :func:`snn_deploy.netx.reader.read_netx` gives for each layer of
-``lava.lib.dl.netx.hdf5.Network(...).layers`` (index ``i`` here is ``layers[i]``), and what the
-partitioner, the cost model and the compile report compute with. Shapes are in netx's (x, y, c)
-order for input and conv layers and ``(n,)`` for dense ones.
+A ``LayerGeometry`` (the one class of it) is what :func:`snn_deploy.netx.reader.read_netx` gives
+for each layer of ``lava.lib.dl.netx.hdf5.Network(...).layers`` (index ``i`` here is
+``layers[i]``), and what the partitioner (``weight_bits``; ``on_cores`` False for an input layer
+fed by an input adapter), the cost model and the compile report compute with. Shapes are in netx's
+(x, y, c) order for input and conv layers and ``(n,)`` for dense ones.
 """
 
 from __future__ import annotations
@@ -16,6 +17,14 @@ import numpy as np
 from snn_deploy.netx.format import conv_output_size
 
 LAYER_KINDS = ("input", "conv", "dense")
+
+
+def box(shape: tuple[int, ...]) -> tuple[int, int, int]:
+    """A Lava shape as an (x, y, f) box: ``(n,)`` -> ``(1, 1, n)``."""
+    shape = tuple(int(v) for v in shape)
+    if len(shape) == 3:
+        return shape
+    return (1, 1, math.prod(shape))
 
 
 @dataclass(frozen=True)
@@ -46,6 +55,8 @@ class LayerGeometry:
     in_message_bits: int = 0
     out_message_bits: int = 0
     recurrent: bool = False
+    weight_bits: int = 8
+    on_cores: bool = True
 
     def __post_init__(self) -> None:
         if self.kind not in LAYER_KINDS:
@@ -72,6 +83,22 @@ class LayerGeometry:
                     )
         if self.kind == "input" and self.in_shape != self.out_shape:
             raise ValueError(f"layer {self.name}: an input layer keeps its shape")
+        if not self.on_cores and self.kind != "input":
+            raise ValueError(f"layer {self.name}: only an input layer can stay off the cores")
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """The output as an (x, y, f) box (a dense layer's ``(n,)`` as ``(1, 1, n)``): what the
+        partitioner tiles."""
+        return box(self.out_shape)
+
+    @property
+    def input_neurons(self) -> int:
+        """Neurons whose spikes this layer's synapses receive (0 for an input layer; a
+        recurrent layer's own outputs included)."""
+        if self.kind == "input":
+            return 0
+        return self.inputs + (self.neurons if self.recurrent else 0)
 
     @property
     def neurons(self) -> int:

@@ -11,29 +11,42 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snn_deploy.compiler.partition import LayerGeometry, mesh_position, partition
+from snn_deploy.compiler.partition import mesh_position, partition
 from snn_deploy.errors import UserError
+from snn_deploy.netx import LayerGeometry as Geometry
 from snn_deploy.targets import load_target
 
 TARGET = load_target("loihi2")
 CORE = TARGET.core
 
 
+def geom(name, kind, shape, in_shape=None, kernel=(1, 1), stride=(1, 1), padding=(0, 0),
+                  groups=1, on_cores=True):  # fmt: skip
+    """A layer as netx prints it: ``shape`` (x, y, f) (a dense layer (1, 1, n)), ``in_shape`` what
+    its synapses receive (None for an input layer)."""
+    out = shape if kind != "dense" else (shape[2],)
+    inp = (
+        shape if in_shape is None else (in_shape if kind != "dense" else (int(np.prod(in_shape)),))
+    )
+    return Geometry(0, name, kind, tuple(inp), tuple(out), kernel, stride, padding,
+                    groups=groups, on_cores=on_cores)  # fmt: skip
+
+
 def conv(name, shape, in_shape, stride=(2, 2), padding=(0, 0), groups=1):
-    return LayerGeometry(name, "conv", shape, in_shape, (3, 3), stride, padding, groups=groups)
+    return geom(name, "conv", shape, in_shape, (3, 3), stride, padding, groups=groups)
 
 
 PILOTNET = [  # lava-dl's PilotNet LIF (tutorial netx/pilotnet_snn), shapes as netx prints them
-    LayerGeometry("input", "input", (200, 66, 3)),
+    geom("input", "input", (200, 66, 3)),
     conv("conv1", (99, 32, 24), (200, 66, 3)),
     conv("conv2", (49, 15, 36), (99, 32, 24)),
     conv("conv3", (24, 7, 48), (49, 15, 36)),
     conv("conv4", (22, 4, 64), (24, 7, 48), (1, 2), (0, 1)),
     conv("conv5", (20, 2, 64), (22, 4, 64), (1, 1)),
-    LayerGeometry("dense1", "dense", (1, 1, 100), (20, 2, 64)),
-    LayerGeometry("dense2", "dense", (1, 1, 50), (1, 1, 100)),
-    LayerGeometry("dense3", "dense", (1, 1, 10), (1, 1, 50)),
-    LayerGeometry("dense4", "dense", (1, 1, 1), (1, 1, 10)),
+    geom("dense1", "dense", (1, 1, 100), (20, 2, 64)),
+    geom("dense2", "dense", (1, 1, 50), (1, 1, 100)),
+    geom("dense3", "dense", (1, 1, 10), (1, 1, 50)),
+    geom("dense4", "dense", (1, 1, 1), (1, 1, 10)),
 ]
 INTEL_CORES = [13, 25, 13, 3, 3, 2, 12, 1, 1, 1]  # Intel's compiler log, same order
 
@@ -100,8 +113,8 @@ def test_every_tile_respects_every_limit():
         (conv("c", (16, 12, 8), (33, 25, 6)), 200),
         (conv("g", (12, 12, 16), (12, 12, 16), (1, 1), (1, 1), groups=4), 200),
         (conv("g2", (8, 8, 16), (8, 8, 16), (1, 1), (1, 1), groups=2), 400),
-        (LayerGeometry("in", "input", (40, 10, 3)), 200),
-        (LayerGeometry("d", "dense", (1, 1, 40), (1, 1, 60)), 200),
+        (geom("in", "input", (40, 10, 3)), 200),
+        (geom("d", "dense", (1, 1, 40), (1, 1, 60)), 200),
     ],
 )
 def test_search_against_brute_force_on_small_layers(tmp_path, layer, synmem):
@@ -141,9 +154,9 @@ def test_hops_are_short_between_neighbouring_layers(tmp_path):
     over every destination neuron's synapses, against what the partitioner records."""
     small = board(tmp_path, max_neurons=40)
     net = [
-        LayerGeometry("in", "input", (12, 10, 2)),
+        geom("in", "input", (12, 10, 2)),
         conv("c1", (5, 4, 4), (12, 10, 2)),
-        LayerGeometry("fc", "dense", (1, 1, 30), (5, 4, 4)),
+        geom("fc", "dense", (1, 1, 30), (5, 4, 4)),
     ]
     cm = partition(net, small)
     for i in range(len(net) - 1):
@@ -212,7 +225,7 @@ def test_placement_is_a_snake_over_the_mesh_then_the_next_chip():
 
 
 def test_multi_chip_crossings_and_unique_positions():
-    big = [LayerGeometry("in", "input", (512, 400, 3)), conv("c", (255, 199, 8), (512, 400, 3))]
+    big = [geom("in", "input", (512, 400, 3)), conv("c", (255, 199, 8), (512, 400, 3))]
     cm = partition(big, TARGET)
     assert cm.chips_used > 1
     positions = [p for layer in cm.layers for p in layer.positions]
@@ -221,7 +234,7 @@ def test_multi_chip_crossings_and_unique_positions():
 
 
 def test_boards_differ_only_in_their_chips():
-    net = [LayerGeometry("in", "input", (512, 400, 3))]  # 2 columns per core: 256 cores
+    net = [geom("in", "input", (512, 400, 3))]  # 2 columns per core: 256 cores
     kapoho = partition(net, load_target("kapoho-point"))
     assert kapoho.total_cores == partition(net, TARGET).total_cores == 256
     with pytest.raises(UserError, match=r"oheo-gulch has 1 chips x 120"):
@@ -229,13 +242,13 @@ def test_boards_differ_only_in_their_chips():
 
 
 def test_network_that_does_not_fit_names_each_layers_cores():
-    huge = [LayerGeometry("grid", "input", (2048, 2000, 16))]
+    huge = [geom("grid", "input", (2048, 2000, 16))]
     with pytest.raises(UserError, match=r"needs \d+ neuro cores .* 8 chips x 120 .* grid \d+"):
         partition(huge, TARGET)
 
 
 def test_layer_whose_neuron_does_not_fit_names_the_register():
-    wide = LayerGeometry("fc", "dense", (1, 1, 10), (1, 1, 20_000))
+    wide = geom("fc", "dense", (1, 1, 10), (1, 1, 20_000))
     with pytest.raises(
         UserError, match=r"layer fc .* one neuron does not fit a core .*AxonIn 20000 > 4096"
     ):
@@ -243,13 +256,13 @@ def test_layer_whose_neuron_does_not_fit_names_the_register():
 
 
 def test_limits_come_from_the_target(tmp_path):
-    layer = LayerGeometry("in", "input", (64, 64, 1))
+    layer = geom("in", "input", (64, 64, 1))
     assert partition([layer], board(tmp_path, max_neurons=1024)).total_cores == 4
     assert partition([layer], TARGET).total_cores == 2  # 64 x 64 > 3584 neurons
 
 
 def test_input_adapter_layer_takes_no_core():
-    adapter = LayerGeometry("in", "input", (17, 9, 3), on_cores=False)
+    adapter = geom("in", "input", (17, 9, 3), on_cores=False)
     cm = partition([adapter, conv("c", (8, 4, 8), (17, 9, 3))], TARGET)
     assert [p.num_cores for p in cm.layers] == [0, 1]
 

@@ -7,10 +7,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snn_deploy.cost.coremap import CoreMap, CoreSlice, box_shape
+from snn_deploy.cost.coremap import CoreMap, CoreSlice
 from snn_deploy.cost.counts import ActivityCounter
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry, read_netx
+from snn_deploy.netx.geometry import box as box_shape
 
 
 def conv(index, in_shape, out_c, k=3, s=1, p=1, bits=0):
