@@ -1,6 +1,6 @@
 """Benchmark: encode a KITTI-size frame into SpikeCloud scanline packets on one CPU core.
 
-Goal (issue 3): at most 10 ms per ~120k-point frame with the paper's KITTI setting (range
+Goal: at most 10 ms per ~120k-point frame with the paper's KITTI setting (range
 x 0-70.4 m, y -40..40 m, z -3..1 m, 0.075 m grid, dz 0.2 m, density, non-resonant), i.e. ten
 times faster than the 100 ms scan of a 10 Hz LiDAR. Baseline measured in the same run: the
 dense route the paper avoids (scatter every point into a [T, X, Y] grid, then take its
