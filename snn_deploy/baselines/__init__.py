@@ -1,4 +1,5 @@
-"""The classical CPU people detector (Random Forest on point-cloud segments; the toolkit's non-neuromorphic baseline).
+"""The classical CPU people detector (Random Forest on point-cloud segments): the toolkit's
+non-neuromorphic baseline.
 
 Pipeline per frame: ``ground`` (region-growing ground removal) -> ``segmentation`` (DBSCAN) ->
 ``features`` (75-d vector of 15 descriptors per segment) -> a classifier (``classifiers``: Random
