@@ -5,18 +5,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
-
-
-def cli(argv, capsys) -> tuple[int, str, str]:
-    from snn_deploy.cli.main import main
-
-    try:
-        main(list(map(str, argv)))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
+from cli_runner import cli
 
 
 def _perfect(sim_data, out):

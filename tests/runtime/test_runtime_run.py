@@ -6,20 +6,9 @@ import json
 import shutil
 
 import pytest
+from cli_runner import cli
 
 from snn_deploy.errors import UserError
-
-
-def cli(argv, capsys) -> tuple[int, str, str]:
-    from snn_deploy.cli.main import main
-
-    try:
-        main(list(map(str, argv)))
-        code = 0
-    except SystemExit as exc:
-        code = int(exc.code or 0)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_run_writes_kitti_results_pngs_and_the_latency_ratio(tiny_deploy, sim_data, tmp_path):
