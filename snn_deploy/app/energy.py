@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.cost.coremap import CoreMap
+from snn_deploy.cost.coremap import CoreSlices
 from snn_deploy.cost.counts import ActivityCounter, RunCounts
 from snn_deploy.cost.estimate import (
     MEASURED,
@@ -45,7 +45,7 @@ def load_targets(names: Sequence[str]) -> list[Target]:
 
 def count_emulated(
     geometry: list[LayerGeometry],
-    core_map: CoreMap,
+    core_map: CoreSlices,
     emulator,
     frames_inputs: Sequence[np.ndarray | None],
     num_steps: int,
@@ -120,7 +120,7 @@ def deployment_report(
     schedule = ScanTiming(spec.num_scanlines, spec.steps_per_scanline, spec.flush_steps, dt)
 
     geometry = spec.deployment.network.geometry
-    core_map = CoreMap.from_partition(spec.core_map, geometry)
+    core_map = CoreSlices.from_partition(spec.core_map, geometry)
     emu = spec.emulator()
 
     from snn_deploy.encoding.spikecloud import encode_points
@@ -307,7 +307,7 @@ def netx_report(
                                                              "m_feat_bytes": 0.0}})  # fmt: skip
 
 
-def _partition_netx(net, geometry: list[LayerGeometry], target: Target) -> CoreMap:
+def _partition_netx(net, geometry: list[LayerGeometry], target: Target) -> CoreSlices:
     """The core map ``snn-deploy partition`` prints for this file: the compiler's reader and
     partitioner, so the two commands place the same file on the same cores."""
     from snn_deploy.compiler.netx_layers import read_netx_layers as read_for_partition
@@ -316,7 +316,7 @@ def _partition_netx(net, geometry: list[LayerGeometry], target: Target) -> CoreM
     first = geometry[0]
     in_shape = None if first.kind == "input" else first.in_shape
     layers, _ = read_for_partition(net, in_shape, target.bits.weight)
-    return CoreMap.from_partition(partition(layers, target).as_dict(), geometry)
+    return CoreSlices.from_partition(partition(layers, target).as_dict(), geometry)
 
 
 def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerGeometry]:

@@ -4,7 +4,7 @@ A core holds a box of one layer's neurons: ``x[0] <= x < x[1]``, ``y[0] <= y < y
 ``f[0] <= c < f[1]`` in the layer's (x, y, c) netx order (a dense layer of n neurons is treated as
 (1, 1, n)). The boxes of a layer tile it without gaps or overlaps. The compiler's partitioner
 (``snn_deploy.compiler.partition``) cuts every layer into a regular grid of such tiles and writes
-the result into ``manifest.json``; ``CoreMap.from_partition`` reads that document.
+the result into ``manifest.json``; ``CoreSlices.from_partition`` reads that document.
 """
 
 from __future__ import annotations
@@ -55,8 +55,10 @@ def hops_between(a: CoreSlice, b: CoreSlice) -> int:
 
 
 @dataclass(frozen=True)
-class CoreMap:
-    """Per layer (netx layer index), the cores holding its neurons."""
+class CoreSlices:
+    """Per layer (netx layer index), the cores holding its neurons: the partitioner's
+    :class:`~snn_deploy.compiler.partition.CoreMap` (the one placement) unfolded into neuron
+    boxes, so the cost model can count work per core."""
 
     layers: tuple[tuple[CoreSlice, ...], ...]
 
@@ -96,8 +98,8 @@ class CoreMap:
         return out
 
     @classmethod
-    def from_partition(cls, doc: dict, geometry: Sequence[LayerGeometry]) -> CoreMap:
-        """From the compiler's core map document (``partition.CoreMap.as_dict()``, the
+    def from_partition(cls, doc: dict, geometry: Sequence[LayerGeometry]) -> CoreSlices:
+        """From the compiler's core map document (``partition.CoreSlices.as_dict()``, the
         manifest's ``core_map``): per layer a ``tile`` (tx, ty, tf), the tile grid and one
         ``(chip, row, col)`` position per tile, tiles in (x, y, f) order with f fastest."""
         try:
@@ -139,7 +141,7 @@ class CoreMap:
         return cmap
 
     @classmethod
-    def place(cls, geometry: Sequence[LayerGeometry], target) -> CoreMap:
+    def place(cls, geometry: Sequence[LayerGeometry], target) -> CoreSlices:
         """Place layers with the compiler's partitioner (``snn_deploy.compiler.partition``:
         this module has no placement of its own)."""
         from dataclasses import replace

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snn_deploy.cost.coremap import CoreMap, hops_between
+from snn_deploy.cost.coremap import CoreSlices, hops_between
 from snn_deploy.netx import LayerGeometry
 
 
@@ -139,7 +139,7 @@ class ActivityCounter:
     """
 
     def __init__(
-        self, layers: Sequence[LayerGeometry], core_map: CoreMap, taps: Sequence[int] = ()
+        self, layers: Sequence[LayerGeometry], core_map: CoreSlices, taps: Sequence[int] = ()
     ) -> None:
         core_map.validate(layers)
         self.layers = list(layers)

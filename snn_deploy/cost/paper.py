@@ -124,7 +124,7 @@ def comparable_counts(
 
 def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> dict:
     """Our Table VII rows for the edge configuration at each Table VI sparsity; see above."""
-    from snn_deploy.cost.coremap import CoreMap
+    from snn_deploy.cost.coremap import CoreSlices
     from snn_deploy.cost.estimate import estimate_host_streaming, estimate_neuromorphic
     from snn_deploy.data.kitti import KittiDataset
     from snn_deploy.data.simulator import simulate_dataset
@@ -135,7 +135,7 @@ def edge_comparison(data: str | None = None, frames: int = 2, seed: int = 7) -> 
 
     recipe, enc, layers = edge_geometry(packaged_recipe("edge"))
     loihi, orin = load_target("loihi2"), load_target("agx-orin-15w")
-    core_map = CoreMap.place(layers, loihi)  # the compiler's partitioner on the 8-chip board
+    core_map = CoreSlices.place(layers, loihi)  # the compiler's partitioner on the 8-chip board
     with tempfile.TemporaryDirectory() as tmp:
         if data is None:
             data = str(Path(tmp) / "sim")

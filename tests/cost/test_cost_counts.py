@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from snn_deploy.cost.coremap import CoreMap, CoreSlice
+from snn_deploy.cost.coremap import CoreSlice, CoreSlices
 from snn_deploy.cost.counts import ActivityCounter
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry, read_netx
@@ -38,7 +38,7 @@ def test_axis_fanout_borders_and_stride():
 
 def test_synops_corner_and_centre_spike():
     g = conv(0, (4, 4, 1), 2)
-    counter = ActivityCounter([g], CoreMap(((one_core(g),),)))
+    counter = ActivityCounter([g], CoreSlices(((one_core(g),),)))
     for pos in [(0, 0), (1, 1)]:
         x = np.zeros((4, 4, 1))
         x[pos] = 1
@@ -51,11 +51,11 @@ def test_synops_corner_and_centre_spike():
 
 def test_synops_split_over_cores_by_neuron_box():
     g = conv(0, (4, 4, 1), 2)
-    by_rows = CoreMap(
+    by_rows = CoreSlices(
         ((CoreSlice(0, 0, (0, 0), (0, 2), (0, 4), (0, 2)),
           CoreSlice(1, 0, (0, 1), (2, 4), (0, 4), (0, 2))),)
     )  # fmt: skip
-    by_channel = CoreMap(
+    by_channel = CoreSlices(
         ((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 1)),
           CoreSlice(1, 0, (0, 1), (0, 4), (0, 4), (1, 2))),)
     )  # fmt: skip
@@ -76,7 +76,7 @@ def test_synops_split_over_cores_by_neuron_box():
 def test_messages_and_hops_follow_the_destination_cores():
     a = LayerGeometry(0, "in", "input", (4, 4, 1), (4, 4, 1))
     b = conv(1, (4, 4, 1), 2)
-    cmap = CoreMap(
+    cmap = CoreSlices(
         (
             (one_core(a),),
             (CoreSlice(1, 0, (0, 1), (0, 2), (0, 4), (0, 2)),
@@ -97,7 +97,7 @@ def test_messages_and_hops_follow_the_destination_cores():
 def test_chip_crossings_counted():
     a = LayerGeometry(0, "in", "input", (2, 2, 1), (2, 2, 1))
     b = LayerGeometry(1, "fc", "dense", (4,), (3,))
-    cmap = CoreMap(((one_core(a),), (one_core(b, chip=1),)))
+    cmap = CoreSlices(((one_core(a),), (one_core(b, chip=1),)))
     counter = ActivityCounter([a, b], cmap)
     s = np.ones((2, 2, 1))
     counter.observe(s, [s, np.zeros(3)])
@@ -109,7 +109,7 @@ def test_chip_crossings_counted():
 def test_macs_for_graded_input_acs_for_spikes():
     g0 = conv(0, (4, 4, 1), 2, bits=8)
     g1 = conv(1, g0.out_shape, 2)
-    cmap = CoreMap(((one_core(g0),), (one_core(g1, core=1),)))
+    cmap = CoreSlices(((one_core(g0),), (one_core(g1, core=1),)))
     counter = ActivityCounter([g0, g1], cmap, taps=(1,))
     x = np.zeros((4, 4, 1))
     x[1, 1] = 3.0  # a graded payload
@@ -167,7 +167,7 @@ def test_core_synops_match_brute_force(x, y, cin, cout, k, s, cuts, seed):
     ]
     cores = tuple(CoreSlice(n, 0, (0, n), *b) for n, b in enumerate(boxes))
     active = np.random.default_rng(seed).random((x, y, cin)) < 0.3
-    counter = ActivityCounter([g], CoreMap((cores,)))
+    counter = ActivityCounter([g], CoreSlices((cores,)))
     counter.observe(active.astype(float), [np.zeros(g.out_shape)])
     lc = counter.result().layers[0]
     assert lc.synops_core[0, 0].tolist() == brute_force_core_synops(g, active, cores)
@@ -186,11 +186,11 @@ def test_read_netx_geometry(small_net):
 
 def test_core_map_must_tile_the_neurons():
     g = conv(0, (4, 4, 1), 2)
-    gap = CoreMap(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 4), (0, 2)),
+    gap = CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 4), (0, 2)),
                     CoreSlice(1, 0, (0, 1), (3, 4), (0, 4), (0, 2))),))  # fmt: skip
     with pytest.raises(UserError, match="8 neurons are on no core"):
         gap.validate([g])
-    overlap = CoreMap(((one_core(g), one_core(g, core=1)),))
+    overlap = CoreSlices(((one_core(g), one_core(g, core=1)),))
     with pytest.raises(UserError, match="on two cores"):
         overlap.validate([g])
 
@@ -204,12 +204,12 @@ def test_core_map_from_the_partition_document():
             {"tile": [1, 1, 3], "positions": [[1, 2, 3]]},
         ]
     }
-    cmap = CoreMap.from_partition(doc, [g0, g1])
+    cmap = CoreSlices.from_partition(doc, [g0, g1])
     assert [c.x for c in cmap.layers[0]] == [(0, 2), (2, 4)]
     assert cmap.layers[1][0].chip == 1 and cmap.layers[1][0].position == (2, 3)
     doc["layers"][0]["positions"].pop()
     with pytest.raises(UserError, match="2 tiles but 1 positions"):
-        CoreMap.from_partition(doc, [g0, g1])
+        CoreSlices.from_partition(doc, [g0, g1])
 
 
 def test_place_a_bare_network_with_the_partitioner():
@@ -217,7 +217,7 @@ def test_place_a_bare_network_with_the_partitioner():
 
     g0 = conv(0, (64, 64, 1), 16)
     g1 = conv(1, g0.out_shape, 16, s=2)
-    cmap = CoreMap.place([g0, g1], load_target("loihi2"))
+    cmap = CoreSlices.place([g0, g1], load_target("loihi2"))
     cmap.validate([g0, g1])
     assert all(c.neurons <= 8192 for cores in cmap.layers for c in cores)
     assert len(cmap.layers[0]) >= 64 * 64 * 16 // 8192

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snn_deploy.cost.coremap import CoreMap, CoreSlice
+from snn_deploy.cost.coremap import CoreSlice, CoreSlices
 from snn_deploy.cost.counts import ActivityCounter
 from snn_deploy.cost.estimate import (
     estimate_host_full_scan,
@@ -70,7 +70,9 @@ def toy_neuro_target(tmp_path):
 
 def test_neuromorphic_estimate_by_hand(toy_neuro_target):
     g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
-    counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),)))
+    counter = ActivityCounter(
+        [g], CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),))
+    )
     for pos in [(1, 1), (0, 0), None]:  # scanline 0, scanline 1, flush step
         x = np.zeros((4, 4, 1))
         if pos:
@@ -95,7 +97,9 @@ def test_synaptic_memory_reads_bound_the_step(tmp_path):
     """A 2-channel conv tile holds 2 weights of 8 bits per row: one 64-bit word per 2 synops."""
     target = toy_costs(tmp_path, "reads", time_synop_ns=0.0, time_synmem_word_ns=1000.0)
     g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
-    counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),)))
+    counter = ActivityCounter(
+        [g], CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),))
+    )
     x = np.zeros((4, 4, 1))
     x[1, 1] = 1  # 9 positions x 2 channels = 18 synops = 9 words
     counter.observe(x, [np.zeros(g.out_shape)])
@@ -105,7 +109,7 @@ def test_synaptic_memory_reads_bound_the_step(tmp_path):
 
 def test_energy_calibration_scales_the_dynamic_energy_only(tmp_path):
     g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
-    cmap = CoreMap(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),))
+    cmap = CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),))
     rows = []
     for k in (1.0, 0.5):
         counter = ActivityCounter([g], cmap)
@@ -121,7 +125,9 @@ def test_energy_calibration_scales_the_dynamic_energy_only(tmp_path):
 
 def test_neuromorphic_estimate_rejects_a_schedule_of_another_length(toy_neuro_target):
     g = LayerGeometry(0, "in", "input", (2, 2, 1), (2, 2, 1))
-    counter = ActivityCounter([g], CoreMap(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 2), (0, 1)),),)))
+    counter = ActivityCounter(
+        [g], CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 2), (0, 1)),),))
+    )
     counter.observe(np.zeros((2, 2, 1)), [np.zeros((2, 2, 1))])
     with pytest.raises(UserError, match="1 steps per frame"):
         estimate_neuromorphic(counter.result(), toy_neuro_target, ScanTiming(3, 1, 0, 0.01))
@@ -175,7 +181,7 @@ def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target,
     target = toy_costs(tmp_path, "slowlink", chip_link_binary_spikes_per_s=100000)
     a = LayerGeometry(0, "in", "input", (4, 4, 1), (4, 4, 1))
     b = LayerGeometry(1, "fc", "dense", (16,), (2,))
-    cmap = CoreMap(
+    cmap = CoreSlices(
         (
             (CoreSlice(0, 0, (0, 0), (0, 2), (0, 4), (0, 1)),
              CoreSlice(1, 1, (0, 0), (2, 4), (0, 4), (0, 1))),
