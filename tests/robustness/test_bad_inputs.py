@@ -269,6 +269,8 @@ def _params():
             marks.append(pytest.mark.xfail(reason=case.xfail, strict=False))
         if case.skip:
             marks.append(pytest.mark.skip(reason=case.skip))
+        if case.argv.startswith("verify"):  # verify asks for Lava before it reads anything
+            marks.append(pytest.mark.lava)
         yield pytest.param(case, id=case.id, marks=marks)
 
 
