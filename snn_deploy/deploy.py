@@ -40,7 +40,6 @@ REQUIRED_FILES = ("backbone.net", "host.onnx", "report.md")
 SYNAPSE_DELAY = 1  # steps a Lava Conv synapse adds
 RESET_OFFSET = 1  # netx reset_offset that puts layer k's reset at step k + 1
 
-PositiveInt = Field(ge=1)
 
 
 class _Model(BaseModel):
