@@ -257,7 +257,7 @@ def netx_report(
     path = Path(input_npy)
     try:
         arr = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
+    except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty file
         raise UserError(f"{path}: not a readable .npy array ({exc})") from None
     if not np.issubdtype(arr.dtype, np.number):
         raise UserError(f"{path}: dtype {arr.dtype} is not numeric")

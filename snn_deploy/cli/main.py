@@ -176,6 +176,12 @@ def main(argv: list[str] | None = None) -> None:
         _say_error(str(exc))
         sys.exit(1)
     except click.exceptions.Abort as exc:
+        cause = exc.__cause__ or exc.__context__
+        if isinstance(cause, EOFError):  # click turns any EOFError into Abort: not a Ctrl-C
+            if os.environ.get(DEBUG_ENV):
+                raise
+            _say_error(_internal_error(cause))
+            sys.exit(1)
         signum = _interrupt_signal(exc)
         name = signal.Signals(signum).name
         click.echo("aborted" if signum == signal.SIGINT else f"interrupted by {name}", err=True)

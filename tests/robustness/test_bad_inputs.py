@@ -189,6 +189,8 @@ CASES = [
     Case("energy-out-inside-deploy", "energy {deploy} --data {data} -o {deploy}/t.md",
          "lies inside the input"),
     Case("energy-out-missing-dir", "energy {deploy} --data {data} -o {tmp}/nodir/t.md", "nodir"),
+    Case("energy-netx-empty-input", "energy {deploy}/backbone.net --input {tmp}/e.npy", "e.npy",
+         text("tmp", "e.npy", "")),
     Case("encode-plot-missing-dir", "encode {data} --frame 000000 --plot {tmp}/nodir/x.png",
          "nodir"),
     Case("baseline-out-missing-dir", "baseline people-rfc --data {data} --out {tmp}/nodir/r.json",
