@@ -41,7 +41,6 @@ SYNAPSE_DELAY = 1  # steps a Lava Conv synapse adds
 RESET_OFFSET = 1  # netx reset_offset that puts layer k's reset at step k + 1
 
 
-
 class _Model(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
