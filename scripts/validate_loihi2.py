@@ -75,11 +75,11 @@ def pilotnet_counts(target):
 
     gts = lava_dl_gts("pilotnet_lif")
     net = gts / "network.net"
-    geometry = read_netx(net).geometry
-    core_map = _partition_netx(net, geometry, target)
-    emu = Emulator.from_netx(net)
+    network = read_netx(net, params=True)
+    core_map = _partition_netx(network, target)
+    emu = Emulator.from_network(network)
     bias = np.load(gts / "image.npy")
-    return count_emulated(geometry, core_map, emu, [None], STEPS, input_bias=bias)
+    return count_emulated(network.geometry, core_map, emu, [None], STEPS, input_bias=bias)
 
 
 def price(counts, target):

@@ -32,7 +32,7 @@ from snn_deploy.cost.estimate import (
 )
 from snn_deploy.cost.tables import build_report
 from snn_deploy.errors import UserError
-from snn_deploy.netx import LayerGeometry, read_netx
+from snn_deploy.netx import LayerGeometry, NetxNetwork, read_netx
 from snn_deploy.targets import Target, load_target
 from snn_deploy.timeline import ScanTiming
 
@@ -261,7 +261,8 @@ def netx_report(
         raise UserError(f"{path}: not a readable .npy array ({exc})") from None
     if not np.issubdtype(arr.dtype, np.number):
         raise UserError(f"{path}: dtype {arr.dtype} is not numeric")
-    geometry = _netx_geometry(net, arr, input_message_bits)
+    network = _read_netx_for(net, arr, input_message_bits)
+    geometry = network.geometry
     driven_by_bias = geometry[0].kind == "input"
     if driven_by_bias:
         if num_steps is None:
@@ -273,9 +274,8 @@ def netx_report(
         frames_inputs, bias = [arr], None
     targets = load_targets(target_names)
     neuro = [t for t in targets if t.kind == "neuromorphic"]
-    core_map = _partition_netx(net, geometry, neuro[0] if neuro else load_target("loihi2"))
-    emu = Emulator.from_netx(net, input_shape=None if driven_by_bias else geometry[0].in_shape,
-                             input_message_bits=input_message_bits)  # fmt: skip
+    core_map = _partition_netx(network, neuro[0] if neuro else load_target("loihi2"))
+    emu = Emulator.from_network(network)
     counts = count_emulated(geometry, core_map, emu, frames_inputs, steps, input_bias=bias,
                             progress=progress)  # fmt: skip
     # No sensor: steps back to back (period 0), one "scanline" per step, no flush.
@@ -307,30 +307,26 @@ def netx_report(
                                                              "m_feat_bytes": 0.0}})  # fmt: skip
 
 
-def _partition_netx(net, geometry: list[LayerGeometry], target: Target) -> CoreSlices:
-    """The core map ``snn-deploy partition`` prints for this file: the compiler's reader and
-    partitioner, so the two commands place the same file on the same cores."""
-    from snn_deploy.compiler.netx_layers import read_netx_layers as read_for_partition
+def _partition_netx(network: NetxNetwork, target: Target) -> CoreSlices:
+    """The core map ``snn-deploy partition`` prints for this network: the compiler's
+    partitioner on the same geometry, so the two commands place a file on the same cores."""
+    from snn_deploy.compiler.netx_layers import partition_geometry
     from snn_deploy.compiler.partition import partition
 
-    first = geometry[0]
-    in_shape = None if first.kind == "input" else first.in_shape
-    layers, _ = read_for_partition(net, in_shape, target.bits.weight)
-    return CoreSlices.from_partition(partition(layers, target).as_dict(), geometry)
+    layers = partition_geometry(network, target.bits.weight)
+    return CoreSlices.from_partition(partition(layers, target).as_dict(), network.geometry)
 
 
-def _netx_geometry(net, arr: np.ndarray, input_message_bits: int) -> list[LayerGeometry]:
-    """Geometry of ``net``; a first conv/dense layer takes its input shape from the spikes."""
+def _read_netx_for(net, arr: np.ndarray, input_message_bits: int) -> NetxNetwork:
+    """``net`` with its integer parameters; a first conv/dense layer takes its input shape from
+    the spikes."""
     try:
-        geometry = read_netx(net, input_message_bits=input_message_bits).geometry
+        return read_netx(net, input_message_bits=input_message_bits, params=True)
     except UserError as exc:
         if "input shape" not in str(exc):
             raise
-        if arr.ndim < 2:
-            raise UserError(
-                f"input spikes need a trailing time axis, got shape {arr.shape}"
-            ) from None
-        geometry = read_netx(
-            net, input_shape=tuple(arr.shape[:-1]), input_message_bits=input_message_bits
-        ).geometry
-    return geometry
+    if arr.ndim < 2:
+        raise UserError(f"input spikes need a trailing time axis, got shape {arr.shape}")
+    return read_netx(
+        net, input_shape=tuple(arr.shape[:-1]), input_message_bits=input_message_bits, params=True
+    )

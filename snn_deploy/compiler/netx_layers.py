@@ -13,7 +13,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from snn_deploy.netx import LayerGeometry, infer_input_shape, read_netx
+from snn_deploy.netx import LayerGeometry, NetxNetwork, infer_input_shape, read_netx
 
 
 def read_netx_layers(
@@ -33,8 +33,12 @@ def read_netx_layers(
         if inferred is not None:
             input_shape, note = inferred
             notes.append(note)
-    network = read_netx(path, input_shape=input_shape)
-    layers = [
+    return partition_geometry(read_netx(path, input_shape=input_shape), weight_bits), notes
+
+
+def partition_geometry(network: NetxNetwork, weight_bits: int = 8) -> list[LayerGeometry]:
+    """The layers of a read netx network as the partitioner places them."""
+    return [
         replace(
             layer.geometry,
             weight_bits=weight_bits,
@@ -43,4 +47,3 @@ def read_netx_layers(
         )
         for layer in network.layers
     ]
-    return layers, notes
