@@ -31,6 +31,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import sha256_file
 from snn_deploy.netx import NetxNetwork, read_netx
 
 MANIFEST = "manifest.json"
@@ -361,7 +362,8 @@ def manifest_input_shape(root: str | Path) -> tuple[int, int, int] | None:
 @dataclass(frozen=True)
 class Deployment:
     """A validated DEPLOY directory: its manifest and its backbone as the netx reader read it
-    (with the manifest's input shape and message bits, geometry only)."""
+    (with the manifest's input shape, message bits and reset schedule, integer parameters
+    included: the emulator is built from it)."""
 
     path: Path
     manifest: Manifest
@@ -408,21 +410,6 @@ class Deployment:
             kw["reset_offset"] = self.schedule.reset_offset
         return kw
 
-    def read_backbone(self, params: bool = True) -> NetxNetwork:
-        """``backbone.net`` read as Lava runs this deployment (with the schedule's reset)."""
-        kw = self.netx_network_kwargs()
-        return read_netx(kw.pop("net_config"), params=params, **kw)
-
-
-def sha256_of(path: Path) -> str:
-    import hashlib
-
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
 
 def load_deployment(path: str | Path, check_hashes: bool = True) -> Deployment:
     """Validate and load the DEPLOY directory ``path`` (see the module docstring)."""
@@ -434,12 +421,16 @@ def load_deployment(path: str | Path, check_hashes: bool = True) -> Deployment:
         fpath = root / name
         if fpath.is_symlink() or not fpath.is_file():
             raise UserError(f"{fpath}: missing (listed in {MANIFEST})")
-        if check_hashes and sha256_of(fpath) != digest:
+        if check_hashes and sha256_file(fpath) != digest:
             raise UserError(f"{fpath}: sha256 does not match {MANIFEST}; the file was changed")
+    # read once, as Lava runs it (the schedule's reset), with the integer parameters
     network = read_netx(
         root / "backbone.net",
         input_shape=manifest.input_shape,
         input_message_bits=manifest.input_message_bits,
+        reset_interval=manifest.schedule.reset_interval,
+        reset_offset=manifest.schedule.reset_offset,
+        params=True,
     )
     if len(network.layers) != len(manifest.layers):
         raise UserError(

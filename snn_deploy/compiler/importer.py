@@ -8,7 +8,6 @@ architectures, NaN/infinite weights and state dicts that do not fit the recipe.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -17,6 +16,7 @@ import numpy as np
 
 from snn_deploy.compiler.ir import BatchNorm, ConvLayer, Graph, InputLayer, PLIFNeuron
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import sha256_file
 
 BLOCK_MODULES = ("conv", "bn", "plif")
 
@@ -29,14 +29,6 @@ class Imported:
     checkpoint: Any  # snn_deploy.models.checkpoint.Checkpoint
     name: str
     sha256: str
-
-
-def file_sha256(path: str | Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for chunk in iter(lambda: fh.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _array(t, what: str) -> np.ndarray:
@@ -177,6 +169,6 @@ def import_checkpoint(path_or_name: str) -> Imported:
     path = resolve_checkpoint_path(path_or_name)
     ckpt = load_checkpoint(path_or_name)
     name = "default" if str(path_or_name) == "default" else Path(path).name
-    sha = file_sha256(path)
+    sha = sha256_file(path)
     graph = import_model(ckpt.model, ckpt.recipe, source={"name": name, "sha256": sha})
     return Imported(graph=graph, checkpoint=ckpt, name=name, sha256=sha)

@@ -130,9 +130,8 @@ def emit_deployment(
     from snn_deploy.compiler.emit.netx import write_netx
     from snn_deploy.compiler.emit.onnx import export_host
     from snn_deploy.compiler.emit.report import render_report
-    from snn_deploy.compiler.importer import file_sha256
     from snn_deploy.compiler.schedule import lava_schedule
-    from snn_deploy.fsutil import atomic_write
+    from snn_deploy.fsutil import atomic_write, sha256_file
 
     run = progress.run if progress is not None else (lambda _n, fn, *a, **k: fn(*a, **k))
     schedule = lava_schedule(graph)
@@ -149,7 +148,7 @@ def emit_deployment(
     checkpoint = {"name": imported.name, "sha256": imported.sha256}
     report = render_report(graph, schedule, core_map, checkpoint, target_name, metrics, activity)
     atomic_write(tmp / "report.md", report)
-    hashes = {f: file_sha256(tmp / f) for f in sorted(files)}
+    hashes = {f: sha256_file(tmp / f) for f in sorted(files)}
     manifest = man.build_manifest(
         graph,
         schedule,

@@ -174,16 +174,9 @@ class LayerGeometry:
         """
         if self.kind != "conv":
             raise ValueError("received() is for conv layers")
-        xo, yo = self.out_shape[0], self.out_shape[1]
-        out = np.zeros((xo, yo), dtype=np.result_type(in_count_xy.dtype, np.int64))
-        xi, yi = self.in_shape[0], self.in_shape[1]
-        for kx in range(self.kernel[0]):
-            ix = np.arange(xo) * self.stride[0] - self.padding[0] + kx * self.dilation[0]
-            okx = (ix >= 0) & (ix < xi)
-            for ky in range(self.kernel[1]):
-                iy = np.arange(yo) * self.stride[1] - self.padding[1] + ky * self.dilation[1]
-                oky = (iy >= 0) & (iy < yi)
-                out[np.ix_(okx, oky)] += in_count_xy[np.ix_(ix[okx], iy[oky])]
+        out = np.zeros(self.out_shape[:2], dtype=np.result_type(in_count_xy.dtype, np.int64))
+        for outputs, inputs in self._tap_windows():
+            out[outputs] += in_count_xy[inputs]
         return out
 
     def footprint(self, out_positions: np.ndarray) -> np.ndarray:
@@ -191,14 +184,21 @@ class LayerGeometry:
         ``out_positions`` (x', y') bool: the spikes a core holding them must receive."""
         if self.kind != "conv":
             return np.ones(self.in_shape[:2] if len(self.in_shape) == 3 else self.in_shape, bool)
+        out = np.zeros(self.in_shape[:2], dtype=bool)
+        for outputs, inputs in self._tap_windows():
+            out[inputs] |= out_positions[outputs]
+        return out
+
+    def _tap_windows(self):
+        """Per kernel tap (kx, ky) of a conv layer: the index of the output positions (x', y')
+        whose tap lands inside the input, and of the input positions it lands on, as
+        ``np.ix_`` pairs; ``x = x' * sx - px + kx * dx`` (and so for y)."""
         xi, yi = self.in_shape[0], self.in_shape[1]
         xo, yo = self.out_shape[0], self.out_shape[1]
-        out = np.zeros((xi, yi), dtype=bool)
         for kx in range(self.kernel[0]):
             ix = np.arange(xo) * self.stride[0] - self.padding[0] + kx * self.dilation[0]
             okx = (ix >= 0) & (ix < xi)
             for ky in range(self.kernel[1]):
                 iy = np.arange(yo) * self.stride[1] - self.padding[1] + ky * self.dilation[1]
                 oky = (iy >= 0) & (iy < yi)
-                out[np.ix_(ix[okx], iy[oky])] |= out_positions[np.ix_(okx, oky)]
-        return out
+                yield np.ix_(okx, oky), np.ix_(ix[okx], iy[oky])

@@ -443,30 +443,26 @@ def infer_input_shape(path: str | Path) -> tuple[tuple[int, ...], str] | None:
     handle = _open(path)
     with handle:
         groups = _layer_groups(handle, path)
-        for i in range(len(groups)):
-            g = groups[str(i)]
-            where = f"{path}: layer {i}"
-            kind = _type(g, where)
-            if kind == "input":
-                return None
-            if kind != "conv":
-                return None
-            for key in fmt.CONV_REQUIRED:
-                _need(g, key, where)
-            wds = g[fmt.WEIGHT]
-            if len(wds.shape) < 4:
-                raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {wds.shape}")
-            out = _shape(g, where)
-            kernel = (int(wds.shape[3]), int(wds.shape[2]))
-            stride, padding = _xy(g, fmt.STRIDE, where), _xy(g, fmt.PADDING, where)
-            dilation = _xy(g, fmt.DILATION, where)
-            groups_n = int(_int_array(g, fmt.GROUPS, where).reshape(-1)[0])
-            xy = tuple(
-                fmt.smallest_conv_input(o, k, s, p, d)
-                for o, k, s, p, d in zip(out[:2], kernel, stride, padding, dilation, strict=True)
-            )
-            if min(xy) < 1:
-                raise UserError(f"{where}: no input size yields the output shape {out}")
-            shape = xy + (int(wds.shape[1]) * groups_n,)
-            return shape, f"input shape {shape} inferred from layer {i} (the smallest that fits)"
-    return None
+        if not len(groups):
+            return None
+        g, where = groups["0"], f"{path}: layer 0"
+        if _type(g, where) != "conv":  # an input layer sets the shape; dense layers need none
+            return None
+        for key in fmt.CONV_REQUIRED:
+            _need(g, key, where)
+        wds = g[fmt.WEIGHT]
+        if len(wds.shape) < 4:
+            raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {wds.shape}")
+        out = _shape(g, where)
+        kernel = (int(wds.shape[3]), int(wds.shape[2]))
+        stride, padding = _xy(g, fmt.STRIDE, where), _xy(g, fmt.PADDING, where)
+        dilation = _xy(g, fmt.DILATION, where)
+        groups_n = int(_int_array(g, fmt.GROUPS, where).reshape(-1)[0])
+        xy = tuple(
+            fmt.smallest_conv_input(o, k, st, p, d)
+            for o, k, st, p, d in zip(out[:2], kernel, stride, padding, dilation, strict=True)
+        )
+        if min(xy) < 1:
+            raise UserError(f"{where}: no input size yields the output shape {out}")
+        shape = xy + (int(wds.shape[1]) * groups_n,)
+        return shape, f"input shape {shape} inferred from layer 0 (the smallest that fits)"

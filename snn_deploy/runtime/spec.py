@@ -60,7 +60,7 @@ class StreamSpec:
 
         if self.deployment is None:
             raise ValueError("a StreamSpec built without its Deployment has no emulator")
-        network = self.deployment.read_backbone(params=True)
+        network = self.deployment.network
         return Emulator.from_network(network, device=device, mode=mode or self.emulator_mode)
 
     @property
@@ -124,7 +124,7 @@ class StreamSpec:
     def checkpoint_path(self, override: str | None = None) -> Path:
         """The float checkpoint the deployment was compiled from (for the torch backend):
         ``override`` (a path, or ``default``) or the manifest's name; its sha256 must match."""
-        from snn_deploy.deploy import sha256_of
+        from snn_deploy.fsutil import sha256_file
         from snn_deploy.models.checkpoint import resolve_checkpoint_path
 
         recorded = self.checkpoint if isinstance(self.checkpoint, dict) else {}
@@ -138,7 +138,7 @@ class StreamSpec:
                 f"the deployment's source checkpoint: {exc} (give it with --checkpoint)"
             ) from None
         want = recorded.get("sha256")
-        if want and sha256_of(path) != want:
+        if want and sha256_file(path) != want:
             raise UserError(
                 f"{path}: not the checkpoint {self.root} was compiled from (sha256 differs from "
                 "the manifest's checkpoint.sha256)"

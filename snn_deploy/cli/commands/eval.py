@@ -82,11 +82,9 @@ def command(
     options = {"region": region, "small_sets": small_sets}
     if (model is None) == (results_dir is None):
         raise UserError("eval: give a MODEL (checkpoint or deployment) or --results DIR, not both")
-    if device == "cuda":
-        import torch
+    from snn_deploy.cli.options import check_device
 
-        if not torch.cuda.is_available():
-            raise UserError("--device cuda: no CUDA device is visible")
+    check_device(device)
     if frames is not None and (model is None or not _is_deployment(model)):
         raise UserError("--frames applies to a deployment only")
     scored = None
