@@ -34,6 +34,7 @@ from snn_deploy.fsutil import atomic_write, claim_output_dir
 from snn_deploy.lava.env import require_lava
 from snn_deploy.runtime.run import run_deployment
 from snn_deploy.verify.deployment import describe_failure, verify_deployment
+from snn_deploy.wording import plural
 
 STAGES = ("simulate", "compile", "verify", "run", "energy")
 
@@ -103,7 +104,9 @@ def _run_demo(tmp: Path, out: Path, frames: int, seed: int, verify_frames: int) 
         _say(f"[{i}/{len(STAGES)}] {name}: {_relocated(what, tmp, out)}")
         return time.perf_counter()
 
-    t = stage(1, "simulate", f"{frames} frames of a MEMS scanline LiDAR (seed {seed}) -> {data}")
+    t = stage(
+        1, "simulate", f"{plural(frames, 'frame')} of a MEMS scanline LiDAR (seed {seed}) -> {data}"
+    )
     simulate_dataset(data, frames, seed=seed, scene="urban")
     result.seconds["simulate"] = time.perf_counter() - t
 
@@ -111,7 +114,9 @@ def _run_demo(tmp: Path, out: Path, frames: int, seed: int, verify_frames: int) 
     pipeline.compile_checkpoint("default", deploy, CompileOptions(target="loihi2", progress=True))
     result.seconds["compile"] = time.perf_counter() - t
 
-    t = stage(3, "verify", f"Lava fixed_pt simulation vs the emulator, {verify_frames} frame(s)")
+    t = stage(
+        3, "verify", f"Lava fixed_pt simulation vs the emulator, {plural(verify_frames, 'frame')}"
+    )
     try:
         require_lava("the demo's Lava comparison")
     except UserError as missing:
@@ -130,7 +135,9 @@ def _run_demo(tmp: Path, out: Path, frames: int, seed: int, verify_frames: int) 
              "steps, the tap spike sums and the decoded boxes")  # fmt: skip
         result.seconds["verify"] = time.perf_counter() - t
 
-    t = stage(4, "run", f"stream {frames} frames through the split deployment -> {run_dir}")
+    t = stage(
+        4, "run", f"stream {plural(frames, 'frame')} through the split deployment -> {run_dir}"
+    )
     summary = run_deployment(deploy, data, run_dir, frames=frames, backend="emulator")
     result.run = summary.as_dict()
     result.seconds["run"] = time.perf_counter() - t

@@ -52,6 +52,7 @@ from snn_deploy.compiler.resources import (
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry
 from snn_deploy.targets import Target, load_target
+from snn_deploy.wording import plural
 
 
 def place_input_layer(layers: list[LayerGeometry], input_layer: str | None) -> list[LayerGeometry]:
@@ -367,7 +368,8 @@ def partition(layers: list[LayerGeometry], target, input_layer: str | None = Non
         per_layer = ", ".join(f"{g.name} {c}" for g, c in zip(layers, counts, strict=True))
         raise UserError(
             f"the network needs {sum(counts)} neuro cores but target {target.name} has "
-            f"{target.board.chips} chips x {target.chip.usable_neuro_cores} usable cores = "
+            f"{plural(target.board.chips, 'chip')} x {target.chip.usable_neuro_cores} usable "
+            "cores = "
             f"{capacity}; cores per layer: {per_layer}"
         )
     placements: list[LayerPlacement] = []

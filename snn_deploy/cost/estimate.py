@@ -45,6 +45,7 @@ from snn_deploy.cost.counts import RunCounts
 from snn_deploy.errors import UserError
 from snn_deploy.targets import Target
 from snn_deploy.timeline import Pipeline, ScanTiming, full_scan_pipeline, streaming_pipeline
+from snn_deploy.wording import plural
 
 MODELLED = "modelled"
 MEASURED = "measured"
@@ -334,10 +335,11 @@ def estimate_neuromorphic(
                 else "counts expected at an ASSUMED activity (no run)"
             )
             + f"; time and energy per operation from {target.path.name}",
-            f"{sum(lc.cores for lc in counts.layers)} cores on {chips} chip(s); step time = "
+            f"{plural(sum(lc.cores for lc in counts.layers), 'core')} on {plural(chips, 'chip')}; "
+            "step time = "
             f"slowest core + barrier (or the busiest chip link); steps bound by: {bound_note}",
             f"static energy {e_static * 1e3:.4g} mJ per frame ({target.power.static_w_per_chip} W "
-            f"per chip x {chips} chip(s) x {run_time_s * 1e3:.4g} ms), not in E_dyn",
+            f"per chip x {plural(chips, 'chip')} x {run_time_s * 1e3:.4g} ms), not in E_dyn",
         ],
         pipeline=pipes[0] if len(pipes) == 1 else _mean_pipeline(pipes),
         macs=float(sum(lc.macs for lc in counts.layers)) / f,

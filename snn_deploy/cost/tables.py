@@ -18,6 +18,7 @@ from dataclasses import asdict
 
 from snn_deploy.cost.estimate import LayerCost, TargetResult
 from snn_deploy.fsutil import save_figure
+from snn_deploy.wording import plural
 
 SCHEMA = "snn-deploy/energy/1"
 
@@ -131,7 +132,8 @@ def render_markdown(report: dict) -> str:
             "",
         ]
     lines += [
-        f"{net.get('frames', '?')} frame(s), {timeline}; per frame. "
+        f"{plural(net['frames'], 'frame') if 'frames' in net else '? frames'}, {timeline}; "
+        "per frame. "
         "meas. = measured in this run; model = modelled from counts / MACs and the target file. "
         f"SynOps: the backbone's synaptic ops {'expected' if assumed else 'counted in the run'}; "
         "MACs: what that hardware "

@@ -46,6 +46,7 @@ import numpy as np
 
 from snn_deploy.data.labels import Object3D
 from snn_deploy.evaluation.iou import bev_iou, image_iou, iou_3d
+from snn_deploy.wording import plural
 
 DIFFICULTIES: tuple[str, ...] = ("easy", "moderate", "hard")
 METRICS: tuple[str, ...] = ("bev", "3d", "2d")
@@ -267,7 +268,7 @@ def describe_scored(frames: int, ground_truth: dict) -> str:
     per_class = ", ".join(
         f"{c} {'/'.join(str(n[d]) for d in DIFFICULTIES)}" for c, n in ground_truth.items()
     )
-    return f"{frames} frames; objects counted (easy/moderate/hard): {per_class}"
+    return f"{plural(frames, 'frame')}; objects counted (easy/moderate/hard): {per_class}"
 
 
 @dataclass
@@ -304,7 +305,8 @@ class Evaluation:
         out = []
         if self.frames < MIN_FRAMES:
             out.append(
-                f"only {self.frames} frames scored (fewer than {MIN_FRAMES}): the AP is noisy"
+                f"only {plural(self.frames, 'frame')} scored (fewer than {MIN_FRAMES}): the AP "
+                "is noisy"
             )
         few = [c for c, n in self.num_gt.items() if min(n.values()) < MIN_OBJECTS]
         if few:

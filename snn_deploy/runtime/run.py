@@ -30,6 +30,7 @@ from snn_deploy.runtime.full_scan import FullScanReference
 from snn_deploy.runtime.plots import LatencyRow, plot_bev, plot_latency_pipeline
 from snn_deploy.runtime.session import open_deployment
 from snn_deploy.runtime.stream import SplitRuntime
+from snn_deploy.wording import columns, plural
 
 DEFAULT_REPEATS = 3
 """How often ``run`` times each frame; it reports the median with min to max."""
@@ -49,7 +50,7 @@ def missed_wording(realtime: bool) -> str:
     """What a missed slot means in a run: measured only when ``--realtime`` paced the scanlines;
     otherwise the sensor's time line is laid over updates run back to back."""
     if realtime:
-        return "missed their slot (scanlines paced at the sensor's rate, --realtime)"
+        return "missed the sensor's slot (scanlines paced at the sensor's rate, --realtime)"
     return "would miss at the sensor's rate (scanlines not paced; --realtime paces them)"
 
 
@@ -171,8 +172,9 @@ def latency_notes(doc: dict, modelled: tuple[str, float, int] | None = None) -> 
     load = doc.get("load_average") or {}
     if load.get("high"):
         notes.append(
-            f"The load average was {load['load_1min']:.1f} on {load['cores']} core(s) while "
-            "timing: other processes shared the CPU, so the wall times include waiting for it."
+            f"The load average was {load['load_1min']:.1f} on {plural(load['cores'], 'core')} "
+            "while timing: other processes shared the CPU, so the wall times include waiting "
+            "for it."
         )
     return notes
 
@@ -267,7 +269,7 @@ def _run(
         runtime = SplitRuntime(dep, bb, session.host, encoding,
                                decode_config, dt, realtime=realtime)  # fmt: skip
         rows_first = None
-        bar = tqdm(ids, desc=f"run ({backend}, {repeats} repeats)", unit="frame",
+        bar = tqdm(ids, desc=f"run ({backend}, {plural(repeats, 'repeat')})", unit="frame",
                    file=sys.stderr, disable=not progress)  # fmt: skip
         for fid in bar:
             frame = ds.load(fid)
@@ -340,10 +342,12 @@ def _run(
     summary.load = after if after["load_1min"] > load["load_1min"] else load
     plot_latency_pipeline(
         tmp / "latency_pipeline.png", rows_first,
-        title=f"end-to-end latency of frame {ids[0]} (its median of {repeats} repeats), measured "
+        title=f"end-to-end latency of frame {ids[0]} (its median of {plural(repeats, 'repeat')}), "
+        "measured "
         f"on this machine\nscan: {num_scanlines} scanlines x {dt * 1e3:.2f} ms ({dt_source})"
-        f"\nmedian T_Tot streaming / dense full scan = {summary.ratio:.3f} over {len(ids)} "
-        f"frame(s); {summary.missed_slots} slots {missed_wording(realtime).split(' (')[0]}",
+        f"\nmedian T_Tot streaming / dense full scan = {summary.ratio:.3f} over "
+        f"{plural(len(ids), 'frame')}; {plural(summary.missed_slots, 'scanline update')} "
+        f"{missed_wording(realtime).split(' (')[0]}",
     )  # fmt: skip
     return summary
 
@@ -355,30 +359,37 @@ def _mm(f: dict, digits: int = 1) -> str:
 
 def run_table(doc: dict, modelled: tuple[str, float, int] | None = None) -> str:
     """The per-frame table of a ``run.json`` document, its summary line and its notes (with
-    ``modelled`` as in :func:`latency_notes`)."""
+    ``modelled`` as in :func:`latency_notes`); each column as wide as its widest value."""
     slot, k = doc["scanline_period_ms"], doc["num_scanlines"]
     miss = "would miss" if not doc["realtime"] else "missed"
     lines = [
-        f"median (min-max) of {doc['repeats']} timed runs per frame, ms; {k} scanlines, slot "
-        f"{slot:.2f} ms ({doc['scanline_period_source']}); boxes: decoded from the top "
-        f"{doc['frames'][0]['top_k']} of the heatmap's peaks",
-        f"{'frame':<8}{'boxes':>6}{'peaks':>7}  {'update/scanline':<22}{'final':>7}"
-        f"{'neck+head':>10}  "
-        f"{'T_Tot streaming':<24}{'T_Tot dense full scan':<24}slots {miss}",
+        f"median (min-max) of {plural(doc['repeats'], 'timed run')} per frame, ms; "
+        f"{plural(k, 'scanline')}, slot {slot:.2f} ms ({doc['scanline_period_source']}); boxes: "
+        f"decoded from the top {doc['frames'][0]['top_k']} of the heatmap's peaks",
     ]
-    for f in doc["frames"]:
-        lines.append(
-            f"{f['frame']:<8}{f['detections']:>6}{f['heatmap_peaks']:>7}  "
-            f"{_mm(f['update_mean_ms'], 2):<22}"
-            f"{f['final_update_ms']['median']:>7.2f}{f['neck_head_ms']['median']:>10.2f}  "
-            f"{_mm(f['T_Tot_ms']):<24}{_mm(f['dense_T_Tot_ms']):<24}"
-            f"{len(f['missed_slots'])} of {k}"
-        )
+    head = ["frame", "boxes", "peaks", "update/scanline", "final", "neck+head",
+            "T_Tot streaming", "T_Tot dense full scan", f"slots {miss}"]  # fmt: skip
+    rows = [head] + [
+        [
+            str(f["frame"]),
+            str(f["detections"]),
+            str(f["heatmap_peaks"]),
+            _mm(f["update_mean_ms"], 2),
+            f"{f['final_update_ms']['median']:.2f}",
+            f"{f['neck_head_ms']['median']:.2f}",
+            _mm(f["T_Tot_ms"]),
+            _mm(f["dense_T_Tot_ms"]),
+            f"{len(f['missed_slots'])} of {k}",
+        ]  # fmt: skip
+        for f in doc["frames"]
+    ]
+    lines += columns(rows, "<>><>><<<")
     lines.append(
         f"T_Tot streaming {_mm(doc['T_Tot_streaming_ms'])} ms vs dense full scan "
         f"{_mm(doc['T_Tot_dense_reference_ms'])} ms: ratio of the medians "
         f"{doc['T_Tot_ratio_streaming_over_dense']:.3f} (measured, {doc['backend']} on "
-        f"{doc['device']}); {doc['missed_slots']} scanline slots {doc['missed_slots_meaning']}"
+        f"{doc['device']}); {plural(doc['missed_slots'], 'scanline update')} "
+        f"{doc['missed_slots_meaning']}"
     )
     notes = latency_notes(doc, modelled) if modelled is not None else doc.get("notes", [])
     return "\n".join(lines + [f"note: {n}" for n in notes])

@@ -246,7 +246,7 @@ def test_boards_differ_only_in_their_chips():
     net = [geom("in", "input", (512, 400, 3))]  # (32, 37, 3) tiles: 16 x 11 = 176 cores
     kapoho = partition(net, load_target("kapoho-point"))
     assert kapoho.total_cores == partition(net, TARGET).total_cores == 176
-    with pytest.raises(UserError, match=r"oheo-gulch has 1 chips x 120"):
+    with pytest.raises(UserError, match=r"oheo-gulch has 1 chip x 120"):
         partition(net, load_target("oheo-gulch"))
 
 

@@ -21,7 +21,7 @@ def test_eval_results_of_perfect_detections_is_100(sim_data, tmp_path, capsys):
             for d, v in per_metric[metric].items():
                 n = doc["ground_truth"][cls][d]
                 assert v is None if n == 0 else v == pytest.approx(100 * min(n - 1, 40) / 40)
-    assert doc["frames"] == "2 of 2 frames have a result file"
+    assert doc["frames"] == "result files for 2 of 2 frames"
     code, out, err = cli(["eval", "--results", res, "--data", sim_data, "--json", "--small-sets",
                           "recall-positions"], capsys)  # fmt: skip
     assert code == 0, err

@@ -155,13 +155,14 @@ def test_missed_slots_say_would_miss_unless_paced(tiny_deploy, sim_data, tmp_pat
     assert code == 0, err
     doc = json.loads((tmp_path / "o" / "run.json").read_text())
     if realtime:
-        assert "would miss" not in out and "missed their slot (scanlines paced" in out
-        assert doc["missed_slots_meaning"].startswith("missed their slot")
+        assert "would miss" not in out and "missed the sensor's slot (scanlines paced" in out
+        assert doc["missed_slots_meaning"].startswith("missed the sensor's slot")
     else:
-        assert "slots would miss at the sensor's rate (scanlines not paced" in out
+        assert "would miss at the sensor's rate (scanlines not paced" in out
+        assert "scanline slots" not in out  # an update misses a slot; a slot misses nothing
         assert "missed slot" not in out
         assert doc["missed_slots_meaning"].startswith("would miss at the sensor's rate")
-    assert "median (min-max) of 1 timed runs per frame" in out
+    assert "median (min-max) of 1 timed run per frame" in out
 
 
 def test_energy_json_has_table_vii_rows(tiny_deploy, sim_data, tmp_path, capsys):

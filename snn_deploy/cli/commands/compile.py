@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from snn_deploy.cli.options import FRAMES, check_device, integer
+from snn_deploy.wording import plural
 
 
 @click.command(short_help="Compile a checkpoint into a Loihi 2 + host deployment.")
@@ -85,12 +86,13 @@ def command(
         return
     click.echo(
         f"compiled {summary['checkpoint']['name']} -> {summary['deploy']}: "
-        f"{summary['layers']} layers, {summary['cores']} cores on {summary['chips']} chip(s), "
-        f"{summary['num_steps']} steps per frame"
+        f"{plural(summary['layers'], 'layer')}, {plural(summary['cores'], 'core')} on "
+        f"{plural(summary['chips'], 'chip')}, {plural(summary['num_steps'], 'step')} per frame"
     )
     if summary["overflow_risk_layers"]:
         click.echo(
-            f"note: worst-case 24-bit overflow possible in layer(s) "
+            f"note: worst-case 24-bit overflow possible in "
+            f"{'layer' if len(summary['overflow_risk_layers']) == 1 else 'layers'} "
             f"{summary['overflow_risk_layers']} (see report.md)"
         )
     metrics = summary["metrics"]

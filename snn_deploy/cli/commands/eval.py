@@ -8,6 +8,7 @@ import click
 
 from snn_deploy.cli.options import FRAMES, SCORE, check_device
 from snn_deploy.errors import UserError
+from snn_deploy.wording import plural
 
 
 def _fmt(v) -> str:
@@ -101,7 +102,10 @@ def command(
     scored = None
     if results_dir is not None:
         evaluation, n, total = ev.evaluate_results(results_dir, data, split, **options)
-        source, scored = f"results {results_dir}", f"{n} of {total} frames have a result file"
+        source, scored = (
+            f"results {results_dir}",
+            f"result files for {n} of {plural(total, 'frame')}",
+        )
     elif _is_deployment(model):
         # why: imported when the command runs, so that `--help` imports no numpy or torch
         from snn_deploy.app.evaluate import evaluate_deployment
@@ -110,7 +114,7 @@ def command(
             model, data, split, frames=frames, device=device, progress=not as_json,
             score_threshold=score_threshold, **options,
         )  # fmt: skip
-        source, scored = f"deployment {model} (integer model, emulator backend)", f"{n} frames"
+        source, scored = f"deployment {model} (integer model, emulator backend)", plural(n, "frame")
     else:
         evaluation = ev.evaluate_checkpoint(
             model, data, split, device=device, score_threshold=score_threshold,
@@ -152,6 +156,7 @@ def _default_split_note(data: str, split: str) -> str:
 
     n, total = len(KittiDataset(data, split)), len(KittiDataset(data, "all"))
     return (
-        f"no --split given: scoring the {split} split ({n} of the {total} frames of {data}); "
+        f"no --split given: scoring the {split} split ({n} of the {plural(total, 'frame')} of "
+        f"{data}); "
         "--split all scores every frame"
     )

@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from snn_deploy.compiler.input_layer import INPUT_LAYER_CHOICES, INPUT_LAYER_HELP
+from snn_deploy.wording import plural
 
 
 def _shape(text: str | None):
@@ -46,4 +47,7 @@ def command(net, target, input_shape, input_layer, as_json) -> None:
     for note in notes:
         click.echo(f"note: {note}", err=True)
     click.echo(render_core_table(core_map))
-    click.echo(f"{core_map.total_cores} cores on {core_map.chips_used} chip(s) of {tgt.name}")
+    click.echo(
+        f"{plural(core_map.total_cores, 'core')} on {plural(core_map.chips_used, 'chip')} of "
+        f"{tgt.name}"
+    )

@@ -7,6 +7,7 @@ import click
 from snn_deploy.cli.options import FRAMES, SEED, integer, number
 from snn_deploy.data.simulator.scenes import SCENES
 from snn_deploy.errors import UserError
+from snn_deploy.wording import plural
 
 ELEVATION = number(-90, 90, lo_open=True, hi_open=True)  # degrees
 
@@ -97,6 +98,6 @@ def command(
         )  # fmt: skip
     objects = ", ".join(f"{n} {cls}" for cls, n in sorted(summary["objects"].items()))
     click.echo(
-        f"wrote {frames} {scene} frames to {output}: "
+        f"wrote {plural(frames, f'{scene} frame')} to {output}: "
         f"{summary['points'] / frames:.0f} points/frame; labels: {objects or 'none'}"
     )

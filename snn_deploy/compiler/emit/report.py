@@ -11,6 +11,7 @@ from snn_deploy.compiler.ir import Graph
 from snn_deploy.compiler.partition import CoreMap, render_core_table
 from snn_deploy.compiler.schedule import Schedule
 from snn_deploy.evaluation.kitti_ap import describe_scored
+from snn_deploy.wording import plural
 
 
 def _pct(x: float) -> str:
@@ -55,7 +56,7 @@ def render_report(
         "",
         f"- checkpoint: `{checkpoint['name']}` (sha256 `{checkpoint['sha256'][:16]}...`)",
         f"- target: `{target}`; {core_map.total_cores} neuro cores on "
-        f"{core_map.chips_used} chip(s)",
+        f"{plural(core_map.chips_used, 'chip')}",
         f"- input: {inp.encoding} SpikeCloud, {inp.num_steps} scanlines, shape (x, y, f) "
         f"{tuple(netx_shape(inp.shape))}, graded spikes of {inp.message_bits} bits, "
         f"payload scale {list(inp.payload_scale)}, clip {inp.payload_clip}",
