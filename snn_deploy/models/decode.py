@@ -13,7 +13,9 @@ cell ``cell_x x cell_y`` metres (the grid cell times the fine tap's stride)::
     iou     [B, 1, H, W]  IoU-branch logit; sigmoid -> predicted 3D IoU of the box with its object
 
 Decoding: ``p = sigmoid(heatmap)``; keep the local maxima of a ``nms_kernel`` max-pool (CenterNet's
-max-pool NMS); take the ``top_k`` of them; the box at cell (i, j) is::
+max-pool NMS, per class); take the ``top_k`` of them over class x position (CenterPoint's rule:
+two classes peaking at one cell are two detections on one box, each scored on its own, as KITTI
+evaluates classes apart; docs/model.md); the box at cell (i, j) is::
 
     x = x_min + (i + offset_x) * cell_x      y = y_min + (j + offset_y) * cell_y
     (l, w, h) = exp(dims)                   yaw = atan2(sin, cos)

@@ -335,7 +335,7 @@ def _run(
                     ),
                     LatencyRow(
                         f"dense full-scan reference ({device})", scan_s, [],
-                        (scan_s, d_bb), (d_bb, d_tot),
+                        (scan_s, d_bb), (d_bb, d_tot), full_scan=True,
                     ),
                 ]  # fmt: skip
     after = load_average()

@@ -88,3 +88,17 @@ def test_decode_config_from_recipe_dict():
         }
     )
     assert (cfg.cell_x, cfg.cell_y, cfg.top_k, cfg.y_min) == (2.0, 2.0, 7, -20.0)
+
+
+def test_two_classes_peaking_at_one_cell_are_two_detections_on_one_box():
+    """CenterPoint's rule, kept: top K over class x position. KITTI scores each class on its
+    own, so a pedestrian and a cyclist peak at one cell are two detections; the regression
+    at that cell gives both the same box (the BEV picture draws it once, with both labels)."""
+    o = _outputs()
+    o["heatmap"][0, 0, 2, 3] = 2.0  # Car
+    o["heatmap"][0, 1, 2, 3] = 1.0  # Pedestrian, the same cell
+    o["dims"][0, :, 2, 3] = np.log([0.8, 0.6, 1.7])
+    dets = decode_head_outputs(o, CFG, score_threshold=0.3)[0]
+    assert [d.cls for d in dets] == ["Car", "Pedestrian"]
+    assert dets[0].score > dets[1].score
+    assert np.array_equal(dets[0].box, dets[1].box)

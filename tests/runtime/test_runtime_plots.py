@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from snn_deploy.data.labels import box_corners_lidar
 from snn_deploy.models.decode import Detection
 
 
@@ -30,7 +31,8 @@ def test_bev_draws_boxes_above_the_threshold_and_counts_them(tmp_path, monkeypat
     plot_bev(tmp_path / "b.png", points, dets, truth, (0, 70), (-40, 40), title="frame 0",
              score_threshold=0.3)  # fmt: skip
     ax = saved[-1].axes[0]
-    assert "shown 2 of 4 decoded boxes (score >= 0.3)" in ax.get_title()
+    assert "shown 2 of 4 detections (score >= 0.3)" in ax.get_title()
+    assert "boxes" not in ax.get_title()  # one detection per box: nothing to tell apart
     red = [ln for ln in ax.get_lines() if ln.get_color() == "tab:red" and len(ln.get_xdata())]
     assert len(red) == 2
     labels = [t.get_text() for t in ax.texts]
@@ -107,13 +109,97 @@ def test_count_peaks_is_what_the_decoder_ranks_its_top_k_from():
     assert len(decode_head_outputs(heads, everything)[0]) == n
 
 
-def test_bev_labels_no_box_over_another_label(tmp_path, monkeypatch):
-    from snn_deploy.runtime.plots import plot_bev
+def test_bev_labels_are_readable_beside_their_box_and_cover_no_other_label(tmp_path, monkeypatch):
+    from snn_deploy.runtime.plots import LABEL_FONT_PT, LEADER_COLOUR, plot_bev
 
     saved = _saved(monkeypatch)
     box = np.array([10.0, 0.0, -1.0, 0.8, 0.8, 1.7, 0.0])
     shift = np.array([1.0, 0, 0, 0, 0, 0, 0])
+    # three boxes on top of each other: a label right of the first, left of the second, none
+    # for the third (both its places are taken); a fourth box well away gets its own
     dets = [Detection("Pedestrian", 0.6, box), Detection("Pedestrian", 0.5, box + 0.3 * shift),
+            Detection("Pedestrian", 0.45, box + 0.1 * shift),
             Detection("Pedestrian", 0.4, box + 6.0 * shift)]  # fmt: skip
     plot_bev(tmp_path / "b.png", np.zeros((3, 4)), dets, [], (0, 70), (-40, 40))
-    assert [t.get_text() for t in saved[-1].axes[0].texts] == ["Ped 0.60", "Ped 0.40"]
+    fig = saved[-1]
+    ax = fig.axes[0]
+    texts = ax.texts
+    assert [t.get_text() for t in texts] == ["Ped 0.60", "Ped 0.50", "Ped 0.40"]
+    assert all(t.get_fontsize() >= LABEL_FONT_PT >= 8 for t in texts)
+    renderer = fig.canvas.get_renderer()
+    extents = [t.get_window_extent(renderer) for t in texts]
+    scene = ax.get_window_extent(renderer)
+    assert all(scene.x0 <= e.x0 and e.x1 <= scene.x1 for e in extents)
+    assert not any(a.overlaps(b) for i, a in enumerate(extents) for b in extents[i + 1 :])
+    # each label is joined to a corner of its own box by a leader line
+    leaders = [ln for ln in ax.get_lines() if ln.get_color() == LEADER_COLOUR]
+    assert len(leaders) == 3
+    for det, line, text in zip([dets[0], dets[1], dets[3]], leaders, texts, strict=True):
+        c = box_corners_lidar(det.box)[:4]
+        start = (line.get_xdata()[0], line.get_ydata()[0])
+        assert any(np.allclose(start, (-y, x)) for x, y in c[:, :2])
+        assert np.allclose((line.get_xdata()[1], line.get_ydata()[1]), text.get_position())
+
+
+def test_bev_counts_the_true_boxes_it_draws_and_says_the_frames_total(tmp_path, monkeypatch):
+    from snn_deploy.runtime.plots import bev_counts, plot_bev
+
+    saved = _saved(monkeypatch)
+    inside = np.array([10.0, 0.0, -1.0, 4.0, 1.8, 1.5, 0.0])
+    behind = np.array([-5.0, 0.0, -1.0, 4.0, 1.8, 1.5, 0.0])  # x < 0: outside the window
+    far_left = np.array([20.0, 45.0, -1.0, 4.0, 1.8, 1.5, 0.0])  # y > 40
+    counts = bev_counts([], [inside, behind, far_left], (0, 70), (-40, 40), 0.3)
+    assert len(counts["truth_in_view"]) == 1 and counts["truth_total"] == 3
+    plot_bev(tmp_path / "b.png", np.zeros((3, 4)), [], [inside, behind, far_left], (0, 70),
+             (-40, 40))  # fmt: skip
+    ax = saved[-1].axes[0]
+    green = [ln for ln in ax.get_lines() if ln.get_color() == "tab:green" and len(ln.get_xdata())]
+    assert len(green) == 1
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert labels[0] == "ground truth (1 in view of 3)"
+    plot_bev(tmp_path / "b.png", np.zeros((3, 4)), [], [inside], (0, 70), (-40, 40))
+    assert saved[-1].axes[0].get_legend().get_texts()[0].get_text() == "ground truth (1)"
+
+
+def test_bev_draws_two_classes_at_one_cell_as_one_box_with_both_labels(tmp_path, monkeypatch):
+    from snn_deploy.runtime.plots import plot_bev
+
+    saved = _saved(monkeypatch)
+    person = np.array([12.0, 3.0, -1.0, 0.8, 0.7, 1.7, 0.0])
+    car = np.array([30.0, -5.0, -1.0, 4.0, 1.8, 1.5, 0.0])
+    dets = [Detection("Pedestrian", 0.6, person), Detection("Car", 0.55, car),
+            Detection("Cyclist", 0.5, person.copy()), Detection("Car", 0.1, car + 10)]  # fmt: skip
+    plot_bev(tmp_path / "b.png", np.zeros((3, 4)), dets, [], (0, 70), (-40, 40),
+             score_threshold=0.3, peaks=50, top_k=4)  # fmt: skip
+    ax = saved[-1].axes[0]
+    red = [ln for ln in ax.get_lines() if ln.get_color() == "tab:red" and len(ln.get_xdata())]
+    assert len(red) == 2  # the person's box once, the car's
+    assert [t.get_text() for t in ax.texts] == ["Ped 0.60 | Cyc 0.50", "Car 0.55"]
+    title = ax.get_title()
+    assert "shown 3 of 4 detections (score >= 0.3)" in title
+    assert "on 2 boxes: classes that peak at one cell share its box" in title
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend[1] == "predicted, score >= 0.3 (3 on 2 boxes)"
+
+
+def test_latency_pipeline_gives_the_full_scan_backbone_its_own_colour(tmp_path, monkeypatch):
+    from matplotlib.colors import to_rgba
+
+    from snn_deploy.runtime.plots import PIPELINE_COLOURS, LatencyRow, plot_latency_pipeline
+
+    saved = _saved(monkeypatch)
+    rows = [LatencyRow("streaming", 0.1, [(0.006, 0.01), (0.012, 0.016)], (0.1, 0.11),
+                       (0.11, 0.12)),
+            LatencyRow("dense", 0.1, [], (0.1, 0.102), (0.102, 0.115), full_scan=True)]  # fmt: skip
+    plot_latency_pipeline(tmp_path / "l.png", rows, "t")
+    ax = saved[-1].axes[0]
+    bars = [c for c in ax.collections if len(c.get_paths())]
+    # per row: scan, updates (none drawn for the dense row), backbone, neck + head
+    final, dense_backbone = bars[2], bars[5]
+    assert tuple(final.get_facecolor()[0]) == to_rgba(PIPELINE_COLOURS["final update"])
+    full = PIPELINE_COLOURS["full-scan backbone (dense reference)"]
+    assert tuple(dense_backbone.get_facecolor()[0]) == to_rgba(full)
+    assert full != PIPELINE_COLOURS["final update"]
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["scan (accumulation)", "backbone update", "final update",
+                      "full-scan backbone (dense reference)", "neck + head"]  # fmt: skip

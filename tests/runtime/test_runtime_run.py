@@ -131,7 +131,7 @@ def test_notes_explain_a_streaming_t_tot_above_the_dense_reference():
     assert "does not fit" in late[1]
     busy = latency_notes(_doc(101.0, 102.0, 0.5, {"load_1min": 5.3, "cores": 2, "high": True}))
     assert busy == [
-        "The load average was 5.3 on 2 core(s) while timing: other processes shared the CPU, "
+        "The load average was 5.3 on 2 cores while timing: other processes shared the CPU, "
         "so the wall times include waiting for it."
     ]
 
