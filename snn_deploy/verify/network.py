@@ -24,7 +24,7 @@ class NetxVerification:
 
     net: Path
     input: NetxInput
-    variables: tuple[str, ...]
+    variables: tuple[str, ...]  # those compared in at least one layer
     comparison: TraceComparison
     lava_s: float
     emulator_s: float
@@ -86,4 +86,11 @@ def verify_netx(
                     record=variables, **inp.netx_kwargs)  # fmt: skip
     t2 = time.perf_counter()
     comparison = compare_traces(lava.trace, emulated, variables)
-    return NetxVerification(Path(net), inp, variables, comparison, t2 - t1, t1 - t0)
+    return NetxVerification(Path(net), inp, compared_variables(comparison, variables), comparison,
+                            t2 - t1, t1 - t0)  # fmt: skip
+
+
+def compared_variables(comparison: TraceComparison, asked: tuple[str, ...]) -> tuple[str, ...]:
+    """The variables of ``asked`` that some layer of the file has and was compared on (a LIF
+    has no ``sigma``, a sigma-delta layer no ``u``): what the report may say it compared."""
+    return tuple(v for v in asked if any(v in c.mismatches for c in comparison.layers))

@@ -54,3 +54,27 @@ def test_verify_net_finds_no_mismatch_and_names_a_planted_one(capsys, monkeypatc
     code, out, err = cli(["verify", net, "--input", x, "--steps", 6], capsys)
     assert code == 1
     assert "first divergence: layer 0, step 0" in err and "in Lava" in err
+
+
+@pytest.mark.parametrize("kind", ["lif", "sdnn"])
+def test_verify_net_names_only_the_variables_the_file_has(tmp_path, monkeypatch, kind):
+    from snn_deploy.emulator.inputs import load_netx_input, run_input
+    from snn_deploy.lava import run as lava_run
+    from snn_deploy.netx.testing import random_case
+    from snn_deploy.verify.network import verify_netx
+
+    net, x = tmp_path / "net.net", tmp_path / "x.npy"
+    make = random_sdnn_case if kind == "sdnn" else lambda *a, **k: random_case(*a, bits=0, **k)
+    _, inputs = make(net, 3, "input", columns=4)
+    np.save(x, next(v for v in inputs.values() if v is not None))  # spikes, or a LIF's bias
+
+    def lava_agrees(path, num_steps, record, **kw):  # Lava replaced by the emulator itself
+        trace = run_input(load_netx_input(net, x, num_steps), record)
+        return lava_run.LavaRun(trace, 0.0, 0.0, 0.0)
+
+    monkeypatch.setattr(lava_run, "run_netx", lava_agrees)
+    report = verify_netx(net, x, 5)
+    has = {v for layer in report.comparison.layers for v in layer.mismatches}
+    assert report.as_dict()["compared"] == [v for v in graded.GRADED_RECORDABLE if v in has]
+    expected = {"u", "v", "s"} if kind == "lif" else {"s", "act", "residue", "sigma"}
+    assert "s" in report.variables and set(report.variables) <= expected
