@@ -144,19 +144,29 @@ def _ratio_tile(layer: LayerGeometry, core) -> tuple[tuple[int, int, int], str] 
     61440 words against 12000, ``max_ratio=6``, then a further split): from the whole layer,
     divide the output channels by ``ceil(use / limit)`` while a register is over its limit."""
     f = layer.shape[2]
-    tf, binding = f, "whole layer"
+    tf, bound = f, []
     for _ in range(2 * f.bit_length() + 8):
         tile = (1, 1, tf)
         excess = over_limits(tile_registers(layer, tile, core), layer, core, tile)
         if not excess:
-            return tile, binding
+            return tile, _ratio_binding(layer, tile, core, bound)
         ratio = max(math.ceil(use / lim) for use, lim in excess.values())
         new = _balanced(f, math.ceil(tf / ratio))
         if new == tf:
             break
-        tf = new
-        binding = " + ".join(c if c != "Synapses" else "SynMem" for c in excess)
+        tf, bound = new, list(excess)
     return None
+
+
+def _ratio_binding(layer: LayerGeometry, tile, core, bound: list[str]) -> str:
+    """What split a dense layer, each with its fill of the final tile (``SynMem 83.3 %``), as
+    the search's binding reads; "whole layer" where nothing did."""
+    if not bound:
+        return "whole layer"
+    regs, limits = tile_registers(layer, tile, core), register_limits(layer, core)
+    use = {col: getattr(regs, attr) / limits[col] for attr, col in REGISTERS if col in limits}
+    use[ADDRESS] = padded_volume(tile) / core.tile_address_space
+    return " + ".join(f"{'SynMem' if c == 'Synapses' else c} {100 * use[c]:.1f} %" for c in bound)
 
 
 def choose_tile(layer: LayerGeometry, core) -> tuple[tuple[int, int, int], str]:

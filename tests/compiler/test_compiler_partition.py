@@ -210,7 +210,8 @@ def test_dense_layer_is_split_by_the_synmem_ratio():
     still need 2560 x 5, so 9 neurons per core: 12 cores, as in Intel's log."""
     place = partition([PILOTNET[6]], TARGET).layers[0]
     assert place.tile == (1, 1, 9) and place.num_cores == 12
-    assert place.registers.synapses == 2560 * 3 and place.binding == "SynMem"
+    assert place.registers.synapses == 2560 * 3
+    assert place.binding == "SynMem 64.0 %"  # 7680 of the core's 12000 words, as conv layers say
 
 
 def test_pilotnet_per_layer_against_intels_compiler():
