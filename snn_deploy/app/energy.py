@@ -431,8 +431,8 @@ def _price_netx(net, layers, core_map: CoreSlices, counts: RunCounts, targets, d
     sparsity = {"sparsity": counts.spiking_sparsity,
                 "macs": sum(lc.macs for lc in counts.layers),
                 "acs": sum(lc.acs for lc in counts.layers)}  # fmt: skip
-    return build_report(network, rows, table_vi={"network": {**sparsity, "m_sensor_bytes": 0.0,
-                                                             "m_feat_bytes": 0.0}})  # fmt: skip
+    # no M_Sensor / M_Feat: a netx file has no LiDAR sensor packets or tap features
+    return build_report(network, rows, table_vi={"network": sparsity})
 
 
 def _input_layer_placement(layers, core_map: CoreSlices) -> str | None:

@@ -184,20 +184,23 @@ def render_markdown(report: dict) -> str:
             )
     vi = report.get("table_vi") or {}
     if vi:
+        # M_Sensor and M_Feat are a LiDAR deployment's (sensor packets, tap features); a netx
+        # file's rows carry neither, and its table has no such columns
+        memory = all("m_sensor_bytes" in row for row in vi.values())
         lines += [
             "",
-            "### Sparsity, operations and memory (Table VI style, per frame)",
+            f"### Sparsity{', operations and memory' if memory else ' and operations'} "
+            "(Table VI style, per frame)",
             "",
-            "| Backbone | Spars. | MACs | ACs | M_Sensor | M_Feat |",
-            "|---|---|---|---|---|---|",
+            "| Backbone | Spars. | MACs | ACs |" + (" M_Sensor | M_Feat |" if memory else ""),
+            "|---|---|---|---|" + ("---|---|" if memory else ""),
         ]
         for name, row in vi.items():
             spars = "-" if row.get("sparsity") is None else f"{row['sparsity']:.4f}"
             acs = "-" if not row.get("acs") else f"{row['acs']:.3g}"
-            lines.append(
-                f"| {name} | {spars} | {row['macs']:.3g} | {acs} "
-                f"| {row['m_sensor_bytes'] / 1e6:.4f} MB | {row['m_feat_bytes'] / 1e6:.4f} MB |"
-            )
+            mem = (f" {row['m_sensor_bytes'] / 1e6:.4f} MB | {row['m_feat_bytes'] / 1e6:.4f} MB |"
+                   if memory else "")  # fmt: skip
+            lines.append(f"| {name} | {spars} | {row['macs']:.3g} | {acs} |{mem}")
     lines += ["", "Sources of the modelled figures:", ""]
     seen = set()
     for r in _all_rows(report):
