@@ -308,7 +308,8 @@ class Evaluation:
                 f"only {plural(self.frames, 'frame')} scored (fewer than {MIN_FRAMES}): the AP "
                 "is noisy"
             )
-        few = [c for c, n in self.num_gt.items() if min(n.values()) < MIN_OBJECTS]
+        # a difficulty with no counted object has no AP (None), so nothing to warn about
+        few = [c for c, n in self.num_gt.items() if any(0 < k < MIN_OBJECTS for k in n.values())]
         if few:
             out.append(
                 f"fewer than {MIN_OBJECTS} counted objects at some difficulty for "

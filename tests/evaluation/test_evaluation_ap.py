@@ -198,7 +198,9 @@ def test_scope_and_warnings_count_frames_and_objects():
     few_frames, few_objects = ev.warnings()
     assert "only 5 frames" in few_frames and "fewer than 20" in few_frames
     assert "fewer than 40 counted objects" in few_objects
-    assert "car, pedestrian, cyclist" in few_objects  # pedestrian, cyclist: none at all
+    # pedestrians and cyclists: none counted, so no AP and nothing to warn about
+    assert "for car:" in few_objects and "pedestrian" not in few_objects
+    assert "cyclist" not in few_objects
     gt, dets = one_per_frame(n=39)  # 39 frames, 39 cars: enough frames, too few objects
     assert [w.split(" ")[0] for w in scored(gt, dets, classes=["Car"]).warnings()] == ["fewer"]
     gt, dets = one_per_frame(n=40)
@@ -231,3 +233,15 @@ def test_no_detections_zero_and_no_ground_truth_none():
     assert ap["pedestrian"]["bev"] == {"easy": None, "moderate": None, "hard": None}
     with pytest.raises(ValueError, match="frames"):
         evaluate(gt, [[]])
+
+
+def test_the_few_objects_warning_names_a_class_counted_at_some_difficulty_only():
+    from snn_deploy.evaluation.kitti_ap import Evaluation
+
+    counts = {"car": {"easy": 50, "moderate": 60, "hard": 70},
+              "pedestrian": {"easy": 0, "moderate": 3, "hard": 5},
+              "cyclist": {"easy": 0, "moderate": 0, "hard": 0}}  # fmt: skip
+    (few,) = Evaluation({}, counts, "all", "devkit", frames=40).warnings()
+    assert "for pedestrian:" in few and "cyclist" not in few and "car" not in few
+    none = {c: {"easy": 0, "moderate": 0, "hard": 0} for c in ("car", "cyclist")}
+    assert Evaluation({}, none, "all", "devkit", frames=40).warnings() == []
