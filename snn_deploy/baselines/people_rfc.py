@@ -34,6 +34,7 @@ from snn_deploy.baselines.pointnet import PointNetClassifier, PointNetConfig, ca
 from snn_deploy.baselines.segmentation import SegmentationConfig, segment
 from snn_deploy.data.kitti import KittiDataset
 from snn_deploy.errors import UserError
+from snn_deploy.wording import plural
 
 MODELS = ("rfc", "mlp", "pointnet")
 STAGES = ("ground_removal", "segmentation", "features", "pointnet_input")
@@ -229,7 +230,8 @@ def _load_frames(root, config, split, fov, max_frames, progress) -> list[FrameSe
     ids = dataset.frame_ids[:max_frames] if max_frames else dataset.frame_ids
     if len(ids) < 2:
         raise UserError(
-            f"{root}: {len(ids)} frame(s) in split {split!r}; an 80/20 frame split needs at least 2"
+            f"{root}: {plural(len(ids), 'frame')} in split {split!r}; an 80/20 frame split needs "
+            "at least 2"
         )
     crop = fov == "camera" or (fov == "auto" and dataset.sensor is None)
     warm_imports()
@@ -295,7 +297,7 @@ def _run_experiment(frames, models, runs, seed, config, progress) -> dict:
     if runs < 1:
         raise UserError(f"runs must be >= 1, got {runs}")
     if len(frames) < 2:
-        raise UserError(f"{len(frames)} frame(s): an 80/20 frame split needs at least 2")
+        raise UserError(f"{plural(len(frames), 'frame')}: an 80/20 frame split needs at least 2")
     per_run: dict[str, list[dict]] = {m: [] for m in models}
     for run in tqdm(range(runs), desc="people-rfc runs", disable=not progress):
         train, test = split_frames(len(frames), config.test_fraction, seed + run)

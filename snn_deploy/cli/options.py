@@ -8,6 +8,7 @@ import re
 import click
 
 from snn_deploy.errors import UserError
+from snn_deploy.wording import plural
 
 _DEVICE = re.compile(r"^(cpu|cuda)(:\d+)?$")
 
@@ -24,7 +25,7 @@ def check_device(device: str, option: str = "--device") -> str:
         index = int(device.split(":")[1]) if ":" in device else 0
         count = torch.cuda.device_count()
         if index >= count:
-            raise UserError(f"{option} {device}: this machine has {count} CUDA device(s)")
+            raise UserError(f"{option} {device}: this machine has {plural(count, 'CUDA device')}")
     return device
 
 

@@ -20,6 +20,7 @@ from snn_deploy.fsutil import sha256_file
 from snn_deploy.models.checkpoint import PACKAGED, load_checkpoint, resolve_checkpoint_path
 from snn_deploy.models.plif import PLIF
 from snn_deploy.netx.format import conv_output_size
+from snn_deploy.wording import plural
 
 BLOCK_MODULES = ("conv", "bn", "plif")
 
@@ -39,7 +40,9 @@ def _array(t, what: str) -> np.ndarray:
         raise UserError(f"{what} is missing")
     arr = t.detach().cpu().double().numpy().copy()
     if not np.all(np.isfinite(arr)):
-        raise UserError(f"{what} has {int((~np.isfinite(arr)).sum())} NaN/infinite value(s)")
+        raise UserError(
+            f"{what} has {plural(int((~np.isfinite(arr)).sum()), 'NaN/infinite value')}"
+        )
     return arr
 
 

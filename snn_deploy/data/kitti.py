@@ -33,6 +33,7 @@ from snn_deploy.data.calib import Calib, read_calib
 from snn_deploy.data.labels import Object3D, parse_label_file
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import atomic_write, check_input_file, make_dirs, read_bytes, read_text
+from snn_deploy.wording import plural
 
 SPLITS_DIR = "ImageSets"
 SENSOR_FILE = "sensor.json"
@@ -76,7 +77,8 @@ def read_velodyne(path: str | os.PathLike) -> np.ndarray:
     if bad.any():
         first = int(np.flatnonzero(bad)[0])
         raise UserError(
-            f"{path}: {int(bad.sum())} point(s) with NaN or infinite values (first: point {first})"
+            f"{path}: {plural(int(bad.sum()), 'point')} with NaN or infinite values (first: point "
+            f"{first})"
         )
     return points
 

@@ -38,6 +38,7 @@ from snn_deploy.models.decode import DecodeConfig
 from snn_deploy.models.dense_reference import DenseReference
 from snn_deploy.models.spikecloudnet import SpikeCloudNet
 from snn_deploy.recipe import ModelConfig, Recipe, load_recipe
+from snn_deploy.wording import plural
 
 FORMAT = "snn-deploy.spikecloudnet"
 FORMAT_VERSION = 1
@@ -232,7 +233,7 @@ def load_checkpoint(
             raise UserError(f"{path}: state_dict entry {name!r} is not a tensor")
         if tensor.is_floating_point() and not bool(torch.isfinite(tensor).all()):
             bad = int((~torch.isfinite(tensor)).sum())
-            raise UserError(f"{path}: weight {name!r} has {bad} NaN/infinite value(s)")
+            raise UserError(f"{path}: weight {name!r} has {plural(bad, 'NaN/infinite value')}")
     model = _build(recipe)
     expected = model.state_dict()
     missing = sorted(set(expected) - set(state))

@@ -34,6 +34,7 @@ import numpy as np
 from snn_deploy.errors import UserError
 from snn_deploy.netx import format as fmt
 from snn_deploy.netx.geometry import LayerGeometry
+from snn_deploy.wording import plural
 
 
 @dataclass(frozen=True)
@@ -234,7 +235,7 @@ def _check(a: np.ndarray, key: str, where: str, lo: int, hi: int, integer: bool 
     n, mn, mx = a.size, a.min(), a.max()
     if a.dtype.kind == "f" and not (np.isfinite(mn) and np.isfinite(mx)):
         bad = int(np.count_nonzero(~np.isfinite(a)))
-        raise UserError(f"{where}: '{key}' holds {bad} NaN or infinite value(s) of {n}")
+        raise UserError(f"{where}: '{key}' holds {plural(bad, 'NaN or infinite value')} of {n}")
     if mn < lo or mx > hi:
         found = mn if mn == mx else f"values from {mn} to {mx}"
         raise UserError(f"{where}: '{key}' must be in [{lo}, {hi}], found {found}")

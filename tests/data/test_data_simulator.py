@@ -176,7 +176,7 @@ def test_refuses_non_empty_output_without_force(tmp_path):
 def test_cli_simulate_and_encode(tmp_path, capsys):
     root = tmp_path / "sim"
     main(["simulate", "-o", str(root), "--frames", "1", "--seed", "4", "--scene", "crowd"])
-    assert "wrote 1 crowd frames" in capsys.readouterr().out
+    assert "wrote 1 crowd frame to" in capsys.readouterr().out
     main(["encode", str(root), "--frame", "000000", "--json", "--plot", str(tmp_path / "p.png")])
     out = json.loads(capsys.readouterr().out)
     for key in ("num_points", "num_scanlines", "events_per_scanline", "m_sensor_full_bytes",

@@ -279,5 +279,5 @@ def test_run_device_checked_at_the_cli(tiny_deploy, sim_data, tmp_path, capsys, 
     out = tmp_path / "o"
     code, _, err = cli(["run", tiny_deploy, "--data", sim_data, "-o", out, "--device", "cuda:1"],
                        capsys)  # fmt: skip
-    assert code == 1 and "--device cuda:1: this machine has 1 CUDA device(s)" in err
+    assert code == 1 and "--device cuda:1: this machine has 1 CUDA device" in err
     assert not out.exists()

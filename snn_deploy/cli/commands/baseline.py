@@ -7,6 +7,7 @@ import click
 from snn_deploy.cli.options import FRAMES, SEED, integer
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import atomic_write, check_output_file
+from snn_deploy.wording import plural
 
 
 @click.group(short_help="Classical CPU baselines run on the same data as SpikeCloudNet.")
@@ -114,4 +115,4 @@ def convert_labels(src: str, dst: str, target: str) -> None:
     from snn_deploy.baselines.annotations import convert_labels as convert
 
     count, kind, where = convert(src, dst, target)
-    click.echo(f"wrote {count} {kind} files to {where}")
+    click.echo(f"wrote {plural(count, f'{kind} file')} to {where}")

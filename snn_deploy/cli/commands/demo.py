@@ -5,6 +5,7 @@ from __future__ import annotations
 import click
 
 from snn_deploy.cli.options import FRAMES, SEED
+from snn_deploy.wording import plural
 
 
 @click.command(short_help="Simulate, compile, verify, run and price the embedded default.")
@@ -37,7 +38,10 @@ def command(out_dir, frames, seed, force) -> None:
     if r.verify_skipped:
         verify = f"verify: skipped, {r.verify_skipped}"
     else:
-        verify = f"verify: {r.verify_mismatches} mismatches (Lava fixed_pt vs emulator)"
+        verify = (
+            f"verify: {plural(r.verify_mismatches, 'mismatch', 'mismatches')} "
+            "(Lava fixed_pt vs emulator)"
+        )
     click.echo(f"{verify}\nrun: {_run_lines(run, r.energy)}")
     click.echo(
         f"pictures: {', '.join(r.pngs)} in {r.out_dir}\n"

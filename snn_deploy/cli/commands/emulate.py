@@ -6,6 +6,7 @@ import click
 
 from snn_deploy.cli.options import check_device, netx_run_options
 from snn_deploy.fsutil import atomic_write, check_output_file
+from snn_deploy.wording import plural
 
 
 @click.command(short_help="Run any netx file on the emulator; write every layer per step.")
@@ -52,5 +53,6 @@ def command(net, input_npy, steps, input_message_bits, reset_interval, reset_off
     atomic_write(out_file, buf.getvalue())
     shapes = ", ".join(f"{k} {tuple(v.shape)}" for k, v in arrays.items() if "_" not in k)
     click.echo(
-        f"{inp.kind}, {inp.num_steps} steps, {len(trace.layers)} layers: {shapes} -> {out_file}"
+        f"{inp.kind}, {plural(inp.num_steps, 'step')}, {plural(len(trace.layers), 'layer')}: "
+        f"{shapes} -> {out_file}"
     )

@@ -6,6 +6,7 @@ import click
 
 from snn_deploy.cli.options import FRAMES, check_device, netx_run_options
 from snn_deploy.errors import UserError
+from snn_deploy.wording import plural
 
 
 @click.command(short_help="Compare Lava with the emulator, spike for spike: DEPLOY or NET.")
@@ -84,9 +85,9 @@ def _verify_net(path, input_npy, steps, bits, reset, mode, device, spikes_only, 
             click.echo(f"layer {layer['layer']}: {counts} mismatches; nonzero outputs lava "
                        f"{layer['nonzero_lava']} emulator {layer['nonzero_emulator']}")  # fmt: skip
         click.echo(
-            f"{result['input_kind']}, {result['steps']} steps, compared "
-            f"{', '.join(result['compared'])}: {report.total} mismatches; lava "
-            f"{report.lava_s:.1f} s, emulator {report.emulator_s:.2f} s"
+            f"{result['input_kind']}, {plural(result['steps'], 'step')}, compared "
+            f"{', '.join(result['compared'])}: {plural(report.total, 'mismatch', 'mismatches')}; "
+            f"lava {report.lava_s:.1f} s, emulator {report.emulator_s:.2f} s"
         )
     if report.total:
         raise UserError(report.describe_failure())
@@ -110,12 +111,16 @@ def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_js
         for f in report.frames:
             d = f.as_dict()
             click.echo(
-                f"frame {f.frame}: {f.num_steps} steps, {len(f.layer_mismatches)} layers, "
-                f"{d['total_mismatches']} mismatches; spikes "
+                f"frame {f.frame}: {plural(f.num_steps, 'step')}, "
+                f"{plural(len(f.layer_mismatches), 'layer')}, "
+                f"{plural(d['total_mismatches'], 'mismatch', 'mismatches')}; spikes "
                 + " ".join(str(s["spikes_lava"]) for s in f.layer_spikes)
                 + f"; boxes lava {f.detections['lava']} emulator {f.detections['emulator']}; "
                 f"lava {f.lava_s:.1f} s, emulator {f.emulator_s:.2f} s"
             )
-        click.echo(f"compared {', '.join(result['compared'])}: {report.total} mismatches")
+        click.echo(
+            f"compared {', '.join(result['compared'])}: "
+            f"{plural(report.total, 'mismatch', 'mismatches')}"
+        )
     if report.total:
         raise UserError(describe_failure(report))
