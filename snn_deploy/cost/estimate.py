@@ -236,7 +236,8 @@ def estimate_neuromorphic(
         raise UserError(f"target {target.name} is {target.kind}, not neuromorphic")
     if counts.steps != schedule.num_steps:
         raise UserError(
-            f"the run has {counts.steps} steps per frame, the schedule {schedule.num_steps}"
+            f"the run has {plural(counts.steps, 'step')} per frame, the schedule "
+            f"{schedule.num_steps}"
         )
     cost = target.cost
     step_parts = neuromorphic_step_parts(counts, target)

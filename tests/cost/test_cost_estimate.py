@@ -129,7 +129,7 @@ def test_neuromorphic_estimate_rejects_a_schedule_of_another_length(toy_neuro_ta
         [g], CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 2), (0, 1)),),))
     )
     counter.observe(np.zeros((2, 2, 1)), [np.zeros((2, 2, 1))])
-    with pytest.raises(UserError, match="1 steps per frame"):
+    with pytest.raises(UserError, match="the run has 1 step per frame, the schedule 3"):
         estimate_neuromorphic(counter.result(), toy_neuro_target, ScanTiming(3, 1, 0, 0.01))
 
 
