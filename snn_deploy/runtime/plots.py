@@ -27,7 +27,7 @@ MAX_LABELS = 12
 """Score labels on a BEV picture: the best boxes' only, so the scene stays readable."""
 
 LABEL_FONT_PT = 8
-LEADER_M = 1.2  # a label's distance from its box, metres along the picture's horizontal axis
+LEADER_PT = 10  # a label's distance from its box on the page, whatever the scene's scale
 LEADER_COLOUR = "darkred"  # the line from a label to its box (boxes are "tab:red")
 
 
@@ -95,9 +95,11 @@ def _place_label(ax, renderer, group, placed: list) -> None:
     corners = box_corners_lidar(group[0].box)[:4]
     u, v = -corners[:, 1], corners[:, 0]  # the picture's axes: -y across, x up
     scene = ax.get_window_extent(renderer)
+    to_page, from_page = ax.transData, ax.transData.inverted()
     for side in (1, -1):
         tip = int(np.argmax(side * u))
-        at = (float(u[tip]) + side * LEADER_M, float(v[tip]))
+        page = to_page.transform((u[tip], v[tip])) + (side * LEADER_PT * ax.figure.dpi / 72, 0)
+        at = tuple(float(c) for c in from_page.transform(page))
         text = ax.text(*at, box_label(group), color="tab:red", fontsize=LABEL_FONT_PT,
                        va="center", ha="left" if side > 0 else "right",
                        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "tab:red",
@@ -178,6 +180,9 @@ def plot_bev(
     placed: list = []
     for group in counts["boxes"][:MAX_LABELS]:
         _place_label(ax, renderer, group, placed)
+    if len(placed) < boxes:  # the best scores that had room carry a label: say how many
+        entry = ax.get_legend().get_texts()[1]
+        entry.set_text(f"{entry.get_text()[:-1]}; {len(placed)} labelled)")
     try:
         save_figure(fig, path, dpi=110)
     finally:

@@ -125,6 +125,8 @@ def test_bev_labels_are_readable_beside_their_box_and_cover_no_other_label(tmp_p
     ax = fig.axes[0]
     texts = ax.texts
     assert [t.get_text() for t in texts] == ["Ped 0.60", "Ped 0.50", "Ped 0.40"]
+    legend = ax.get_legend().get_texts()[1].get_text()
+    assert legend == "predicted, score >= 0 (4; 3 labelled)"
     assert all(t.get_fontsize() >= LABEL_FONT_PT >= 8 for t in texts)
     renderer = fig.canvas.get_renderer()
     extents = [t.get_window_extent(renderer) for t in texts]
