@@ -65,7 +65,7 @@ def test_non_finite_velodyne_names_the_file(tmp_path, bad):
     pts[4, 2] = bad
     path = tmp_path / "000007.bin"
     path.write_bytes(pts.tobytes())
-    with pytest.raises(UserError, match=r"000007\.bin: 1 point\(s\) with NaN or infinite.*point 4"):
+    with pytest.raises(UserError, match=r"000007\.bin: 1 point with NaN or infinite.*point 4"):
         read_velodyne(path)
 
 
