@@ -48,7 +48,8 @@ from snn_deploy.recipe import Recipe
 MANIFEST = "manifest.json"
 FORMAT = "snn-deploy.deployment"
 FORMAT_VERSION = 1
-REQUIRED_FILES = ("backbone.net", "host.onnx", "report.md")
+BACKBONE = "backbone.net"
+REQUIRED_FILES = (BACKBONE, "host.onnx", "report.md")
 SYNAPSE_DELAY = 1  # steps a Lava Conv synapse adds
 RESET_OFFSET = 1  # netx reset_offset that puts layer k's reset at step k + 1
 # One frame's dense input (steps x X x Y x C) beyond this (8 GiB as float32) is refused when the

@@ -317,6 +317,19 @@ def _figure(path: Path, dotted: str, raw: Any, sources: dict[str, str]) -> Figur
 _META = ("name", "kind", "description", "sources", "base")
 
 
+def _check_sources(path: Path, sources: Any) -> None:
+    """``sources``: a mapping of source name -> citation, which figures cite by name."""
+    if sources is None:
+        return
+    if not isinstance(sources, dict):
+        raise UserError(f"target {path}: 'sources' must be a mapping of name: citation, found "
+                        f"a {type(sources).__name__}")  # fmt: skip
+    for name, citation in sources.items():
+        if isinstance(citation, (dict, list)):
+            raise UserError(f"target {path}: source '{name}' must be a citation (text), found "
+                            f"a {type(citation).__name__}")  # fmt: skip
+
+
 def _read_doc(path: Path, chain: tuple[Path, ...] = ()) -> dict:
     """The file's mapping with its ``base`` merged in (sections field by field)."""
     import yaml
@@ -333,6 +346,7 @@ def _read_doc(path: Path, chain: tuple[Path, ...] = ()) -> dict:
     for section, body in doc.items():
         if section not in _META and not isinstance(body, dict):
             raise UserError(f"target {path}: section '{section}' must be a mapping")
+    _check_sources(path, doc.get("sources"))
     if "base" not in doc:
         return doc
     base_path = resolve_target_path(str(doc["base"]), relative_to=path.parent)

@@ -23,6 +23,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -46,8 +47,16 @@ from snn_deploy.emulator.inputs import load_netx_input
 from snn_deploy.encoding.metrics import m_feat_bits, sensor_footprint
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import read_text
-from snn_deploy.netx import LayerGeometry, NetxNetwork
+from snn_deploy.netx import LayerGeometry, NetxNetwork, layer_name
 from snn_deploy.runtime.full_scan import FullScanReference, time_dense_netx_update
+from snn_deploy.runtime.run import (
+    DEFAULT_REPEATS,
+    DEFAULT_THREADS,
+    load_average,
+    spread,
+    spread_note,
+    torch_threads,
+)
 from snn_deploy.runtime.session import open_deployment
 from snn_deploy.targets import Target, load_target
 from snn_deploy.timeline import ScanTiming
@@ -89,25 +98,79 @@ def count_emulated(
     return counter.result()
 
 
+@dataclass(frozen=True)
+class Measured:
+    """A time measured on this CPU as `run` measures: every timed run (s), on `run`'s torch
+    threads, and the load it was taken at; rows use the median."""
+
+    what: str
+    runs_s: tuple[float, ...]
+    load: dict
+
+    @property
+    def median_s(self) -> float:
+        return float(np.median(self.runs_s))
+
+    def note(self) -> str:
+        return spread_note(self.what, self.runs_s, self.load)
+
+    def as_dict(self) -> dict:
+        return {"what": self.what, "runs": len(self.runs_s),
+                "ms": spread([r * 1e3 for r in self.runs_s]), "load_average": self.load,
+                "torch_threads": DEFAULT_THREADS}  # fmt: skip
+
+
+def _measured_row(row: TargetResult, measured: Measured | None) -> TargetResult:
+    """A row whose time was measured, with the note on its spread and load."""
+    if measured is not None and row.time_basis == MEASURED:
+        row.notes.append(measured.note())
+    return row
+
+
 def _host_rows(
     targets: Sequence[Target],
     dense_macs: list[int],
     schedule: ScanTiming,
-    measured_update_s: float | None,
+    measured_update: Measured | None,
     synops: float,
 ) -> list[TargetResult]:
     rows = []
     for t in targets:
         if t.kind == "neuromorphic":
             continue
-        measured = measured_update_s if t.host_cost.time_basis == MEASURED else None
-        rows.append(estimate_host_streaming(dense_macs, t, schedule, measured, synops=synops))
+        is_measured = measured_update is not None and t.host_cost.time_basis == MEASURED
+        measured = measured_update.median_s if is_measured else None
+        row = estimate_host_streaming(dense_macs, t, schedule, measured, synops=synops)
+        rows.append(_measured_row(row, measured_update))
     return rows
 
 
-def _measure_dense_update(geometry) -> float:
-    """One dense single-step update of these layers, timed on this machine's CPU."""
-    return time_dense_netx_update(geometry)
+def _measure_dense_update(geometry, repeats: int = DEFAULT_REPEATS) -> Measured:
+    """One dense single-step update of these layers, timed ``repeats`` times on this CPU."""
+    with torch_threads(DEFAULT_THREADS):
+        runs = time_dense_netx_update(geometry, repeats=repeats)
+    return Measured("one dense single-step update", tuple(runs), load_average())
+
+
+def check_core_map_fits(core_map: CoreSlices, target: Target, board: str) -> None:
+    """A neuromorphic ``target`` other than the DEPLOY's ``board`` is priced on the DEPLOY's own
+    core map: refused, naming the cores, where that map does not fit the target's board (as
+    ``compile`` and ``partition`` refuse a network that needs more cores)."""
+    per_chip = target.chip.usable_neuro_cores
+    used: dict[int, int] = {}
+    for cores in core_map.layers:
+        for c in cores:
+            used[c.chip] = used.get(c.chip, 0) + 1
+    busiest = max(used.values(), default=0)
+    if len(used) <= target.board.chips and busiest <= per_chip:
+        return
+    raise UserError(
+        f"the deployment's core map (compiled for {board}) uses {core_map.num_cores} neuro cores "
+        f"on {len(used)} chip(s), up to {busiest} on one, but target {target.name} has "
+        f"{target.board.chips} chip(s) x {per_chip} usable cores = {target.usable_cores}: it "
+        f"does not fit; compile it for {target.name} (`snn-deploy compile --target "
+        f"{target.name}`) or price a larger board"
+    )
 
 
 def deployment_targets(manifest_target: str) -> tuple[str, ...]:
@@ -124,8 +187,13 @@ def deployment_report(
     split: str = "all",
     progress: bool = True,
     baseline: bool = False,
+    exact_frames: bool = False,
+    repeats: int = DEFAULT_REPEATS,
 ) -> dict:
-    """Table VII / VI for a DEPLOY on frames of ``data``; see the module docstring."""
+    """Table VII / VI for a DEPLOY on frames of ``data``; see the module docstring.
+    ``exact_frames``: ``frames`` was asked for, so a split with fewer is refused (else the
+    split's frames up to ``frames``); ``repeats``: timed runs of each figure measured on this
+    CPU."""
     session = open_deployment(deploy_dir, data, split=split)
     dep, sched = session.deployment, session.deployment.schedule
     board = dep.manifest.target
@@ -140,7 +208,7 @@ def deployment_report(
     else:
         targets = load_targets(target_names)
     ds = session.dataset
-    ids = session.frame_ids(frames)
+    ids = session.frame_ids(frames, exact=exact_frames)
     dt, dt_source = session.scanline_period
     schedule = ScanTiming(sched.num_scanlines, sched.steps_per_scanline, sched.flush_steps, dt)
 
@@ -148,6 +216,9 @@ def deployment_report(
     core_map = CoreSlices.from_partition(
         CoreMap.from_dict(dep.manifest.core_map.model_dump()), geometry
     )
+    for t in targets:  # before any work
+        if t.kind == "neuromorphic" and t.name != board:
+            check_core_map_fits(core_map, t, board)
     emu = dep.emulator()
 
     clouds, inputs = [], []
@@ -166,26 +237,34 @@ def deployment_report(
                 row.notes.append(f"priced on the core map compiled for {board}")
             streaming.append(row)
     dense_macs = [g.dense_macs for g in geometry]
-    measured_update = _measure_dense_update(geometry)
+    measured_update = _measure_dense_update(geometry, repeats)
     streaming += _host_rows(targets, dense_macs, schedule, measured_update, counts.synops_per_frame)
 
     # The dense full-scan reference: its own MACs; timed on this CPU.
     reference = FullScanReference(dep.recipe, "cpu")
     ref_timings, nonzero = [], []
-    for cloud in clouds:
-        timing, _, nz = reference.run(cloud)
-        ref_timings.append(timing)
-        nonzero.append(nz)
+    with torch_threads(DEFAULT_THREADS):
+        for cloud in clouds:
+            timing, _, nz = reference.run(cloud, repeats=repeats)
+            ref_timings.append(timing)
+            nonzero.append(nz)
     ref_macs = [m for _, m in ref_timings[0].backbone_macs]
-    ref_measured = float(np.mean([r.backbone_s for r in ref_timings]))
+    ref_measured = Measured("the dense full-scan backbone forward",
+                            tuple(r for t in ref_timings for r in t.backbone_runs_s),
+                            load_average())  # fmt: skip
     dense_rows = []
     for t in targets:
         if t.kind == "neuromorphic":
             continue
-        measured = ref_measured if t.host_cost.time_basis == MEASURED else None
-        dense_rows.append(estimate_host_full_scan(ref_macs, t, schedule, measured))
+        measured = ref_measured.median_s if t.host_cost.time_basis == MEASURED else None
+        row = estimate_host_full_scan(ref_macs, t, schedule, measured)
+        dense_rows.append(_measured_row(row, ref_measured))
 
-    baseline_rows = _baseline_rows(ds, ids, targets) if baseline else []
+    baseline_rows, baseline_measured = [], None
+    if baseline:
+        baseline_rows, baseline_measured = _baseline_rows(ds, ids, targets, repeats)
+    timings = {"dense_update": measured_update, "dense_reference_backbone": ref_measured,
+               "baseline": baseline_measured}  # fmt: skip
 
     taps_elements = sum(int(np.prod(t.shape)) for t in dep.taps)
     tap_spikes = sum(float(counts.layers[t.layer].host_spikes.sum()) for t in dep.taps)
@@ -226,28 +305,32 @@ def deployment_report(
         "cores": core_map.num_cores,
         "board": board,
         "activity_source": "snn_deploy.emulator (bit-exact with Lava fixed_pt)",
-        "dense_update_measured_ms": None if measured_update is None else measured_update * 1e3,
+        "dense_update_measured_ms": measured_update.median_s * 1e3,
+        "measured_times": {k: m.as_dict() for k, m in timings.items() if m is not None},
     }
     return build_report(network, streaming, dense_rows, baseline_rows, table_vi)
 
 
-def _baseline_rows(ds, ids, targets) -> list[TargetResult]:
+def _baseline_rows(ds, ids, targets, repeats: int = DEFAULT_REPEATS):
     """The classical Random Forest people detector's per-frame CPU time (ground removal,
-    segmentation, features; measured) priced on the CPU target."""
+    segmentation, features; measured ``repeats`` times per frame) priced on the CPU target,
+    and that measurement."""
     cpu = [t for t in targets if t.kind == "cpu"]
     if not cpu:
-        return []
+        return [], None
     warm_imports()
-    ms = []
+    runs = []
     for fid in ids:
         frame = ds.load(fid)
         people = [o.to_lidar_box(frame.calib) for o in frame.objects if o.cls == "Pedestrian"]
-        seg = process_points(frame.points, np.array(people).reshape(-1, 7), frame_id=fid)
-        s = seg.stage_ms
-        ms.append(s["ground_removal"] + s["segmentation"] + s["features"])
-    t = float(np.mean(ms)) / 1e3
+        for _ in range(repeats):
+            seg = process_points(frame.points, np.array(people).reshape(-1, 7), frame_id=fid)
+            s = seg.stage_ms
+            runs.append((s["ground_removal"] + s["segmentation"] + s["features"]) / 1e3)
+    measured = Measured("the people detector's stages per frame", tuple(runs), load_average())
+    t = measured.median_s
     target = cpu[0]
-    return [
+    rows = [
         TargetResult(
             target=target.name,
             kind=target.kind,
@@ -263,9 +346,11 @@ def _baseline_rows(ds, ids, targets) -> list[TargetResult]:
                 "ground removal + segmentation + 75-d features per frame, measured; the "
                 "forest's predict is excluded (it needs a trained model)",
                 "a full-scan pipeline: T_BbTot counts from the end of the scan",
+                measured.note(),
             ],
         )  # fmt: skip
     ]
+    return rows, measured
 
 
 def netx_report(
@@ -276,11 +361,17 @@ def netx_report(
     target_names: Sequence[str] = DEFAULT_TARGETS,
     progress: bool = True,
     input_layer: str | None = None,
+    repeats: int = DEFAULT_REPEATS,
+    reset_interval: int | None = None,
+    reset_offset: int = 0,
+    num_layers: int | None = None,
 ) -> dict:
     """Table VII for any netx file driven by ``input_npy`` (see the module docstring); the
     input is read by :func:`snn_deploy.emulator.inputs.load_netx_input` (shapes, message width,
-    graded values)."""
-    inp = load_netx_input(net, input_npy, num_steps, input_message_bits)
+    graded values) with netx's ``reset_interval`` / ``reset_offset`` / ``num_layers``, as
+    ``emulate`` and ``verify`` read it."""
+    inp = load_netx_input(net, input_npy, num_steps, input_message_bits, reset_interval,
+                          reset_offset, num_layers)  # fmt: skip
     path, network, steps = inp.path, inp.network, inp.num_steps
     frames_inputs, bias = [inp.spikes], inp.bias
     targets = load_targets(target_names)
@@ -292,8 +383,13 @@ def netx_report(
         "input": str(path),
         "input_kind": inp.kind,
         "activity_source": "snn_deploy.emulator (bit-exact with Lava fixed_pt)",
+        "netx_keywords": {
+            "reset_interval": network.reset_interval,
+            "reset_offset": network.reset_offset,
+            "num_layers": network.num_layers,
+        },  # fmt: skip
     }
-    return _price_netx(net, layers, core_map, counts, targets, doc)
+    return _price_netx(net, layers, core_map, counts, targets, doc, repeats)
 
 
 def activity_report(
@@ -302,14 +398,17 @@ def activity_report(
     num_steps: int = 1,
     target_names: Sequence[str] = DEFAULT_TARGETS,
     input_layer: str | None = None,
+    num_layers: int | None = None,
+    repeats: int = DEFAULT_REPEATS,
 ) -> dict:
     """Table VII for any netx file at an assumed activity (see the module docstring):
-    ``activity`` is a fraction in [0, 1] for every layer, or a JSON file of one per layer."""
+    ``activity`` is a fraction in [0, 1] for every layer, or a JSON file of one per layer
+    (:func:`parse_activity`); ``num_layers``: netx's, the first N blocks of the file."""
     if num_steps < 1:
         raise UserError(f"--steps must be >= 1, got {num_steps}")
     targets = load_targets(target_names)
     placing = _placing_target(targets)
-    layers, notes = read_netx_layers(net, None, placing.bits.weight)
+    layers, notes = read_netx_layers(net, None, placing.bits.weight, num_layers)
     layers, core_map = _core_map(layers, placing, input_layer)
     input_rate, rates, description = parse_activity(activity, layers)
     counter = ActivityCounter(layers, core_map)
@@ -335,60 +434,115 @@ def activity_report(
         },
         "notes": notes,
     }
-    return _price_netx(net, layers, core_map, counts, targets, doc)
+    return _price_netx(net, layers, core_map, counts, targets, doc, repeats)
+
+
+INPUT_KEY = "input"  # --activity's key for the events arriving at layer0 of a file without an
+# input layer
+
+
+def is_activity_file(spec: str) -> bool:
+    """Whether ``--activity`` names a JSON file (anything that is not a number)."""
+    try:
+        float(spec)
+    except ValueError:
+        return True
+    return False
+
+
+def _read_activity_json(spec: str):
+    try:
+        return json.loads(read_text(spec, "activity file"))
+    except json.JSONDecodeError as exc:
+        raise UserError(f"{spec}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise UserError(f"{spec}: JSON nested too deep; give a number, a list or an object of "
+                        "numbers") from None  # fmt: skip
+
+
+def activity_key(key: str, names: Sequence[str]) -> str | None:
+    """The layer an ``--activity`` object's key names: ``layerN`` or ``N`` alone (the same
+    layer, :func:`snn_deploy.netx.layer_name`), or ``"input"``; None for no layer."""
+    key = str(key)
+    if key == INPUT_KEY:
+        return key
+    if key.isdigit() and key.isascii():
+        key = layer_name(int(key))
+    return key if key in names else None
 
 
 def parse_activity(spec: str, layers: Sequence[LayerGeometry]) -> tuple[float, list[float], str]:
     """``--activity``: a number in [0, 1] (every layer, and the input of a network without an
     input layer), or a JSON file holding a number, a list with one number per layer, or an
-    object of layer name (or index) -> number, with an optional ``"input"`` entry for the
-    events arriving at layer 0 (default 0 when the network has an input layer, which its bias
-    or adapter drives, else layer 0's own rate). Returns (input rate, rates, description)."""
+    object of layer -> number, keyed by the layer's name (``layerN``, as partition prints it)
+    or by ``N`` alone, the same layer. A network without an input layer also needs the rate of
+    the events arriving at layer0, ``"input"`` (an object; a list cannot hold it); on one with
+    an input layer its bias or adapter drives it, so ``"input"`` would have no effect and is
+    refused. Every layer missing is named at once. Returns (input rate, rates, description)."""
     try:
         value = float(spec)
         where = "--activity"
     except ValueError:
         where = str(spec)
-        try:
-            value = json.loads(read_text(spec, "activity file"))
-        except json.JSONDecodeError as exc:
-            raise UserError(f"{spec}: not valid JSON ({exc})") from None
+        value = _read_activity_json(spec)
     names = [g.name for g in layers]
     has_input = layers[0].kind == "input"
     if isinstance(value, bool) or not isinstance(value, (int, float, list, dict)):
         raise UserError(f"{where}: activity must be a number, a list or an object of numbers")
+    extra = None
     if isinstance(value, (int, float)):
-        rates = [float(value)] * len(layers)
-        extra = None
-        description = f"{value:g} of every layer's neurons send a message per step"
+        rates = [value] * len(layers)
+        extra = None if has_input else value
+        also = "" if has_input else " (and of the input arriving at layer0)"
+        description = f"{value:g} of every layer's neurons{also} send a message per step"
     elif isinstance(value, list):
         if len(value) != len(layers):
             raise UserError(f"{where}: {len(value)} rates for {len(layers)} layers ({names})")
-        rates, extra = list(value), None
+        if not has_input:
+            raise UserError(
+                f"{where}: {names[0]} is not an input layer, so the rate of the events arriving "
+                f'at it is needed too: give an object {{"{INPUT_KEY}": R, "{names[0]}": R, ...}}'
+            )
+        rates = list(value)
         description = f"per layer from {where}"
     else:
-        by_key = {str(k): v for k, v in value.items()}
-        unknown = set(by_key) - set(names) - {str(i) for i in range(len(names))} - {"input"}
-        if unknown:
-            raise UserError(f"{where}: unknown layers {sorted(unknown)} (layers: {names})")
-        rates = []
-        for i, name in enumerate(names):
-            if name in by_key and str(i) in by_key:
-                raise UserError(f"{where}: layer {name} given twice (by name and index)")
-            if name not in by_key and str(i) not in by_key:
-                raise UserError(f"{where}: no activity for layer {name}")
-            rates.append(by_key.get(name, by_key.get(str(i))))
-        extra = by_key.get("input")
+        rates, extra = _rates_by_key(value, names, has_input, where)
         description = f"per layer from {where}"
-    for name, r in zip([*names, "input"], [*rates, 0.0 if extra is None else extra], strict=True):
+    checked = [*zip(names, rates, strict=True)] + ([] if extra is None else [(INPUT_KEY, extra)])
+    for name, r in checked:
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 <= r <= 1.0:
             raise UserError(f"{where}: activity of {name} must be a number in [0, 1], got {r!r}")
-    rates = [float(r) for r in rates]
-    if extra is not None:
-        input_rate = float(extra)
-    else:
-        input_rate = 0.0 if has_input else rates[0]
-    return input_rate, rates, description
+    input_rate = 0.0 if extra is None else float(extra)
+    return input_rate, [float(r) for r in rates], description
+
+
+def _rates_by_key(value: dict, names: list[str], has_input: bool, where: str):
+    """An ``--activity`` object's rates in layer order, and its input rate (None with an input
+    layer)."""
+    by_layer: dict[str, object] = {}
+    unknown = []
+    for key, rate in value.items():
+        layer = activity_key(key, names)
+        if layer is None:
+            unknown.append(str(key))
+        elif layer in by_layer:
+            raise UserError(f"{where}: layer {layer} given twice (as {layer} and as its number)")
+        else:
+            by_layer[layer] = rate
+    if unknown:
+        raise UserError(f"{where}: unknown layers {sorted(unknown)} (layers: {names}, or their "
+                        f"numbers{'' if has_input else ', and input'})")  # fmt: skip
+    if has_input and INPUT_KEY in by_layer:
+        raise UserError(
+            f"{where}: '{INPUT_KEY}' has no effect on this network: its input layer {names[0]} "
+            f"is driven by its bias or adapter, not by arriving events; give {names[0]}'s rate"
+        )
+    wanted = names if has_input else [INPUT_KEY, *names]
+    missing = [n for n in wanted if n not in by_layer]
+    if missing:
+        raise UserError(f"{where}: no activity for {len(missing)} of {len(wanted)} entries: "
+                        f"{', '.join(missing)}")  # fmt: skip
+    return [by_layer[n] for n in names], None if has_input else by_layer[INPUT_KEY]
 
 
 def _placing_target(targets: Sequence[Target]) -> Target:
@@ -397,7 +551,8 @@ def _placing_target(targets: Sequence[Target]) -> Target:
     return neuro[0] if neuro else load_target("loihi2")
 
 
-def _price_netx(net, layers, core_map: CoreSlices, counts: RunCounts, targets, doc: dict) -> dict:
+def _price_netx(net, layers, core_map: CoreSlices, counts: RunCounts, targets, doc: dict,
+                repeats: int = DEFAULT_REPEATS) -> dict:  # fmt: skip
     """The rows of a netx file's counts on every target: neuromorphic from the counts, hosts
     from the dense MACs (CPU: timed here)."""
     steps = counts.steps
@@ -407,7 +562,7 @@ def _price_netx(net, layers, core_map: CoreSlices, counts: RunCounts, targets, d
     rows = [estimate_neuromorphic(counts, t, schedule, backbone=name)
             for t in targets if t.kind == "neuromorphic"]  # fmt: skip
     hosts = [t for t in targets if t.kind != "neuromorphic"]
-    measured = _measure_dense_update(layers) if hosts else None
+    measured = _measure_dense_update(layers, repeats) if hosts else None
     for r in _host_rows(hosts, [g.dense_macs for g in layers], schedule, measured,
                         counts.synops_per_frame):  # fmt: skip
         r.backbone = name
@@ -426,7 +581,8 @@ def _price_netx(net, layers, core_map: CoreSlices, counts: RunCounts, targets, d
         "cores": core_map.num_cores,
         "input_layer": _input_layer_placement(layers, core_map),
         **doc,
-        "dense_update_measured_ms": None if measured is None else measured * 1e3,
+        "dense_update_measured_ms": None if measured is None else measured.median_s * 1e3,
+        "measured_times": {} if measured is None else {"dense_update": measured.as_dict()},
     }
     sparsity = {"sparsity": counts.spiking_sparsity,
                 "macs": sum(lc.macs for lc in counts.layers),

@@ -28,6 +28,21 @@ def check_device(device: str, option: str = "--device") -> str:
     return device
 
 
+def given(ctx: click.Context, name: str) -> bool:
+    """Whether the user gave option ``name`` (not its default)."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source != click.core.ParameterSource.DEFAULT
+
+
+def refuse_options(given_options: dict[str, bool], why: str) -> None:
+    """One UserError naming every option given that this run does not use: an option is
+    honoured or refused, never silently ignored."""
+    names = [name for name, was_given in given_options.items() if was_given]
+    if names:
+        verb = "is" if len(names) == 1 else "are"
+        raise UserError(f"{', '.join(names)} {verb} {why}")
+
+
 # ---- numeric options: finite and within a range that --help states ----------------------------
 class FiniteFloat(click.FloatRange):
     """A float option in a range (click prints it in ``--help``); NaN, which every comparison
@@ -66,24 +81,41 @@ RESET_OFFSET = integer(0, 2**31 - 1)
 SCORE = number(0.0, 1.0)
 
 
-def netx_run_options(prefix: str = ""):
-    """The options of a run of a netx file (``emulate``, ``verify NET``), each defined once:
-    ``--steps``, ``--input-message-bits``, ``--reset-interval``, ``--reset-offset``; ``prefix``
-    starts their help (``"NET: "`` where the command also takes a DEPLOY)."""
+NUM_LAYERS = integer(1, 2**31 - 1)  # netx's num_layers: the first N blocks of the file
 
-    def text(help_: str) -> str:
-        return prefix + help_ if prefix else help_[0].upper() + help_[1:]
 
+def num_layers_option(prefix: str = ""):
+    """``--num-layers N``: netx's ``num_layers``, the first N blocks (HDF5 groups) of the file."""
+    return click.option(
+        "--num-layers", type=NUM_LAYERS, default=None,
+        help=_help(prefix, "read only the first N blocks of the file (HDF5 groups layer/0 .. "
+                   "layer/N-1), as netx's num_layers does (default: all); e.g. 5 for lava-dl's "
+                   "ntidigits.net, whose last block is an average netx does not build."),
+    )  # fmt: skip
+
+
+def _help(prefix: str, help_: str) -> str:
+    return prefix + help_ if prefix else help_[0].upper() + help_[1:]
+
+
+def netx_run_options(prefix: str = "", steps_help: str = ""):
+    """The options of a run of a netx file (``emulate``, ``verify NET``, ``energy NET``), each
+    defined once: ``--steps``, ``--input-message-bits``, ``--reset-interval``,
+    ``--reset-offset``, ``--num-layers``; ``prefix`` starts their help (``"NET: "`` where the
+    command also takes a DEPLOY), ``steps_help`` ends that of ``--steps``."""
     options = (
-        click.option("--steps", type=STEPS, help=text("time steps (default: the input's; a "
-                     "shorter input repeats, as Lava's RingBuffer does).")),
+        click.option("--steps", type=STEPS, help=_help(prefix, "time steps (default: the "
+                     "input's; a shorter input repeats, as Lava's RingBuffer does" + steps_help
+                     + ").")),
         click.option("--input-message-bits", type=MESSAGE_BITS, default=None,
-                     help=text("graded input width for a file whose first layer is a synapse "
-                     "(0 = binary; an SDNN input layer's comes from the file).")),
+                     help=_help(prefix, "graded input width for a file whose first layer is a "
+                     "synapse (0 = binary; an SDNN input layer's comes from the file).")),
         click.option("--reset-interval", type=RESET_INTERVAL, default=None,
-                     help=text("netx's reset_interval for CUBA layers (default: no reset).")),
+                     help=_help(prefix, "netx's reset_interval for CUBA layers (default: no "
+                     "reset).")),
         click.option("--reset-offset", type=RESET_OFFSET, default=0, show_default=True,
-                     help=text("netx's reset_offset.")),
+                     help=_help(prefix, "netx's reset_offset.")),
+        num_layers_option(prefix),
     )  # fmt: skip
 
     def decorate(command):

@@ -26,9 +26,13 @@ from snn_deploy.netx import LayerGeometry, NetxNetwork, infer_input_shape, read_
 
 
 def read_netx_layers(
-    path: str | Path, input_shape: tuple[int, ...] | None = None, weight_bits: int = 8
+    path: str | Path,
+    input_shape: tuple[int, ...] | None = None,
+    weight_bits: int = 8,
+    num_layers: int | None = None,
 ) -> tuple[list[LayerGeometry], list[str]]:
-    """Layer geometries of a netx file (data-flow order) and notes on what was inferred."""
+    """Layer geometries of a netx file (data-flow order) and notes on what was inferred;
+    ``num_layers``: netx's, only the file's first N blocks."""
     path = Path(path)
     notes: list[str] = []
     if input_shape is None:
@@ -40,7 +44,7 @@ def read_netx_layers(
         if inferred is not None:
             input_shape, note = inferred
             notes.append(note)
-    network = read_netx(path, input_shape=input_shape, params=True)
+    network = read_netx(path, input_shape=input_shape, params=True, num_layers=num_layers)
     return partition_geometry(network, weight_bits), notes
 
 
@@ -55,7 +59,7 @@ def partition_geometry(network: NetxNetwork, weight_bits: int = 8) -> list[Layer
         span = layer.weight_span
         if span is not None and (span[0] < lo or span[1] > hi):
             raise UserError(
-                f"{network.path}: layer {layer.group}: 'weight' holds values from {span[0]} to "
+                f"{network.path}: {layer.name}: 'weight' holds values from {span[0]} to "
                 f"{span[1]}, beyond the target's {weight_bits}-bit weights [{lo}, {hi}]"
             )
         bits = weight_bits

@@ -431,15 +431,16 @@ def _bits_cell(p: LayerPlacement) -> str:
 
 
 def partition_netx(
-    net, target: str, input_shape=None, input_layer: str | None = None
-) -> tuple[CoreMap, list[str], Target]:
-    """``snn-deploy partition``: the layers of the netx file ``net`` placed on the cores of the
-    neuromorphic ``target`` (a name or YAML file). Returns the core map, the reader's notes and
-    the target."""
+    net, target: str, input_shape=None, input_layer: str | None = None,
+    num_layers: int | None = None,
+) -> tuple[CoreMap, list[str], Target]:  # fmt: skip
+    """``snn-deploy partition``: the layers of the netx file ``net`` (its first ``num_layers``
+    blocks, as netx reads them) placed on the cores of the neuromorphic ``target`` (a name or
+    YAML file). Returns the core map, the reader's notes and the target."""
     tgt = load_target(target)
     if tgt.kind != "neuromorphic":
         raise UserError(f"target {tgt.name} is a {tgt.kind} target, not a neuromorphic one")
-    layers, notes = read_netx_layers(net, input_shape, tgt.bits.weight)
+    layers, notes = read_netx_layers(net, input_shape, tgt.bits.weight, num_layers)
     return partition(layers, tgt, input_layer=input_layer), notes, tgt
 
 

@@ -400,7 +400,7 @@ def estimate_host_streaming(
     pipe = streaming_pipeline([update] * schedule.num_scanlines, 0.0, schedule.scanline_period_s)
     notes = [f"{schedule.num_scanlines} dense single-step updates of {sum(dense_macs):.3g} MACs"]
     if measured:
-        notes.append(f"update time measured on this machine: {update * 1e3:.3f} ms (fastest run)")
+        notes.append(f"update time measured on this machine: {update * 1e3:.3f} ms")
     return TargetResult(
         target=target.name,
         kind=target.kind,
@@ -434,7 +434,7 @@ def estimate_host_full_scan(
     pipe = full_scan_pipeline(schedule.num_scanlines, fwd, schedule.scanline_period_s)
     notes = [f"one dense forward of {sum(dense_macs):.3g} MACs after the scan"]
     if measured:
-        notes.append(f"forward time measured on this machine: {fwd * 1e3:.3f} ms (fastest run)")
+        notes.append(f"forward time measured on this machine: {fwd * 1e3:.3f} ms")
     return TargetResult(
         target=target.name,
         kind=target.kind,

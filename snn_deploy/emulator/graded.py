@@ -97,9 +97,7 @@ class DelayDenseSynapse:
         if index is not None:
             w, d = w[:, index], d[:, index]
         if d.size and d.max() >= DELAY_SLOTS:
-            raise UserError(
-                f"layer {spec.group}: delay {int(d.max())} beyond netx's {DELAY_SLOTS - 1}"
-            )
+            raise UserError(f"{spec.name}: delay {int(d.max())} beyond netx's {DELAY_SLOTS - 1}")
         self.weight = torch.as_tensor(w, device=device)
         self.delay = torch.as_tensor(d, device=device)
         self.weight_exp = prepared.weight_exp

@@ -12,17 +12,21 @@
   0/1 input is binary and graded values (any other integer) are refused, as they are under an
   explicit 0, naming ``--input-message-bits``: Lava would count every nonzero value as one spike.
 - A train shorter than ``num_steps`` repeats, as Lava's ``RingBuffer`` does.
+- The file is a regular ``.npy`` file, or an ``.npz`` holding exactly one array (its key is
+  named in the input's ``kind``); an ``.npz`` of several arrays is refused, listing them. A FIFO
+  or device is refused before it is opened (``fsutil.check_input_file``), so nothing blocks.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from snn_deploy.emulator.network import RECORDABLE, Emulator
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import check_input_file
 from snn_deploy.netx import NetxNetwork, read_netx
 
 
@@ -49,16 +53,42 @@ class NetxInput:
         """The netx keywords the network was read with (Lava gets the same)."""
         net = self.network
         return {"input_shape": self.input_shape, "input_message_bits": self.input_message_bits,
-                "reset_interval": net.reset_interval, "reset_offset": net.reset_offset}  # fmt: skip
+                "reset_interval": net.reset_interval, "reset_offset": net.reset_offset,
+                "num_layers": net.num_layers}  # fmt: skip
 
 
-def read_array(path: str | Path) -> np.ndarray:
-    """``path`` as an int64 array (bool and integers as they are, floats only if integral)."""
-    path = Path(path)
+def _load(path: Path) -> tuple[np.ndarray, str | None]:
+    """The array of a regular ``.npy`` file or of a one-array ``.npz`` (with its key)."""
+    check_input_file(path, "input array")  # a FIFO or device: refused, never opened to block
     try:
-        arr = np.load(path, allow_pickle=False)
+        loaded = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty file
         raise UserError(f"{path}: not a readable .npy array ({exc})") from None
+    if not isinstance(loaded, np.lib.npyio.NpzFile):
+        return loaded, None
+    with loaded:
+        keys = list(loaded.files)
+        if len(keys) != 1:
+            raise UserError(
+                f"{path}: an .npz input must hold exactly one array, this one holds "
+                f"{len(keys)} ({', '.join(map(repr, keys)) or 'none'}); save the one to run "
+                "alone (np.save, or np.savez with one array)"
+            )
+        try:
+            return loaded[keys[0]], keys[0]
+        except (OSError, ValueError, EOFError) as exc:  # also a damaged zip member
+            raise UserError(f"{path}: array {keys[0]!r} is not readable ({exc})") from None
+
+
+def read_array(path: str | Path) -> tuple[np.ndarray, str | None]:
+    """``path`` as an int64 array (bool and integers as they are, floats only if integral),
+    with the ``.npz`` key it was read from (None for a ``.npy``)."""
+    path = Path(path)
+    arr, key = _load(path)
+    return _integers(path, arr), key
+
+
+def _integers(path: Path, arr: np.ndarray) -> np.ndarray:
     if arr.dtype == np.bool_:
         return arr.astype(np.int64)
     if np.issubdtype(arr.dtype, np.integer):
@@ -83,13 +113,25 @@ def load_netx_input(
     input_message_bits: int | None = None,
     reset_interval: int | None = None,
     reset_offset: int = 0,
+    num_layers: int | None = None,
 ) -> NetxInput:
     """Read ``input_npy`` for the netx file ``net`` (see the module docstring); ``reset_interval``
-    / ``reset_offset``: netx's keywords (CUBA layers; netx ignores them for SDNN ones)."""
-    reset = {"reset_interval": reset_interval, "reset_offset": reset_offset}
+    / ``reset_offset`` / ``num_layers``: netx's keywords (the resets for CUBA layers; netx
+    ignores them for SDNN ones)."""
+    netx_kw = {"reset_interval": reset_interval, "reset_offset": reset_offset,
+               "num_layers": num_layers}  # fmt: skip
     path = Path(input_npy)
-    arr = read_array(path)
-    probe = _probe(net, arr)
+    arr, key = read_array(path)
+    inp = _interpret(net, path, arr, num_steps, input_message_bits, netx_kw)
+    if key is not None:
+        inp = replace(inp, kind=f"{inp.kind} (array {key!r} of {path.name})")
+    return inp
+
+
+def _interpret(net, path: Path, arr: np.ndarray, num_steps, input_message_bits, netx_kw):
+    """The array ``arr`` of ``path`` as the input of ``net`` (the module docstring's rules);
+    ``netx_kw``: the netx keywords every read of ``net`` gets."""
+    probe = _probe(net, arr, netx_kw["num_layers"])
     first = probe.layers[0]
     if num_steps is not None and num_steps < 1:
         raise UserError(f"--steps must be >= 1, got {num_steps}")
@@ -97,7 +139,7 @@ def load_netx_input(
         want = first.shape
         _check_train(path, arr, want, "layer 0 is an SDNN input layer taking graded values")
         bits = 0 if input_message_bits is None else int(input_message_bits)
-        network = read_netx(net, input_message_bits=bits, params=True, **reset)
+        network = read_netx(net, input_message_bits=bits, params=True, **netx_kw)
         steps = num_steps or arr.shape[-1]
         return NetxInput(path, network, arr, None, steps, None, bits, "graded input")
     if first.kind == "input":
@@ -112,7 +154,7 @@ def load_netx_input(
                 f"{path}: a bias drives the input layer for --steps steps: give --steps"
             )
         bits = 0 if input_message_bits is None else int(input_message_bits)
-        network = read_netx(net, input_message_bits=bits, params=True, **reset)
+        network = read_netx(net, input_message_bits=bits, params=True, **netx_kw)
         return NetxInput(path, network, None, arr, num_steps, None, bits, "input-layer bias")
     want = first.input_shape
     what = f"layer 0 ({first.kind}) takes input spikes"
@@ -130,24 +172,24 @@ def load_netx_input(
         )
     bits = int(input_message_bits or 0)
     network = read_netx(net, input_shape=probe.input_shape, input_message_bits=bits, params=True,
-                        **reset)  # fmt: skip
+                        **netx_kw)  # fmt: skip
     steps = num_steps or arr.shape[-1]
     kind = "graded input spikes" if bits else "input spikes"
     return NetxInput(path, network, arr, None, steps, probe.input_shape, bits, kind)
 
 
-def _probe(net, arr: np.ndarray) -> NetxNetwork:
+def _probe(net, arr: np.ndarray, num_layers: int | None = None) -> NetxNetwork:
     """``net``'s geometry; a conv-first file without an input layer takes the array's shape
     (less its time axis) as netx's ``input_shape``."""
     try:
-        return read_netx(net)
+        return read_netx(net, num_layers=num_layers)
     except UserError as exc:
         if "input shape" not in str(exc):
             raise
     if arr.ndim != 4:
         raise UserError(f"{net} starts with a conv layer and sets no input shape: the input must "
                         f"be (x, y, f, T) spikes, got shape {arr.shape}")  # fmt: skip
-    return read_netx(net, input_shape=tuple(arr.shape[:-1]))
+    return read_netx(net, input_shape=tuple(arr.shape[:-1]), num_layers=num_layers)
 
 
 def _check_train(path: Path, arr: np.ndarray, want: tuple[int, ...], what: str) -> None:

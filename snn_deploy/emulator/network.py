@@ -137,7 +137,7 @@ class Emulator:
         if not network.has_params:
             raise ValueError("Emulator.from_network needs read_netx(..., params=True)")
         for layer in network.layers:
-            graded.supported(layer, f"{network.path}: layer {layer.group}")
+            graded.supported(layer, f"{network.path}: {layer.name}")
         if any(layer.neuron is None or layer.recurrent or layer.has_delay
                for layer in network.layers):  # fmt: skip
             return graded.GradedEmulator(

@@ -81,6 +81,7 @@ def run_netx(
     reset_offset: int = 0,
     input_message_bits: int = 0,
     record=RECORDABLE,
+    num_layers: int | None = None,
 ) -> LavaRun:
     """Run ``path`` for ``num_steps`` steps on Lava's fixed-point CPU models.
 
@@ -103,6 +104,7 @@ def run_netx(
             reset_interval=reset_interval,
             reset_offset=reset_offset,
             input_message_bits=input_message_bits,
+            num_layers=num_layers,
         )
     except (KeyError, ValueError, RuntimeError, NotImplementedError, OSError) as exc:
         raise UserError(f"{path}: netx cannot build this network: {exc}") from exc

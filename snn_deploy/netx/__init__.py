@@ -11,7 +11,9 @@ from snn_deploy.netx.reader import (
     NetxNetwork,
     NeuronParams,
     SigmaDeltaParams,
+    group_path,
     infer_input_shape,
+    layer_name,
     read_netx,
 )
 from snn_deploy.netx.writer import (
@@ -34,7 +36,9 @@ __all__ = [
     "NeuronParams",
     "SdnnNeuron",
     "SigmaDeltaParams",
+    "group_path",
     "infer_input_shape",
+    "layer_name",
     "read_netx",
     "write_netx",
 ]

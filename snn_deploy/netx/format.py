@@ -37,6 +37,7 @@ BUILT_TYPES = ("input", "conv", "dense", "dense_rec", "flatten")
 UNBUILT_TYPES = ("pool", "convT", "unpool", "average", "concat", "dense_comp")
 
 CUBA_TYPES = ("LOIHI", "CUBA")
+NEURON_TYPES = (*CUBA_TYPES, "SDNN")  # what netx's get_neuron_params builds
 # Lava's fixed_pt LIF (lava/proc/lif/models.py), the semantics of every CUBA netx neuron: decays
 # are fractions of 2**12 (``iDecay``, ``vDecay`` in [0, 4096]), the synaptic input is added to
 # ``u`` as ``a_in << 6`` and ``v`` is compared with ``vThMant << 6``.

@@ -36,6 +36,21 @@ from snn_deploy.netx import format as fmt
 from snn_deploy.netx.geometry import LayerGeometry
 
 
+def layer_name(index: int) -> str:
+    """The one name of a layer everywhere (partition, energy, emulate's npz keys, verify, errors):
+    ``layerN`` is ``netx.hdf5.Network(...).layers[N]``, the N-th block netx builds. The HDF5
+    group number is not used: it also counts blocks that build no layer (``flatten``, an input
+    block that only sets a shape), so it has gaps, and it would not be the index a Lava user
+    writes. For a compiled ``backbone.net`` the two coincide."""
+    return f"layer{index}"
+
+
+def group_path(block: int) -> str:
+    """An HDF5 block of the file, as errors about the file's contents name it (``layer/7``):
+    the group a user opens with h5py, not the layer name (:func:`layer_name`)."""
+    return f"{fmt.LAYER_GROUP}/{block}"
+
+
 @dataclass(frozen=True)
 class NeuronParams:
     """Lava LIF variables of one CUBA layer (Lava axis order).
@@ -143,6 +158,11 @@ class NetxLayer:
             raise ValueError(f"unknown layer kind {self.kind!r}")
 
     @property
+    def name(self) -> str:
+        """The layer's one name (:func:`layer_name`)."""
+        return layer_name(self.index)
+
+    @property
     def num_neurons(self) -> int:
         return int(np.prod(self.shape))
 
@@ -153,7 +173,7 @@ class NetxLayer:
             in_shape = (int(np.prod(in_shape)),)
         return LayerGeometry(
             index=self.index,
-            name=f"layer{self.group}",
+            name=layer_name(self.index),
             kind=self.kind,
             in_shape=tuple(in_shape),
             out_shape=tuple(self.shape),
@@ -179,6 +199,7 @@ class NetxNetwork:
     reset_interval: int | None
     reset_offset: int
     has_params: bool
+    num_layers: int | None = None
 
     @property
     def geometry(self) -> list[LayerGeometry]:
@@ -311,9 +332,25 @@ def _message_bits(neuron_group, neuron_type: str, where: str) -> int:
 
 
 def _neuron_type(neuron_group, where: str) -> str:
+    """The neuron's ``type``: one netx builds (``get_neuron_params`` knows no other and would
+    build the layer with no neuron)."""
     if neuron_group is None:
         return fmt.DEFAULT_DENSE_NEURON["type"]
-    return _type(neuron_group, f"{where}: neuron")
+    ntype = _type(neuron_group, f"{where}: neuron")
+    if ntype not in fmt.NEURON_TYPES:
+        raise UserError(
+            f"{where}: neuron type '{ntype}' is not one netx builds ({', '.join(fmt.NEURON_TYPES)})"
+        )
+    return ntype
+
+
+def _conv_weight_shape(wds, where: str) -> tuple[int, ...]:
+    """A conv weight's (out, in, ky, kx); netx drops trailing axes of size 1 (slayer writes a
+    time axis) and cannot build any other shape."""
+    shape = tuple(int(n) for n in wds.shape)
+    if len(shape) < 4 or any(n != 1 for n in shape[4:]):
+        raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {shape}")
+    return shape[:4]
 
 
 def _cuba_params(neuron_group, shape, bias, where: str, reset) -> NeuronParams:
@@ -481,14 +518,21 @@ def read_netx(
     reset_interval: int | None = None,
     reset_offset: int = 0,
     params: bool = False,
+    num_layers: int | None = None,
 ) -> NetxNetwork:
     """The layers ``netx.hdf5.Network(path, input_shape=..., input_message_bits=...,
-    reset_interval=..., reset_offset=...)`` builds (see the module docstring)."""
+    reset_interval=..., reset_offset=..., num_layers=...)`` builds (see the module docstring);
+    ``num_layers``: read only the first N blocks (HDF5 groups ``layer/0`` .. ``layer/N-1``), as
+    netx does, so a file whose later blocks netx cannot build (lava-dl's ntidigits ends with an
+    ``average``) runs up to them."""
     path = Path(path)
     _check_keywords(path, input_shape, input_message_bits, reset_interval)
+    if num_layers is not None and not 1 <= int(num_layers) <= INT32[1]:
+        raise UserError(f"num_layers must be in [1, {INT32[1]}], got {num_layers}")
     with _damaged(path), _open(path) as handle:
-        return _read(path, _layer_groups(handle, path), input_shape, input_message_bits,
-                     reset_interval, reset_offset, params)  # fmt: skip
+        network = _read(path, _layer_groups(handle, path), input_shape, input_message_bits,
+                        reset_interval, reset_offset, params, num_layers)  # fmt: skip
+    return network
 
 
 def _check_keywords(path: Path, input_shape, input_message_bits: int, reset_interval) -> None:
@@ -508,16 +552,18 @@ def _check_keywords(path: Path, input_shape, input_message_bits: int, reset_inte
         )
 
 
-def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_offset, params):
+def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_offset, params,
+          num_layers=None):  # fmt: skip
     layers: list[NetxLayer] = []
     bits = int(input_message_bits)
     shape_in = tuple(int(n) for n in input_shape) if input_shape is not None else None
     first_input = shape_in
     flatten_next = False
     offset = reset_offset + 1  # hardware time starts at 1
-    for i in range(len(groups)):
+    blocks = len(groups) if num_layers is None else min(len(groups), int(num_layers))
+    for i in range(blocks):
         g = groups[str(i)]
-        where = f"{path}: layer {i}"
+        where = f"{path}: {group_path(i)}"
         kind = _type(g, where)
         reset = (reset_interval, offset)
         if kind in fmt.UNBUILT_TYPES:
@@ -560,13 +606,11 @@ def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_o
             if len(shape) != 3:
                 raise UserError(f"{where}: conv shape must be 3-D (f, y, x), got {shape[::-1]}")
             wds = g[fmt.WEIGHT]
-            if len(wds.shape) < 4:
-                raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {wds.shape}")
+            wshape = _conv_weight_shape(wds, where)
             ntype = _neuron_type(g[fmt.NEURON], where)
             weight = neuron = sdnn = None
             if params:
-                weight = values[fmt.WEIGHT].astype(np.int64)
-                weight = weight.reshape(weight.shape[:4])
+                weight = values[fmt.WEIGHT].astype(np.int64).reshape(wshape)
                 bias = values.get(fmt.BIAS)
                 if ntype in fmt.CUBA_TYPES:
                     neuron = _cuba_params(g[fmt.NEURON], shape, bias, where, reset)
@@ -575,7 +619,7 @@ def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_o
             layer = NetxLayer(
                 len(layers), str(i), "conv", shape, tuple(shape_in), bits,
                 _message_bits(g[fmt.NEURON], ntype, where), ntype,
-                kernel=(int(wds.shape[3]), int(wds.shape[2])),
+                kernel=(wshape[3], wshape[2]),
                 stride=_xy(g, fmt.STRIDE, where),
                 padding=_xy(g, fmt.PADDING, where),
                 dilation=_xy(g, fmt.DILATION, where),
@@ -584,12 +628,17 @@ def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_o
             )  # fmt: skip
             if layer.groups < 1 or min(layer.stride) < 1 or min(layer.dilation) < 1:
                 raise UserError(f"{where}: stride, dilation and groups must be >= 1")
-            _check_conv(layer, int(wds.shape[1]), where)
+            _check_conv(layer, wshape[1], where)
         else:  # dense, dense_rec
             recurrent = kind == "dense_rec"
             n_out = int(np.prod(_shape(g, where)))
             wds = _need(g, fmt.WEIGHT, where)
+            if len(wds.shape) not in (1, 2):  # netx reshapes a 1-D weight, Dense takes 2-D
+                raise UserError(f"{where}: dense weight must be (out, in), got {wds.shape}")
             n_in_w = int(wds.shape[-1]) if len(wds.shape) == 2 else int(np.prod(wds.shape)) // n_out
+            if int(np.prod(wds.shape)) != n_out * n_in_w:
+                raise UserError(f"{where}: dense weight {wds.shape} does not have {n_out} rows "
+                                "(the layer's shape)")  # fmt: skip
             # a first dense layer takes (n,) input, whatever shape was given (netx ignores it)
             prev = layers[-1].shape if layers else (n_in_w,)
             if not layers and first_input is not None and int(np.prod(first_input)) != n_in_w:
@@ -641,6 +690,7 @@ def _read(path, groups, input_shape, input_message_bits, reset_interval, reset_o
         reset_interval=reset_interval,
         reset_offset=reset_offset,
         has_params=params,
+        num_layers=num_layers,
     )
 
 
@@ -652,16 +702,14 @@ def infer_input_shape(path: str | Path) -> tuple[tuple[int, ...], str] | None:
         groups = _layer_groups(handle, path)
         if not len(groups):
             return None
-        g, where = groups["0"], f"{path}: layer 0"
+        g, where = groups["0"], f"{path}: {group_path(0)}"
         if _type(g, where) != "conv":  # an input layer sets the shape; dense layers need none
             return None
         for key in fmt.CONV_REQUIRED:
             _need(g, key, where)
-        wds = g[fmt.WEIGHT]
-        if len(wds.shape) < 4:
-            raise UserError(f"{where}: conv weight must be (out, in, ky, kx), got {wds.shape}")
+        wshape = _conv_weight_shape(g[fmt.WEIGHT], where)
         out = _shape(g, where)
-        kernel = (int(wds.shape[3]), int(wds.shape[2]))
+        kernel = (wshape[3], wshape[2])
         stride, padding = _xy(g, fmt.STRIDE, where), _xy(g, fmt.PADDING, where)
         dilation = _xy(g, fmt.DILATION, where)
         groups_n = int(_int_array(g, fmt.GROUPS, where).reshape(-1)[0])
@@ -671,5 +719,5 @@ def infer_input_shape(path: str | Path) -> tuple[tuple[int, ...], str] | None:
         )
         if min(xy) < 1:
             raise UserError(f"{where}: no input size yields the output shape {out}")
-        shape = xy + (int(wds.shape[1]) * groups_n,)
+        shape = xy + (wshape[1] * groups_n,)
         return shape, f"input shape {shape} inferred from layer 0 (the smallest that fits)"

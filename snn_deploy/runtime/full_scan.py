@@ -69,12 +69,6 @@ def timed_runs(fn, repeats: int, sync) -> list[float]:
     return runs
 
 
-def _fastest_time(fn, repeats: int, sync) -> float:
-    """The fastest of ``repeats`` timed calls after a warm-up: what this machine can do, robust
-    to other processes sharing its cores (a median would report their load)."""
-    return min(timed_runs(fn, repeats, sync))
-
-
 def _sync(device: str):
     import torch
 
@@ -95,10 +89,11 @@ class DenseTiming:
     head_runs_s: tuple[float, ...] = ()
 
 
-def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 10) -> float:
-    """Fastest time of one dense, single-step update of a netx network's layers on ``device``:
-    every conv / dense layer computed in full, then a leaky integrate-and-fire step (what a GPU
-    or CPU runs per scanline; the weights do not change the time, so they are random)."""
+def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 10) -> list[float]:
+    """Wall times (s) of ``repeats`` dense, single-step updates of a netx network's layers on
+    ``device`` after a warm-up: every conv / dense layer computed in full, then a leaky
+    integrate-and-fire step (what a GPU or CPU runs per scanline; the weights do not change the
+    time, so they are random)."""
     import torch
     from torch import nn
 
@@ -134,7 +129,7 @@ def time_dense_netx_update(geometry, device: str = "cpu", repeats: int = 10) -> 
                 state[i] = v * (1 - s)
                 x = s.permute(0, 2, 3, 1) if s.dim() == 4 else s
 
-    return _fastest_time(update, repeats, _sync(device))
+    return timed_runs(update, repeats, _sync(device))
 
 
 class FullScanReference:

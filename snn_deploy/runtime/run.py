@@ -168,13 +168,34 @@ def latency_notes(doc: dict, modelled: tuple[str, float, int] | None = None) -> 
             f"Modelled on {target} (snn-deploy energy), the update takes {m_update:.3f} ms per "
             f"scanline and {fits} its {slot:.2f} ms slot ({m_missed} missed)."
         )
-    load = doc.get("load_average") or {}
-    if load.get("high"):
-        notes.append(
-            f"The load average was {load['load_1min']:.1f} on {load['cores']} core(s) while "
-            "timing: other processes shared the CPU, so the wall times include waiting for it."
-        )
+    note = load_note(doc.get("load_average") or {})
+    if note:
+        notes.append(note)
     return notes
+
+
+def load_note(load: dict) -> str | None:
+    """The sentence that goes with times taken under a high load (``load_average()``), else
+    None."""
+    if not load.get("high"):
+        return None
+    return (
+        f"The load average was {load['load_1min']:.1f} on {load['cores']} core(s) while "
+        "timing: other processes shared the CPU, so the wall times include waiting for it."
+    )
+
+
+def spread_note(what: str, runs_s, load: dict) -> str:
+    """One measured figure's note: its median with min to max over the timed runs (ms), and
+    the load it was taken at (``load_average()``)."""
+    ms = spread([r * 1e3 for r in runs_s])
+    text = (
+        f"{what} timed {len(runs_s)} time(s) on this CPU: median {ms['median']:.3f} ms, min "
+        f"{ms['min']:.3f} to max {ms['max']:.3f} ms (the row gives the median); load average "
+        f"{load.get('load_1min', 0.0):.1f} on {load.get('cores', 1)} core(s)."
+    )
+    note = load_note(load)
+    return f"{text} {note}" if note else text
 
 
 def run_deployment(
@@ -205,8 +226,8 @@ def run_deployment(
         out_dir, "run", force, inputs, option="-o OUT", what="a run's output (snn-deploy run)"
     ) as claim:
         session = open_deployment(deploy_dir, data, split=split, device=device)
-        ids = session.frame_ids(frames)
-        with _torch_threads(threads):
+        ids = session.frame_ids(frames, exact=True)  # --frames N given: N frames or refused
+        with torch_threads(threads):
             summary = _run(session, ids, claim, backend, device, realtime, dense_checkpoint,
                            checkpoint, progress, score_threshold, int(repeats))  # fmt: skip
         atomic_write(claim.tmp / "run.json", json.dumps(summary.as_dict(), indent=2) + "\n")
@@ -215,7 +236,7 @@ def run_deployment(
 
 
 @contextlib.contextmanager
-def _torch_threads(threads: int | None):
+def torch_threads(threads: int | None):
     """torch's intra-op threads set to ``threads`` inside, restored after."""
     import torch
 

@@ -34,13 +34,20 @@ def scanline_period_s(sensor: dict | None, num_scanlines: int) -> tuple[float, s
     return KITTI_SCAN_PERIOD_S / num_scanlines, "10 Hz scan (KITTI Velodyne, paper IV-C)"
 
 
-def select_frames(ds, frames: int | None) -> list[str]:
+def select_frames(ds, frames: int | None, exact: bool = False) -> list[str]:
+    """The first ``frames`` frames of the split (all with None). ``exact``: the user asked for
+    ``frames``, so a split with fewer is refused rather than run on what it has."""
     ids = list(ds.frame_ids)
     if not ids:
         raise UserError(f"{ds.root}: split '{ds.split}' has no frames")
     if frames is not None:
         if frames < 1:
             raise UserError(f"--frames must be >= 1, got {frames}")
+        if exact and frames > len(ids):
+            raise UserError(
+                f"--frames {frames}: split '{ds.split}' of {ds.root} has {len(ids)} frame(s); "
+                f"give --frames {len(ids)} or fewer, or leave --frames out for all"
+            )
         ids = ids[:frames]
     return ids
 
@@ -55,9 +62,10 @@ class DeploymentSession:
     decode: DecodeConfig
     device: str = "cpu"
 
-    def frame_ids(self, frames: int | None) -> list[str]:
-        """The first ``frames`` frames of the split (all with None); none is a UserError."""
-        return select_frames(self.dataset, frames)
+    def frame_ids(self, frames: int | None, exact: bool = False) -> list[str]:
+        """The first ``frames`` frames of the split (all with None); none is a UserError, and
+        so is a split with fewer than ``frames`` where ``exact`` (:func:`select_frames`)."""
+        return select_frames(self.dataset, frames, exact)
 
     @property
     def scanline_period(self) -> tuple[float, str]:

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from snn_deploy.emulator.network import RECORDABLE, Trace
+from snn_deploy.netx import layer_name
 
 
 @dataclass(frozen=True)
@@ -39,7 +40,7 @@ class Divergence:
 
     def describe(self) -> str:
         return (
-            f"layer {self.layer}, step {self.step}, neuron {self.neuron}: "
+            f"{layer_name(self.layer)}, step {self.step}, neuron {self.neuron}: "
             f"{self.variable} is {self.reference} in Lava, {self.candidate} in the emulator"
         )
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from snn_deploy.emulator.graded import GRADED_RECORDABLE
 from snn_deploy.emulator.inputs import NetxInput, load_netx_input, run_input
 from snn_deploy.lava import run as lava_run  # by module: the tests replace run_netx there
+from snn_deploy.netx import layer_name
 from snn_deploy.verify.compare import TraceComparison, compare_traces
 
 
@@ -45,6 +46,7 @@ class NetxVerification:
             "layers": [
                 {
                     "layer": c.layer,
+                    "name": layer_name(c.layer),
                     "mismatches": c.mismatches,
                     "nonzero_lava": c.spikes_reference,
                     "nonzero_emulator": c.spikes_candidate,
@@ -73,11 +75,12 @@ def verify_netx(
     spikes_only: bool = False,
     reset_interval: int | None = None,
     reset_offset: int = 0,
+    num_layers: int | None = None,
 ) -> NetxVerification:
     """Run ``net`` on ``input_npy`` in Lava and on the emulator and compare (module docstring);
-    ``reset_interval`` / ``reset_offset`` are netx's keywords, given to both."""
+    ``reset_interval`` / ``reset_offset`` / ``num_layers`` are netx's keywords, given to both."""
     inp = load_netx_input(net, input_npy, num_steps, input_message_bits, reset_interval,
-                          reset_offset)  # fmt: skip
+                          reset_offset, num_layers)  # fmt: skip
     variables = ("s",) if spikes_only else tuple(v for v in GRADED_RECORDABLE)
     t0 = time.perf_counter()
     emulated = run_input(inp, variables, mode=mode, device=device)

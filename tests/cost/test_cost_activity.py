@@ -183,9 +183,17 @@ def test_activity_per_layer_from_a_json_file(tmp_path, netx_writer):
 
 @pytest.mark.parametrize(
     "spec, match",
-    [("1.5", "in \\[0, 1\\]"), ('{"layer0": 0.1}', "no activity for layer layer2"),
-     ('{"layer0": 0.1, "layer2": 0.1, "nope": 1}', "unknown layers"), ("[0.1]", "1 rates for 2"),
-     ('{"layer0": 0.1, "layer2": "x"}', "layer2"), ("not json", "not valid JSON")],
+    [("1.5", "in \\[0, 1\\]"),
+     # every missing entry at once; the file has no input layer, so "input" is one of them
+     ('{"layer0": 0.1}', "no activity for 2 of 3 entries: input, layer1$"),
+     ('{"input": 0, "layer0": 0.1, "layer2": 0.1, "nope": 1}',
+      "unknown layers \\['layer2', 'nope'\\]"),
+     ("[0.1]", "1 rates for 2"),
+     # a list has no room for the input's rate, which a file without an input layer needs
+     ("[0.1, 0.2]", "layer0 is not an input layer"),
+     ('{"input": 0.1, "layer0": 0.1, "layer1": "x"}', "activity of layer1 must be a number"),
+     ('{"input": 0.1, "layer0": 0.1, "0": 0.2, "layer1": 0}', "layer layer0 given twice"),
+     ("[" * 100_000 + "]" * 100_000, "nested too deep"), ("not json", "not valid JSON")],
 )  # fmt: skip
 def test_bad_activity_names_the_layer_or_the_file(tmp_path, netx_writer, spec, match):
     from snn_deploy.app.energy import activity_report
@@ -324,3 +332,49 @@ def test_messages_per_destination_core_and_the_per_chip_alternative(tmp_path):
     lc = c.result().layers[0]
     assert lc.chip_crossings_out[0, 0].tolist() == [1, 0]
     assert lc.chip_crossings_chip_out[0, 0].tolist() == [1, 0]
+
+
+def _flattened_input_net(path):
+    """input layer -> conv -> flatten -> dense: the dense layer is HDF5 group 3, netx's
+    Network.layers[2]."""
+    from snn_deploy.netx.testing import conv_layer, dense_layer, input_layer, write_layers
+
+    rng = np.random.default_rng(1)
+    write_layers(path, [input_layer((4, 4, 2)),
+                        conv_layer(2 * rng.integers(-4, 4, (3, 2, 3, 3)), (2, 2, 3)),
+                        dense_layer(2 * rng.integers(-4, 4, (5, 12)), flatten=True)])  # fmt: skip
+
+
+def test_activity_keys_by_number_and_by_name_are_the_same_layer(tmp_path):
+    """``{"N": R}`` and ``{"layerN": R}`` set the same layer, the one partition names layerN
+    (netx's order, not the HDF5 group: here the dense layer is group 3 and layer2)."""
+    from snn_deploy.app.energy import activity_report
+    from snn_deploy.compiler.netx_layers import read_netx_layers
+
+    net = tmp_path / "n.net"
+    _flattened_input_net(net)
+    names = [g.name for g in read_netx_layers(net)[0]]
+    assert names == ["layer0", "layer1", "layer2"]
+    rates = {"layer0": 0.0, "layer1": 0.3, "layer2": 0.7}
+    by_name, by_number = tmp_path / "name.json", tmp_path / "number.json"
+    by_name.write_text(json.dumps(rates))
+    by_number.write_text(json.dumps({k.removeprefix("layer"): r for k, r in rates.items()}))
+    a = activity_report(net, str(by_name), 1, ("loihi2",))
+    b = activity_report(net, str(by_number), 1, ("loihi2",))
+    assert [lc["name"] for lc in a["layers"]] == names
+    assert [lc["synops"] for lc in a["layers"]] == [lc["synops"] for lc in b["layers"]]
+    assert a["network"]["activity"]["rates"] == rates
+    assert b["network"]["activity"]["rates"] == rates
+
+
+def test_an_input_key_on_a_file_with_an_input_layer_is_refused(tmp_path):
+    """The input layer is driven by its bias or adapter: an "input" rate would change nothing,
+    so it is refused rather than ignored."""
+    from snn_deploy.app.energy import activity_report
+
+    net = tmp_path / "n.net"
+    _flattened_input_net(net)
+    spec = tmp_path / "a.json"
+    spec.write_text(json.dumps({"input": 0.5, "0": 0.1, "1": 0.1, "2": 0.1}))
+    with pytest.raises(UserError, match="'input' has no effect on this network"):
+        activity_report(net, str(spec), 1, ("loihi2",))

@@ -153,7 +153,7 @@ def test_conv_fields_netx_requires_are_required(tmp_path, missing):
     write_netx(path, [InputBlock((6, 6, 1)), conv])
     with h5py.File(path, "a") as f:
         del f[f"layer/1/{missing}"]
-    with pytest.raises(UserError, match=f"layer 1: no '{missing}'"):
+    with pytest.raises(UserError, match=f"layer/1: no '{missing}'"):
         read_netx(path)
 
 

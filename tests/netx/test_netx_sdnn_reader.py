@@ -52,7 +52,7 @@ def test_delays_expand_as_netx_does(tmp_path):
 
 
 def test_bad_delays_are_refused_by_name(tmp_path):
-    with pytest.raises(UserError, match="layer 1: delay of shape"):
+    with pytest.raises(UserError, match="layer/1: delay of shape"):
         read_netx(_dense_net(tmp_path, np.array([1, 2])), params=True)
     with pytest.raises(UserError, match="negative delay"):
         read_netx(_dense_net(tmp_path, np.array([1, -2, 3])), params=True)

@@ -58,20 +58,20 @@ def _first(value):
 @pytest.mark.parametrize(
     "key, value, says",
     [
-        ("layer/1/weight", _first(np.nan), "layer 1: 'weight' holds 1 NaN or infinite value"),
-        ("layer/1/weight", _first(-np.inf), "layer 1: 'weight' holds 1 NaN or infinite value"),
-        ("layer/1/weight", _first(0.5), "layer 1: 'weight' must hold integers, 1 of 72"),
-        ("layer/1/weight", _first(3e9), "layer 1: 'weight' must be in [-2147483648, 2147483647]"),
+        ("layer/1/weight", _first(np.nan), "layer/1: 'weight' holds 1 NaN or infinite value"),
+        ("layer/1/weight", _first(-np.inf), "layer/1: 'weight' holds 1 NaN or infinite value"),
+        ("layer/1/weight", _first(0.5), "layer/1: 'weight' must hold integers, 1 of 72"),
+        ("layer/1/weight", _first(3e9), "layer/1: 'weight' must be in [-2147483648, 2147483647]"),
         ("layer/3/weight", lambda w: np.array([b"1"] * w.size, object).reshape(w.shape),
-         "layer 3: 'weight' must be numeric, found object data"),
-        ("layer/1/bias", _first(np.nan), "layer 1: 'bias' holds 1 NaN"),
-        ("layer/1/neuron/vThMant", np.float64(np.nan), "layer 1: neuron: 'vThMant' holds 1 NaN"),
+         "layer/3: 'weight' must be numeric, found object data"),
+        ("layer/1/bias", _first(np.nan), "layer/1: 'bias' holds 1 NaN"),
+        ("layer/1/neuron/vThMant", np.float64(np.nan), "layer/1: neuron: 'vThMant' holds 1 NaN"),
         ("layer/1/neuron/vThMant", np.int64(-1), "neuron: 'vThMant' must be in [0, 2147483647]"),
         ("layer/3/neuron/vDecay", np.int64(4097), "neuron: 'vDecay' must be in [0, 4096]"),
-        ("layer/0/neuron/iDecay", np.int64(-1), "layer 0: neuron: 'iDecay' must be in [0, 4096]"),
-        ("layer/1/padding", np.array([-1, -1]), "layer 1: 'padding' must be in [0,"),
-        ("layer/1/stride", np.array([0, 1]), "layer 1: 'stride' must be in [1,"),
-        ("layer/1/shape", np.array([4, 4, -4]), "layer 1: 'shape' must be in [1,"),
+        ("layer/0/neuron/iDecay", np.int64(-1), "layer/0: neuron: 'iDecay' must be in [0, 4096]"),
+        ("layer/1/padding", np.array([-1, -1]), "layer/1: 'padding' must be in [0,"),
+        ("layer/1/stride", np.array([0, 1]), "layer/1: 'stride' must be in [1,"),
+        ("layer/1/shape", np.array([4, 4, -4]), "layer/1: 'shape' must be in [1,"),
     ],
 )  # fmt: skip
 def test_each_bad_number_is_named(net, key, value, says, params):
@@ -85,14 +85,14 @@ def test_each_bad_number_is_named(net, key, value, says, params):
 def test_message_widths_lava_cannot_send_are_refused(net, bits):
     with h5py.File(net, "r+") as f:
         f["layer/1/neuron"].create_dataset("messageBits", data=bits)
-    with pytest.raises(UserError, match=r"layer 1: neuron: 'messageBits' must be in \[0, 24\]"):
+    with pytest.raises(UserError, match=r"layer/1: neuron: 'messageBits' must be in \[0, 24\]"):
         read_netx(net)
 
 
 def test_weights_beyond_the_targets_bits_are_refused(net):
     network = read_netx(net)
     assert len(partition_geometry(network, weight_bits=8)) == 3  # [-256, 254] holds -72 .. 70
-    with pytest.raises(UserError, match=r"layer 1: 'weight' holds values from -72 to 70, beyond"):
+    with pytest.raises(UserError, match=r"layer1: 'weight' holds values from -72 to 70, beyond"):
         partition_geometry(network, weight_bits=6)  # [-64, 62]
 
 

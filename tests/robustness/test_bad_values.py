@@ -123,9 +123,9 @@ TGT = PARTITION + " --target {tmp}/t.yaml"
 
 CASES = [
     # netx files: every number of a layer, where it enters
-    Case("partition-netx-nan-weight", PARTITION, "layer 0: 'weight' holds 1 NaN",
+    Case("partition-netx-nan-weight", PARTITION, "layer/0: 'weight' holds 1 NaN",
          netx(dataset(W0, float("nan")))),
-    Case("energy-netx-nan-weight", ENERGY_NET, "layer 0: 'weight' holds 1 NaN",
+    Case("energy-netx-nan-weight", ENERGY_NET, "layer/0: 'weight' holds 1 NaN",
          netx(dataset(W0, float("nan")))),
     Case("partition-netx-inf-weight", PARTITION, "'weight' holds 1 NaN or infinite",
          netx(dataset(W0, float("inf")))),
@@ -155,7 +155,7 @@ CASES = [
          netx(dataset("layer/1/shape", lambda v: -np.asarray(v)))),
     Case("partition-netx-soft-link-loop", PARTITION, "backbone.net: damaged netx file",
          netx(_link_loop)),
-    Case("partition-netx-flipped-bytes", PARTITION, "backbone.net: layer 0: 'weight'",
+    Case("partition-netx-flipped-bytes", PARTITION, "backbone.net: layer/0: 'weight'",
          _flip_weight_bytes),
     Case("energy-netx-steps-need-too-much-memory", ENERGY_NET.replace("2", "1000000000"),
          "GiB, this machine has", netx(lambda fh: None)),

@@ -40,4 +40,5 @@ def test_dense_netx_update_times_every_layer_kind():
         LayerGeometry(1, "c", "conv", (6, 6, 1), (3, 3, 2), (3, 3), (2, 2), (1, 1)),
         LayerGeometry(2, "fc", "dense", (18,), (4,)),
     ]
-    assert time_dense_netx_update(layers, repeats=1) > 0
+    runs = time_dense_netx_update(layers, repeats=2)
+    assert len(runs) == 2 and min(runs) > 0

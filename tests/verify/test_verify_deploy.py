@@ -87,11 +87,11 @@ def test_verify_reports_the_first_divergence(deployment, capsys, monkeypatch):
     assert report.per_layer()["1"] == 1 and report.total >= 1
     frame, first = report.first
     assert (first.layer, first.step, first.neuron, first.variable) == (1, 6, (2, 3, 1), "s")
-    assert "layer 1, step 6, neuron (2, 3, 1)" in describe_failure(report)
+    assert "layer1, step 6, neuron (2, 3, 1)" in describe_failure(report)
     code, out, err = _run_cli(
         ["verify", str(deploy), "--data", str(data), "--json", "--quiet"], capsys
     )
-    assert code == 1 and "layer 1, step 6" in err
+    assert code == 1 and "layer1, step 6" in err
     assert json.loads(out)["total_mismatches"] == report.total
 
 

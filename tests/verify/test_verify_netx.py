@@ -26,8 +26,14 @@ def test_net_and_deploy_options_do_not_mix(tmp_path, capsys, sdnn_net):
     assert code == 1 and "needs --input" in err
     code, _, err = cli(["verify", net, "--input", x, "--data", tmp_path], capsys)
     assert code == 1 and "--data is for a DEPLOY" in err
+    # a DEPLOY refuses exactly the NET options it was given, by name (no --reset-interval here)
     code, _, err = cli(["verify", tmp_path, "--input", x], capsys)
-    assert code == 1 and "are for a netx file" in err
+    assert code == 1 and "error: --input is for a netx file;" in err
+    assert "--reset-interval" not in err and "is a DEPLOY directory" in err
+    code, _, err = cli(["verify", tmp_path, "--steps", 3, "--reset-offset", 2], capsys)
+    assert code == 1 and "error: --steps, --reset-offset are for a netx file;" in err
+    code, _, err = cli(["verify", net, "--input", x, "--frames", 2, "--split", "val"], capsys)
+    assert code == 1 and "error: --frames, --split are for a DEPLOY directory" in err
 
 
 @pytest.mark.lava
@@ -53,4 +59,4 @@ def test_verify_net_finds_no_mismatch_and_names_a_planted_one(capsys, monkeypatc
         monkeypatch.setattr(graded, name, off_by_one)
     code, out, err = cli(["verify", net, "--input", x, "--steps", 6], capsys)
     assert code == 1
-    assert "first divergence: layer 0, step 0" in err and "in Lava" in err
+    assert "first divergence: layer0, step 0" in err and "in Lava" in err

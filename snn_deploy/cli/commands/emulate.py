@@ -11,8 +11,8 @@ from snn_deploy.fsutil import atomic_write, check_output_file
 @click.command(short_help="Run any netx file on the emulator; write every layer per step.")
 @click.argument("net", type=click.Path(dir_okay=False))
 @click.option("--input", "input_npy", required=True, type=click.Path(dir_okay=False),
-              help="Input .npy: spikes or graded values (shape + time axis), or an input "
-              "layer's bias.")  # fmt: skip
+              help="Input .npy (or an .npz of one array): spikes or graded values (shape + time "
+              "axis), or an input layer's bias.")  # fmt: skip
 @netx_run_options()
 @click.option("--mode", type=click.Choice(["dense", "sparse"]), default="dense",
               show_default=True,
@@ -21,13 +21,18 @@ from snn_deploy.fsutil import atomic_write, check_output_file
 @click.option("--state", is_flag=True, help="Also write each layer's neuron state (u, v or "
               "sigma, act, residue) as LAYER_VAR arrays after the outputs.")  # fmt: skip
 @click.option("-o", "--out", "out_file", required=True, type=click.Path(dir_okay=False),
-              help="Traces .npz: one array per layer (layer0, layer1, ...), neuron shape + "
-              "time.")  # fmt: skip
-def command(net, input_npy, steps, input_message_bits, reset_interval, reset_offset, mode, device,
-            state, out_file) -> None:  # fmt: skip
+              help="Traces .npz: one array per layer (layer0, layer1, ...: the names partition "
+              "and energy print), neuron shape + time.")  # fmt: skip
+def command(net, input_npy, steps, input_message_bits, reset_interval, reset_offset, num_layers,
+            mode, device, state, out_file) -> None:  # fmt: skip
     """Run NET (a netx .net file, CUBA or SDNN) on the emulator and write every layer's output
-    at every step, in Lava's sink layout (the layer's neuron shape + time), in netx order (the
-    layers of ``netx.hdf5.Network``). Works without Lava."""
+    at every step, in Lava's sink layout (the layer's neuron shape + time). Layer N (``layerN``)
+    is ``netx.hdf5.Network(...).layers[N]``, as in every other command. Works without Lava.
+
+    \b
+    lava-dl's recorded PilotNet-LIF vectors (tests/lava/lib/dl/netx/gts/pilotnet_lif) were
+    made with netx's reset_interval 16: give --reset-interval 16 to match them
+    (docs/emulator.md says which steps still differ and why)."""
     import io
 
     import numpy as np
@@ -35,18 +40,20 @@ def command(net, input_npy, steps, input_message_bits, reset_interval, reset_off
     # why: imported when the command runs, so that `--help` imports no numpy or torch
     from snn_deploy.emulator.graded import GRADED_RECORDABLE
     from snn_deploy.emulator.inputs import load_netx_input, run_input
+    from snn_deploy.netx import layer_name
 
     check_output_file(out_file, (".npz",), inputs=(net, input_npy), option="-o")
     check_device(device)
-    inp = load_netx_input(net, input_npy, steps, input_message_bits, reset_interval, reset_offset)
+    inp = load_netx_input(net, input_npy, steps, input_message_bits, reset_interval, reset_offset,
+                          num_layers)  # fmt: skip
     record = GRADED_RECORDABLE if state else ("s",)
     trace = run_input(inp, record, mode=mode, device=device)
-    arrays = {f"layer{i}": layer.s for i, layer in enumerate(trace.layers)}
+    arrays = {layer_name(i): layer.s for i, layer in enumerate(trace.layers)}
     if state:
         for i, layer in enumerate(trace.layers):
             for name in GRADED_RECORDABLE:
                 if name != "s" and getattr(layer, name) is not None:
-                    arrays[f"layer{i}_{name}"] = getattr(layer, name)
+                    arrays[f"{layer_name(i)}_{name}"] = getattr(layer, name)
     buf = io.BytesIO()
     np.savez(buf, **arrays)
     atomic_write(out_file, buf.getvalue())

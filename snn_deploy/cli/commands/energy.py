@@ -4,37 +4,56 @@ from __future__ import annotations
 
 import click
 
-from snn_deploy.cli.options import FRAMES, MESSAGE_BITS, STEPS
+from snn_deploy.cli.options import (
+    FRAMES,
+    given,
+    integer,
+    netx_run_options,
+    refuse_options,
+)
 
 # the one definition of --input-layer (a light module, so --help stays fast)
 from snn_deploy.compiler.input_layer import INPUT_LAYER_CHOICES, INPUT_LAYER_HELP
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import PLOT_SUFFIXES, atomic_write, check_output_file
 
+DEFAULT_FRAMES = 2
+DEFAULT_REPEATS = 3  # as `run`: each measured CPU time, timed this often (median, min to max)
+
 
 @click.command(short_help="SynOps, latency and energy per target (Table VII).")
 @click.argument("network", type=click.Path(exists=True))
 @click.option("--data", type=click.Path(exists=True, file_okay=False),
-              help="KITTI tree to run a DEPLOY on.")  # fmt: skip
-@click.option("--frames", type=FRAMES, default=2, show_default=True, help="Frames of the split.")
-@click.option("--split", default="all", show_default=True, help="ImageSets split, or 'all'.")
+              help="DEPLOY: the KITTI tree to run it on.")  # fmt: skip
+@click.option("--frames", type=FRAMES, default=None,
+              help=f"DEPLOY: frames of the split (default: {DEFAULT_FRAMES}, or all when the "
+              "split has fewer; more than it has is refused).")  # fmt: skip
+@click.option("--split", default="all", show_default=True,
+              help="DEPLOY: ImageSets split, or 'all'.")  # fmt: skip
+@click.option(
+    "--repeats",
+    type=integer(1, 100),
+    default=DEFAULT_REPEATS,
+    show_default=True,
+    help="Time each figure measured on this CPU this many times (1 to 100); rows give the "
+    "median, with min to max and the load in their notes, as `run` does.",
+)
 @click.option(
     "--input",
     "input_npy",
     type=click.Path(exists=True, dir_okay=False),
-    help="For a netx file: input spikes (Lava shape + time axis) or input-layer bias, .npy.",
+    help="For a netx file: input spikes (Lava shape + time axis) or input-layer bias, .npy "
+    "(or an .npz of one array).",
 )
-@click.option(
-    "--steps",
-    type=STEPS,
-    help="For a netx file: time steps (default: the input's; with --activity, 1).",
-)
+@netx_run_options("For a netx file: ", steps_help="; with --activity, 1")
 @click.option(
     "--activity",
     metavar="R|FILE.json",
     help="For a netx file, instead of --input: price it at an ASSUMED activity, R = the "
     "fraction of each layer's neurons sending a message per step (0..1), or a JSON file of R "
-    "per layer (list, or layer name -> R); no input, no emulator run.",
+    "per layer (docs/cost-model.md, 'Assumed activity': a list, or an object whose keys are "
+    'the layer names partition prints, layerN, or N alone, and "input" for a file without '
+    "an input layer); no input, no emulator run.",
 )
 @click.option(
     "--input-layer",
@@ -43,23 +62,17 @@ from snn_deploy.fsutil import PLOT_SUFFIXES, atomic_write, check_output_file
     "through the adapter its messages are priced on the link they enter the board by.",
 )
 @click.option(
-    "--input-message-bits",
-    type=MESSAGE_BITS,
-    default=None,
-    help="For a netx file whose first layer is a synapse: graded input spike width (0 = "
-    "binary; default: binary, and graded values are refused).",
-)
-@click.option(
     "--target",
     "targets",
     multiple=True,
     help="Targets to price (repeatable). Default: a DEPLOY's own board (its manifest's target) "
-    "and agx-orin-15w, rtx2080, cpu; a netx file: loihi2, agx-orin-15w, rtx2080, cpu.",
+    "and agx-orin-15w, rtx2080, cpu; a netx file: loihi2, agx-orin-15w, rtx2080, cpu. A board "
+    "a DEPLOY's core map does not fit is refused.",
 )
 @click.option(
     "--baseline",
     is_flag=True,
-    help="Add the classical Random Forest people detector's per-frame CPU row.",
+    help="DEPLOY: add the classical Random Forest people detector's per-frame CPU row.",
 )
 @click.option("--format", "fmt", type=click.Choice(["md", "csv", "json"]), default="md",
               show_default=True)  # fmt: skip
@@ -71,13 +84,15 @@ from snn_deploy.fsutil import PLOT_SUFFIXES, atomic_write, check_output_file
     type=click.Path(dir_okay=False),
     help="Also write the table to this file.",
 )
-def command(network, data, frames, split, input_npy, steps, activity, input_layer,
-            input_message_bits, targets, baseline, fmt, plot, out_file) -> None:  # fmt: skip
+def command(network, data, frames, split, repeats, input_npy, steps, input_message_bits,
+            reset_interval, reset_offset, num_layers, activity, input_layer, targets, baseline,
+            fmt, plot, out_file) -> None:  # fmt: skip
     """Per-layer SynOps, neuron updates, spike messages and tile hops from a real run, and per
     target T_Bb, T_BbTot, E_dyn and EDP (paper Table VII) with Table VI's sparsity, MACs, ACs,
     M_Sensor and M_Feat. NETWORK is a DEPLOY directory (with --data) or any netx file (with
     --input, or --activity for a price at an assumed activity). Every figure says whether it
-    was measured, modelled or assumed, and from what."""
+    was measured, modelled or assumed, and from what. Layers are named as partition, emulate
+    and verify name them (layerN = netx's Network.layers[N])."""
     from pathlib import Path
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
@@ -85,31 +100,55 @@ def command(network, data, frames, split, input_npy, steps, activity, input_laye
         DEFAULT_TARGETS,
         activity_report,
         deployment_report,
+        is_activity_file,
         netx_report,
     )
     from snn_deploy.cost.tables import plot_report, render_csv, render_markdown
 
-    inputs = (network, data, input_npy)
+    ctx = click.get_current_context()
+    path = Path(network)
+    activity_file = activity if activity is not None and is_activity_file(activity) else None
+    inputs = (network, data, input_npy, activity_file)
     if out_file:
         check_output_file(out_file, inputs=inputs, option="-o")
     if plot:
         check_output_file(plot, PLOT_SUFFIXES, inputs=inputs, option="--plot")
     progress = fmt != "json"
-    path = Path(network)
+    run_options = {"--steps": steps is not None,
+                   "--input-message-bits": input_message_bits is not None,
+                   "--reset-interval": reset_interval is not None,
+                   "--reset-offset": given(ctx, "reset_offset"),
+                   "--num-layers": num_layers is not None}  # fmt: skip
     if path.is_dir():
+        _check_deploy_dir(path)
+        refuse_options({"--input": input_npy is not None, "--activity": activity is not None,
+                        "--input-layer": input_layer is not None, **run_options},
+                       "for a netx file, not a DEPLOY directory (its manifest has the input "
+                       "and the schedule; --data gives the frames)")  # fmt: skip
         if not data:
-            raise UserError("a DEPLOY directory needs --data (the frames to run)")
-        for flag, given in (("--activity", activity), ("--input-layer", input_layer)):
-            if given:
-                raise UserError(f"{flag} is for a netx file, not a DEPLOY directory")
+            raise UserError(f"{path}: a DEPLOY directory needs --data (the frames to run)")
         names = tuple(targets) or None  # None: the DEPLOY's own board and the hosts
-        report = deployment_report(path, data, frames, names, split, progress, baseline)
+        report = deployment_report(
+            path, data, frames or DEFAULT_FRAMES, names, split, progress, baseline,
+            exact_frames=frames is not None, repeats=repeats,
+        )  # fmt: skip
     else:
+        refuse_options({"--data": data is not None, "--frames": frames is not None,
+                        "--split": given(ctx, "split"), "--baseline": baseline},
+                       "for a DEPLOY directory; a netx file takes --input or "
+                       "--activity")  # fmt: skip
         names = tuple(targets) or DEFAULT_TARGETS
+        netx_kw = {"reset_interval": reset_interval, "reset_offset": reset_offset,
+                   "num_layers": num_layers}  # fmt: skip
         if activity is not None and input_npy:
             raise UserError("give --input (a run) or --activity (an assumed activity), not both")
         if activity is not None:
-            report = activity_report(path, activity, steps or 1, names, input_layer)
+            refuse_options({k: run_options[k] for k in ("--input-message-bits",
+                            "--reset-interval", "--reset-offset")},
+                           "for a run on --input; --activity prices an assumed activity "
+                           "without one")  # fmt: skip
+            report = activity_report(path, activity, steps or 1, names, input_layer,
+                                     num_layers=num_layers, repeats=repeats)  # fmt: skip
         elif not input_npy:
             raise UserError(
                 f"{path}: a netx file needs --input (spikes or input-layer bias .npy) or "
@@ -117,13 +156,25 @@ def command(network, data, frames, split, input_npy, steps, activity, input_laye
             )
         else:
             report = netx_report(path, input_npy, steps, input_message_bits, names, progress,
-                                 input_layer)  # fmt: skip
+                                 input_layer, repeats=repeats, **netx_kw)  # fmt: skip
     text = _render(report, fmt, render_markdown, render_csv)
     if out_file:
         atomic_write(out_file, text)
     if plot:
         plot_report(report, plot)
     click.echo(text, nl=False)
+
+
+def _check_deploy_dir(path) -> None:
+    """A directory NETWORK must be a DEPLOY (it holds a manifest)."""
+    # why: snn_deploy.deploy imports numpy and pydantic; only a directory argument needs it
+    from snn_deploy.deploy import MANIFEST
+
+    if not (path / MANIFEST).is_file():
+        raise UserError(
+            f"{path}: not a DEPLOY directory (no {MANIFEST}); NETWORK is a directory written by "
+            "`snn-deploy compile -o` or a netx .net file"
+        )
 
 
 def _render(report, fmt, md, csv) -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from snn_deploy.cli.options import FRAMES, check_device, netx_run_options
+from snn_deploy.cli.options import FRAMES, check_device, given, netx_run_options, refuse_options
 from snn_deploy.errors import UserError
 
 
@@ -16,8 +16,8 @@ from snn_deploy.errors import UserError
 @click.option("--split", default="all", show_default=True,
               help="DEPLOY: ImageSets split, or 'all' (every frame).")  # fmt: skip
 @click.option("--input", "input_npy", type=click.Path(dir_okay=False),
-              help="NET: input .npy (spikes or graded values + time axis, or an input layer's "
-              "bias).")  # fmt: skip
+              help="NET: input .npy or one-array .npz (spikes or graded values + time axis, or "
+              "an input layer's bias).")  # fmt: skip
 @netx_run_options("NET: ")
 @click.option(
     "--mode",
@@ -31,7 +31,8 @@ from snn_deploy.errors import UserError
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON report to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def command(deploy, data, frames, split, input_npy, steps, input_message_bits, reset_interval,
-            reset_offset, mode, device, spikes_only, as_json, quiet) -> None:  # fmt: skip
+            reset_offset, num_layers, mode, device, spikes_only, as_json,
+            quiet) -> None:  # fmt: skip
     """DEPLOY (with --data): stream FRAMES frames of DATA, encoded with DEPLOY's recipe, through
     Lava's CPU simulation of DEPLOY/backbone.net (Loihi2SimCfg, fixed_pt) and through the
     emulator; compare every layer's spikes (and u, v) at every step, the taps' spike sums and the
@@ -41,47 +42,54 @@ def command(deploy, data, frames, split, input_npy, steps, input_message_bits, r
     from pathlib import Path
 
     path = Path(deploy)
+    ctx = click.get_current_context()
+    net_only = {"--input": input_npy is not None, "--steps": steps is not None,
+                "--input-message-bits": input_message_bits is not None,
+                "--reset-interval": reset_interval is not None,
+                "--reset-offset": given(ctx, "reset_offset"),
+                "--num-layers": num_layers is not None}  # fmt: skip
+    deploy_only = {"--data": data is not None, "--frames": given(ctx, "frames"),
+                   "--split": given(ctx, "split"), "--quiet": quiet}  # fmt: skip
     if path.is_file():
         if not input_npy:
             raise UserError(f"{path}: a netx file needs --input (the .npy to run it on)")
-        if data:
-            raise UserError("--data is for a DEPLOY directory; a netx file takes --input")
-    elif input_npy or reset_interval is not None:
-        raise UserError(
-            f"{path}: --input and --reset-interval are for a netx file; a DEPLOY "
-            "directory takes --data (its manifest has the schedule)"
-        )
-    elif not data:
-        raise UserError("a DEPLOY directory needs --data (the frames to verify)")
+        refuse_options(deploy_only, "for a DEPLOY directory; a netx file takes --input")
+    elif path.is_dir():
+        refuse_options(net_only, f"for a netx file; {path} is a DEPLOY directory, which takes "
+                       "--data (its manifest has the schedule)")  # fmt: skip
+        if not data:
+            raise UserError("a DEPLOY directory needs --data (the frames to verify)")
+    else:
+        raise UserError(f"{path}: no such DEPLOY directory or netx file")
     # why: lava.env imports multiprocessing and importlib.metadata (~20 ms on every `--help`)
     from snn_deploy.lava.env import require_lava
 
     require_lava("`snn-deploy verify`")  # before any work: nothing half-done without Lava
     check_device(device)
     if path.is_file():
-        reset = (reset_interval, reset_offset)
-        _verify_net(path, input_npy, steps, input_message_bits, reset, mode, device, spikes_only,
-                    as_json)  # fmt: skip
+        netx_kw = {"reset_interval": reset_interval, "reset_offset": reset_offset,
+                   "num_layers": num_layers}  # fmt: skip
+        _verify_net(path, input_npy, steps, input_message_bits, netx_kw, mode, device,
+                    spikes_only, as_json)  # fmt: skip
         return
     _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet)
 
 
-def _verify_net(path, input_npy, steps, bits, reset, mode, device, spikes_only, as_json) -> None:
+def _verify_net(path, input_npy, steps, bits, netx_kw, mode, device, spikes_only, as_json) -> None:
     import json
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
     from snn_deploy.verify.network import verify_netx
 
     report = verify_netx(path, input_npy, steps, bits, mode=mode, device=device,
-                         spikes_only=spikes_only, reset_interval=reset[0],
-                         reset_offset=reset[1])  # fmt: skip
+                         spikes_only=spikes_only, **netx_kw)  # fmt: skip
     result = report.as_dict()
     if as_json:
         click.echo(json.dumps(result, indent=2))
     else:
         for layer in result["layers"]:
             counts = ", ".join(f"{k} {v}" for k, v in layer["mismatches"].items())
-            click.echo(f"layer {layer['layer']}: {counts} mismatches; nonzero outputs lava "
+            click.echo(f"{layer['name']}: {counts} mismatches; nonzero outputs lava "
                        f"{layer['nonzero_lava']} emulator {layer['nonzero_emulator']}")  # fmt: skip
         click.echo(
             f"{result['input_kind']}, {result['steps']} steps, compared "
