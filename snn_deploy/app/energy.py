@@ -42,6 +42,7 @@ from snn_deploy.cost.estimate import (
     figure_sources,
 )
 from snn_deploy.cost.tables import build_report
+from snn_deploy.deploy import manifest_input_shape
 from snn_deploy.emulator import Emulator
 from snn_deploy.emulator.inputs import load_netx_input
 from snn_deploy.encoding.metrics import m_feat_bits, sensor_footprint
@@ -370,8 +371,9 @@ def netx_report(
     input is read by :func:`snn_deploy.emulator.inputs.load_netx_input` (shapes, message width,
     graded values) with netx's ``reset_interval`` / ``reset_offset`` / ``num_layers``, as
     ``emulate`` and ``verify`` read it."""
+    shape = manifest_input_shape(Path(net).parent)  # a DEPLOY's backbone.net: its manifest's
     inp = load_netx_input(net, input_npy, num_steps, input_message_bits, reset_interval,
-                          reset_offset, num_layers)  # fmt: skip
+                          reset_offset, num_layers, shape)  # fmt: skip
     path, network, steps = inp.path, inp.network, inp.num_steps
     frames_inputs, bias = [inp.spikes], inp.bias
     targets = load_targets(target_names)

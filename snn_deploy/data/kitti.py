@@ -240,6 +240,18 @@ class Frame:
                 raise ValueError(f"frame {self.frame_id}: {name} must have shape ({n},)")
 
 
+def available_splits(root: str | os.PathLike) -> list[str]:
+    """The splits a tree offers: ``all`` (its training/velodyne), each ``ImageSets/<name>.txt``
+    and ``test`` where it has testing/velodyne."""
+    root = Path(root)
+    splits = ["all"] if (root / "training" / "velodyne").is_dir() else []
+    if (root / SPLITS_DIR).is_dir():
+        splits += sorted(p.stem for p in (root / SPLITS_DIR).glob("*.txt") if p.stem != "test")
+    if (root / "testing" / "velodyne").is_dir():
+        splits.append("test")
+    return splits
+
+
 class KittiDataset:
     """A KITTI object tree (real or simulated).
 
@@ -253,13 +265,19 @@ class KittiDataset:
         self.part = self.root / ("testing" if split == "test" else "training")
         velodyne = self.part / "velodyne"
         if not velodyne.is_dir():
+            splits = available_splits(self.root)
+            if split == "test" and splits:  # a tree, without the test part
+                raise UserError(f"{self.root}: split 'test' reads {velodyne}, which this tree "
+                                f"does not have; its splits: {', '.join(splits)}")  # fmt: skip
             raise UserError(f"{self.root}: not a KITTI object tree (no {velodyne})")
         if split == "all":
             self.frame_ids = sorted(p.stem for p in velodyne.glob("*.bin"))
         else:
             split_file = self.root / SPLITS_DIR / f"{split}.txt"
             if not split_file.exists():
-                raise UserError(f"{split_file}: split file not found (use split='all')")
+                splits = ", ".join(available_splits(self.root))
+                raise UserError(f"{split_file}: split file not found; this tree's splits: "
+                                f"{splits}")  # fmt: skip
             text = read_text(split_file, "split file")
             self.frame_ids = [ln.strip() for ln in text.splitlines() if ln.strip()]
             for lineno, fid in enumerate(self.frame_ids, start=1):

@@ -27,7 +27,7 @@ import numpy as np
 from snn_deploy.emulator.network import RECORDABLE, Emulator
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import check_input_file
-from snn_deploy.netx import NetxNetwork, read_netx
+from snn_deploy.netx import NetxNetwork, infer_input_shape, read_netx
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ class NetxInput:
 
 def _load(path: Path) -> tuple[np.ndarray, str | None]:
     """The array of a regular ``.npy`` file or of a one-array ``.npz`` (with its key)."""
-    check_input_file(path, "input array")  # a FIFO or device: refused, never opened to block
+    check_input_file(path, "numpy file")  # a FIFO or device: refused, never opened to block
     try:
         loaded = np.load(path, allow_pickle=False)
     except (OSError, ValueError, EOFError) as exc:  # EOFError: an empty file
@@ -114,30 +114,33 @@ def load_netx_input(
     reset_interval: int | None = None,
     reset_offset: int = 0,
     num_layers: int | None = None,
+    input_shape: tuple[int, ...] | None = None,
 ) -> NetxInput:
     """Read ``input_npy`` for the netx file ``net`` (see the module docstring); ``reset_interval``
     / ``reset_offset`` / ``num_layers``: netx's keywords (the resets for CUBA layers; netx
-    ignores them for SDNN ones)."""
+    ignores them for SDNN ones); ``input_shape``: netx's, for a conv-first file (a DEPLOY's
+    ``backbone.net`` takes its manifest's; without it the array's shape is used)."""
     netx_kw = {"reset_interval": reset_interval, "reset_offset": reset_offset,
                "num_layers": num_layers}  # fmt: skip
     path = Path(input_npy)
     arr, key = read_array(path)
-    inp = _interpret(net, path, arr, num_steps, input_message_bits, netx_kw)
+    inp = _interpret(net, path, arr, num_steps, input_message_bits, netx_kw, input_shape)
     if key is not None:
         inp = replace(inp, kind=f"{inp.kind} (array {key!r} of {path.name})")
     return inp
 
 
-def _interpret(net, path: Path, arr: np.ndarray, num_steps, input_message_bits, netx_kw):
+def _interpret(net, path: Path, arr: np.ndarray, num_steps, input_message_bits, netx_kw,
+               input_shape=None):  # fmt: skip
     """The array ``arr`` of ``path`` as the input of ``net`` (the module docstring's rules);
     ``netx_kw``: the netx keywords every read of ``net`` gets."""
-    probe = _probe(net, arr, netx_kw["num_layers"])
+    probe = _probe(net, arr, netx_kw["num_layers"], input_shape)
     first = probe.layers[0]
     if num_steps is not None and num_steps < 1:
         raise UserError(f"--steps must be >= 1, got {num_steps}")
     if first.kind == "input" and first.neuron_type == "SDNN":
         want = first.shape
-        _check_train(path, arr, want, "layer 0 is an SDNN input layer taking graded values")
+        _check_train(path, arr, want, "layer0 is an SDNN input layer taking graded values")
         bits = 0 if input_message_bits is None else int(input_message_bits)
         network = read_netx(net, input_message_bits=bits, params=True, **netx_kw)
         steps = num_steps or arr.shape[-1]
@@ -145,7 +148,7 @@ def _interpret(net, path: Path, arr: np.ndarray, num_steps, input_message_bits, 
     if first.kind == "input":
         if tuple(arr.shape) != first.shape:
             raise UserError(
-                f"{path}: array of shape {arr.shape}; layer 0 of {net} is a {first.neuron_type} "
+                f"{path}: array of shape {arr.shape}; layer0 of {net} is a {first.neuron_type} "
                 f"input layer driven by its bias: give its bias_mant, of shape {first.shape} "
                 "(Lava drops spikes sent to an input layer), and --steps"
             )
@@ -157,7 +160,7 @@ def _interpret(net, path: Path, arr: np.ndarray, num_steps, input_message_bits, 
         network = read_netx(net, input_message_bits=bits, params=True, **netx_kw)
         return NetxInput(path, network, None, arr, num_steps, None, bits, "input-layer bias")
     want = first.input_shape
-    what = f"layer 0 ({first.kind}) takes input spikes"
+    what = f"layer0 ({first.kind}) takes input spikes"
     if first.kind == "dense" and arr.ndim >= 2 and int(np.prod(arr.shape[:-1])) == want[0]:
         arr = arr.reshape(*want, arr.shape[-1])  # a first dense layer takes its n inputs flat
     _check_train(path, arr, want, what)
@@ -178,18 +181,29 @@ def _interpret(net, path: Path, arr: np.ndarray, num_steps, input_message_bits, 
     return NetxInput(path, network, arr, None, steps, probe.input_shape, bits, kind)
 
 
-def _probe(net, arr: np.ndarray, num_layers: int | None = None) -> NetxNetwork:
-    """``net``'s geometry; a conv-first file without an input layer takes the array's shape
-    (less its time axis) as netx's ``input_shape``."""
+def _probe(net, arr: np.ndarray, num_layers: int | None = None, input_shape=None) -> NetxNetwork:
+    """``net``'s geometry; a conv-first file without an input layer takes ``input_shape``, else
+    the array's shape (less its time axis), as netx's ``input_shape``."""
     try:
-        return read_netx(net, num_layers=num_layers)
+        return read_netx(net, input_shape=input_shape, num_layers=num_layers)
     except UserError as exc:
         if "input shape" not in str(exc):
             raise
-    if arr.ndim != 4:
-        raise UserError(f"{net} starts with a conv layer and sets no input shape: the input must "
-                        f"be (x, y, f, T) spikes, got shape {arr.shape}")  # fmt: skip
-    return read_netx(net, input_shape=tuple(arr.shape[:-1]), num_layers=num_layers)
+    smallest, _ = infer_input_shape(net)  # the channels exactly; x, y the least that fit
+    channels = smallest[2]
+    expected = (
+        f"{net}: layer0 is a conv of {channels} input channel(s) and the file sets no input "
+        f"shape: the input must be (x, y, {channels}, T) spikes whose x, y give the conv's "
+        f"output shape, e.g. {(*smallest, 1)}; got shape {arr.shape}"
+    )
+    if arr.ndim != 4 or arr.shape[2] != channels:
+        raise UserError(expected)
+    try:
+        return read_netx(net, input_shape=tuple(arr.shape[:-1]), num_layers=num_layers)
+    except UserError as exc:
+        if "conv output would be" in str(exc):
+            raise UserError(expected) from None
+        raise
 
 
 def _check_train(path: Path, arr: np.ndarray, want: tuple[int, ...], what: str) -> None:

@@ -76,7 +76,11 @@ def resolve_checkpoint_path(path_or_name: str | os.PathLike) -> Path:
         return path
     path = Path(path_or_name)
     if not path.is_file():
-        raise UserError(f"{path}: checkpoint file not found")
+        # a bare word (no directory, no suffix) was meant as a packaged name: list them
+        plain = path.parent == Path(".") and not path.suffix
+        names = ", ".join(f"'{n}'" for n in PACKAGED)
+        also = f"; the packaged checkpoints are {names}" if plain else ""
+        raise UserError(f"{path}: checkpoint file not found{also}")
     return path
 
 

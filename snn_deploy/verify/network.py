@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from snn_deploy.deploy import manifest_input_shape
 from snn_deploy.emulator.graded import GRADED_RECORDABLE
 from snn_deploy.emulator.inputs import NetxInput, load_netx_input, run_input
 from snn_deploy.lava import run as lava_run  # by module: the tests replace run_netx there
@@ -79,8 +80,9 @@ def verify_netx(
 ) -> NetxVerification:
     """Run ``net`` on ``input_npy`` in Lava and on the emulator and compare (module docstring);
     ``reset_interval`` / ``reset_offset`` / ``num_layers`` are netx's keywords, given to both."""
+    shape = manifest_input_shape(Path(net).parent)  # a DEPLOY's backbone.net: its manifest's
     inp = load_netx_input(net, input_npy, num_steps, input_message_bits, reset_interval,
-                          reset_offset, num_layers)  # fmt: skip
+                          reset_offset, num_layers, shape)  # fmt: skip
     variables = ("s",) if spikes_only else tuple(v for v in GRADED_RECORDABLE)
     t0 = time.perf_counter()
     emulated = run_input(inp, variables, mode=mode, device=device)

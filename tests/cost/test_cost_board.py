@@ -46,3 +46,51 @@ def test_energy_of_a_deployment_prices_its_own_board(board_deploy):
     doc = deployment_report(deploy, data, 1, ("kapoho-point",), progress=False)
     assert set(doc["targets"]) == {"kapoho-point"}
     assert any("compiled for oheo-gulch" in n for n in doc["targets"]["kapoho-point"]["notes"])
+
+
+def test_a_board_the_core_map_does_not_fit_is_refused_naming_the_cores(board_deploy, tmp_path):
+    """Another board is priced on the DEPLOY's own core map only where that map fits it; else
+    a refusal naming the cores, as compile and partition refuse, before any work."""
+    from snn_deploy.app.energy import deployment_report
+    from snn_deploy.errors import UserError
+
+    deploy, data = board_deploy
+    small = tmp_path / "small.yaml"
+    small.write_text("name: small\nbase: oheo-gulch\nchip: {usable_neuro_cores: 1}\n")
+    with pytest.raises(UserError, match=r"uses \d+ neuro cores on 1 chip\(s\), up to \d+ on one, "
+                       r"but target small has 1 chip\(s\) x 1 usable cores = 1"):  # fmt: skip
+        deployment_report(deploy, data, 1, (str(small),), progress=False)
+
+
+def test_measured_rows_give_the_median_with_min_to_max_and_the_load(board_deploy):
+    """As `run`: each time measured on this CPU is timed --repeats times; the row is the
+    median, its note the min to max and the load, the JSON every figure's spread."""
+    from snn_deploy.app.energy import deployment_report
+
+    deploy, data = board_deploy
+    doc = deployment_report(deploy, data, 1, ("cpu",), progress=False, repeats=4)
+    timed = doc["network"]["measured_times"]
+    assert set(timed) == {"dense_update", "dense_reference_backbone"}
+    for figure in timed.values():
+        assert figure["runs"] == 4 and set(figure["ms"]) == {"median", "min", "max"}
+        assert figure["ms"]["min"] <= figure["ms"]["median"] <= figure["ms"]["max"]
+        assert "load_1min" in figure["load_average"]
+    median = timed["dense_update"]["ms"]["median"]
+    assert doc["network"]["dense_update_measured_ms"] == pytest.approx(median)
+    for row in (doc["targets"]["cpu"], doc["dense_reference"]["cpu"]):
+        assert row["T_Bb"]["basis"] == "measured"
+        assert any("timed 4 time(s) on this CPU: median" in n and "load average" in n
+                   for n in row["notes"])  # fmt: skip
+
+
+def test_frames_asked_for_beyond_the_split_are_refused(board_deploy):
+    """--frames N on a tree with fewer frames is refused; the default (2) runs what there is
+    and says how many."""
+    from snn_deploy.app.energy import deployment_report
+    from snn_deploy.errors import UserError
+
+    deploy, data = board_deploy
+    with pytest.raises(UserError, match=r"--frames 2: split 'all' of .* has 1 frame\(s\)"):
+        deployment_report(deploy, data, 2, ("oheo-gulch",), progress=False, exact_frames=True)
+    doc = deployment_report(deploy, data, 2, ("oheo-gulch",), progress=False, repeats=1)
+    assert doc["network"]["frames"] == 1

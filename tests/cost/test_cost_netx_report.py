@@ -87,3 +87,27 @@ def test_energy_prices_the_cores_partition_places(tmp_path, rec):
         assert rec, exc  # only the recurrent file may be refused (by the emulator)
         return
     assert [lc["cores"] for lc in doc["layers"]] == placed
+
+
+def test_energy_net_prices_the_run_emulate_makes_with_the_same_reset(tmp_path, netx_writer):
+    """energy NET takes netx's run options as emulate and verify do: with --reset-interval the
+    counted spikes are those of the emulator run with that reset, not of a run without."""
+    from snn_deploy.app.energy import netx_report
+    from snn_deploy.emulator.inputs import load_netx_input, run_input
+
+    net = tmp_path / "biased.net"
+    netx_writer(net, (6, 6, 2), [(3, 3, 1, 1)], input_layer=True)
+    npy = tmp_path / "bias.npy"
+    np.save(npy, np.full((6, 6, 2), 30, dtype=np.int64))
+
+    def spikes(**reset):
+        doc = netx_report(net, npy, num_steps=12, progress=False, target_names=("loihi2",),
+                          repeats=1, **reset)  # fmt: skip
+        return [lc["out_spikes"] for lc in doc["layers"]], doc["network"]["netx_keywords"]
+
+    plain, _ = spikes()
+    reset, keywords = spikes(reset_interval=3, reset_offset=1)
+    assert keywords == {"reset_interval": 3, "reset_offset": 1, "num_layers": None}
+    assert reset != plain
+    trace = run_input(load_netx_input(net, npy, 12, reset_interval=3, reset_offset=1))
+    assert reset == [int(layer.s.sum()) for layer in trace.layers]

@@ -152,3 +152,131 @@ def test_emulate_with_netx_reset_equals_the_recorded_lava_trace(tmp_path, capsys
         for key, want in lava.items():
             name = key[: -len("_s")] if key.endswith("_s") else key
             assert np.array_equal(t[name], want), key
+
+
+def test_a_one_array_npz_is_read_and_named_and_several_are_refused(tmp_path, capsys, conv_net):
+    rng = np.random.default_rng(2)
+    spikes = (rng.random((4, 4, 1, 3)) < 0.5).astype(np.int64)
+    np.save(tmp_path / "x.npy", spikes)
+    np.savez(tmp_path / "one.npz", frames=spikes)
+    a, b = (
+        load_netx_input(conv_net, tmp_path / "x.npy"),
+        load_netx_input(conv_net, tmp_path / "one.npz"),
+    )
+    assert np.array_equal(a.spikes, b.spikes) and "array 'frames' of one.npz" in b.kind
+    code, text, err = cli(["emulate", conv_net, "--input", tmp_path / "one.npz", "-o",
+                           tmp_path / "t.npz"], capsys)  # fmt: skip
+    assert code == 0 and "'frames'" in text, err
+    np.savez(tmp_path / "two.npz", a=spikes, b=spikes)
+    with pytest.raises(UserError, match=r"two\.npz: an \.npz input must hold exactly one array, "
+                       r"this one holds 2 \('a', 'b'\)"):  # fmt: skip
+        load_netx_input(conv_net, tmp_path / "two.npz")
+
+
+def test_a_fifo_input_is_refused_without_blocking(tmp_path, conv_net):
+    import os
+    import threading
+
+    fifo = tmp_path / "x.npy"
+    os.mkfifo(fifo)
+    errors = []
+    reader = threading.Thread(target=lambda: errors.append(_refusal(conv_net, fifo)), daemon=True)
+    reader.start()
+    reader.join(timeout=20)
+    assert errors and "x.npy: is a FIFO, not a numpy file" in errors[0], "reading a FIFO blocked"
+
+
+def _refusal(net, path) -> str:
+    try:
+        load_netx_input(net, path)
+    except UserError as exc:
+        return str(exc)
+    return "accepted"
+
+
+def _average_tail_net(path):
+    """lava-dl's ntidigits layout in small: input shape, flatten, two dense, then an
+    ``average`` block netx does not build."""
+    import h5py
+
+    write_netx(path, [InputBlock((2, 3, 1)),
+                      DenseBlock(np.ones((4, 6)), CubaNeuron(4096, 0, 1), flatten=True),
+                      DenseBlock(np.ones((3, 4)), CubaNeuron(4096, 0, 1))])  # fmt: skip
+    with h5py.File(path, "r+") as f:
+        n = len(f["layer"])
+        f["layer"].create_group(str(n)).create_dataset("type", data=[b"average"])
+    return n
+
+
+def test_num_layers_reads_the_first_blocks_as_netx_does(tmp_path, capsys):
+    """--num-layers N: the first N blocks (HDF5 groups), as netx's num_layers; lava-dl's
+    ntidigits file needs it for its trailing average block."""
+    net = tmp_path / "avg.net"
+    blocks = _average_tail_net(net)
+    x = _save(tmp_path, np.ones((2, 3, 1, 4), np.int64))
+    code, _, err = cli(["emulate", net, "--input", x, "-o", tmp_path / "a.npz"], capsys)
+    assert code == 1 and "layer type 'average' is not implemented by netx" in err
+    code, _, err = cli(["emulate", net, "--input", x, "--num-layers", blocks,
+                        "-o", tmp_path / "a.npz"], capsys)  # fmt: skip
+    assert code == 0, err
+    with np.load(tmp_path / "a.npz") as t:
+        assert t.files == ["layer0", "layer1"] and t["layer1"].shape == (3, 4)
+    code, out, err = cli(["partition", net, "--num-layers", blocks, "--json"], capsys)
+    assert code == 0, err
+    assert [layer["name"] for layer in json.loads(out)["layers"]] == ["layer0", "layer1"]
+    code, out, err = cli(["energy", net, "--input", x, "--num-layers", blocks, "--format",
+                          "json", "--target", "loihi2", "--repeats", 1], capsys)  # fmt: skip
+    assert code == 0, err
+    assert json.loads(out)["network"]["netx_keywords"]["num_layers"] == blocks
+    assert load_netx_input(net, x, num_layers=blocks).netx_kwargs["num_layers"] == blocks
+
+
+@needs_gts
+def test_ntidigits_runs_with_num_layers_5():
+    root = NETX_TESTS / "gts/ntidigits"
+    with pytest.raises(UserError, match="'average' is not implemented"):
+        load_netx_input(root / "ntidigits.net", root / "input.npy")
+    inp = load_netx_input(root / "ntidigits.net", root / "input.npy", num_layers=5)
+    assert [layer.kind for layer in inp.network.layers] == ["dense"] * 3
+
+
+def test_one_layer_naming_across_partition_energy_and_emulate(tmp_path, capsys):
+    """A file with an input layer and a flatten block, so that the HDF5 group (the dense layer
+    is layer/3) and netx's order (layer2) differ: every command says layer2."""
+    net = tmp_path / "f.net"
+    rng = np.random.default_rng(3)
+    write_netx(net, [InputBlock((4, 4, 1), CubaNeuron(4096, 0, 1)),
+                     ConvBlock((3, 3, 2), 2 * rng.integers(-3, 4, (2, 1, 2, 2)),
+                               CubaNeuron(4096, 0, 1)),
+                     DenseBlock(2 * rng.integers(-3, 4, (5, 18)), CubaNeuron(4096, 0, 1),
+                                flatten=True)])  # fmt: skip
+    bias = _save(tmp_path, np.full((4, 4, 1), 100, np.int64))
+    want = ["layer0", "layer1", "layer2"]
+    code, out, err = cli(["partition", net, "--json"], capsys)
+    assert code == 0, err
+    assert [layer["name"] for layer in json.loads(out)["layers"]] == want
+    code, out, err = cli(["energy", net, "--input", bias, "--steps", 4, "--format", "json",
+                          "--target", "loihi2", "--repeats", 1], capsys)  # fmt: skip
+    assert code == 0, err
+    assert [layer["name"] for layer in json.loads(out)["layers"]] == want
+    code, out, err = cli(["emulate", net, "--input", bias, "--steps", 4, "-o", tmp_path / "t.npz"],
+                         capsys)  # fmt: skip
+    assert code == 0, err
+    with np.load(tmp_path / "t.npz") as t:
+        assert t.files == want
+
+
+def test_a_deploys_backbone_takes_its_manifests_input_shape(tmp_path, conv_net):
+    """A conv-first file without an input layer: given netx's input_shape (a DEPLOY's manifest),
+    a wrong-shaped array is refused naming (x, y, f) + (T,); without it, the channels."""
+    path = tmp_path / "c.net"
+    write_netx(path, [ConvBlock((3, 3, 2), np.ones((2, 1, 2, 2)), CubaNeuron(4096, 0, 1))])
+    x = _save(tmp_path, np.zeros((5, 5, 3, 2), np.int64))
+    with pytest.raises(UserError, match=r"takes input spikes of shape \(4, 4, 1\) \+ \(T,\)"):
+        load_netx_input(path, x, input_shape=(4, 4, 1))
+    with pytest.raises(
+        UserError, match=r"layer0 is a conv of 1 input channel\(s\).*\(x, y, 1, T\)"
+    ):
+        load_netx_input(path, x)
+    ok = _save(tmp_path, np.zeros((4, 4, 1, 2), np.int64), "ok.npy")
+    assert load_netx_input(path, ok, input_shape=(4, 4, 1)).input_shape == (4, 4, 1)

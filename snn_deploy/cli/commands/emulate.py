@@ -27,15 +27,19 @@ def command(net, input_npy, steps, input_message_bits, reset_interval, reset_off
             mode, device, state, out_file) -> None:  # fmt: skip
     """Run NET (a netx .net file, CUBA or SDNN) on the emulator and write every layer's output
     at every step, in Lava's sink layout (the layer's neuron shape + time). Layer N (``layerN``)
-    is ``netx.hdf5.Network(...).layers[N]``, as in every other command. Works without Lava.
+    is ``netx.hdf5.Network(...).layers[N]``, as in every other command. A DEPLOY's backbone.net
+    takes the input shape of its manifest.json, (x, y, f) + (T,). Works without Lava.
 
     \b
     lava-dl's recorded PilotNet-LIF vectors (tests/lava/lib/dl/netx/gts/pilotnet_lif) were
     made with netx's reset_interval 16: give --reset-interval 16 to match them
     (docs/emulator.md says which steps still differ and why)."""
     import io
+    from pathlib import Path
 
     import numpy as np
+
+    from snn_deploy.deploy import manifest_input_shape
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
     from snn_deploy.emulator.graded import GRADED_RECORDABLE
@@ -45,7 +49,7 @@ def command(net, input_npy, steps, input_message_bits, reset_interval, reset_off
     check_output_file(out_file, (".npz",), inputs=(net, input_npy), option="-o")
     check_device(device)
     inp = load_netx_input(net, input_npy, steps, input_message_bits, reset_interval, reset_offset,
-                          num_layers)  # fmt: skip
+                          num_layers, manifest_input_shape(Path(net).parent))  # fmt: skip
     record = GRADED_RECORDABLE if state else ("s",)
     trace = run_input(inp, record, mode=mode, device=device)
     arrays = {layer_name(i): layer.s for i, layer in enumerate(trace.layers)}
