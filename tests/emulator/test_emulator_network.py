@@ -214,6 +214,31 @@ def test_pilotnet_matches_lava_dl_ground_truth():
     assert trace.layers[0].s.any() and trace.layers[5].s.any()
 
 
+@needs_lava_dl_data
+def test_pilotnet_recording_resets_every_17_steps():
+    """lava-dl's PilotNet-LIF vectors hold 24 steps; its test runs them with reset_interval 16
+    but checks only step 14. With 16 the input layer resets at step 16 and every layer differs
+    from step 17 on (one layer later per layer); with 17 all 24 steps of the nine recorded
+    layers are ours, u and s, v where no spike fired (docs/emulator.md)."""
+    root = NETX_TESTS / "gts/pilotnet_lif"
+    bias = np.load(root / "image.npy").astype(int)
+    recorded = np.load(root / "input.npy")
+    for interval, first_bad in ((16, 17), (17, None)):
+        trace = Emulator.from_netx(root / "network.net", reset_interval=interval).run(
+            24, input_bias=bias
+        )
+        s = trace.layers[0].s
+        bad = [k for k in range(24) if not np.array_equal(s[..., k], recorded[..., k])]
+        assert (bad[0] if bad else None) == first_bad, interval
+    names = [f"conv-{i}" for i in range(5)] + [f"fc-{i}" for i in range(3)]
+    for i, name in enumerate(names, start=1):
+        layer = trace.layers[i]
+        assert np.array_equal(layer.s, np.load(root / f"{name}.npy").astype(np.int8)), name
+        assert np.array_equal(layer.u, np.load(root / f"{name}-u.npy")), name
+        quiet = layer.s == 0
+        assert np.array_equal(layer.v[quiet], np.load(root / f"{name}-v.npy")[quiet]), name
+
+
 @pytest.mark.parametrize(
     "layers, message",
     [

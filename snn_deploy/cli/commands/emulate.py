@@ -26,14 +26,14 @@ from snn_deploy.fsutil import atomic_write, check_output_file
 def command(net, input_npy, steps, input_message_bits, reset_interval, reset_offset, num_layers,
             mode, device, state, out_file) -> None:  # fmt: skip
     """Run NET (a netx .net file, CUBA or SDNN) on the emulator and write every layer's output
-    at every step, in Lava's sink layout (the layer's neuron shape + time). Layer N (``layerN``)
-    is ``netx.hdf5.Network(...).layers[N]``, as in every other command. A DEPLOY's backbone.net
+    at every step, in Lava's sink layout (the layer's neuron shape + time). Layer N (layerN) is
+    netx.hdf5.Network(...).layers[N], as in every other command. A DEPLOY's backbone.net
     takes the input shape of its manifest.json, (x, y, f) + (T,). Works without Lava.
 
-    \b
-    lava-dl's recorded PilotNet-LIF vectors (tests/lava/lib/dl/netx/gts/pilotnet_lif) were
-    made with netx's reset_interval 16: give --reset-interval 16 to match them
-    (docs/emulator.md says which steps still differ and why)."""
+    lava-dl's recorded PilotNet-LIF vectors (tests/lava/lib/dl/netx/gts/pilotnet_lif, input
+    image.npy): --reset-interval 16, as lava-dl's test runs them, matches their steps 0-16;
+    the recording resets every 17 steps, so --reset-interval 17 matches all 24
+    (docs/emulator.md, "PilotNet-LIF's recorded vectors")."""
     import io
     from pathlib import Path
 

@@ -51,9 +51,9 @@ DEFAULT_REPEATS = 3  # as `run`: each measured CPU time, timed this often (media
     metavar="R|FILE.json",
     help="For a netx file, instead of --input: price it at an ASSUMED activity, R = the "
     "fraction of each layer's neurons sending a message per step (0..1), or a JSON file of R "
-    "per layer (docs/cost-model.md, 'Assumed activity': a list, or an object whose keys are "
-    'the layer names partition prints, layerN, or N alone, and "input" for a file without '
-    "an input layer); no input, no emulator run.",
+    "per layer (format: docs/cost-model.md, 'Pricing at an assumed activity': a list, or an "
+    'object keyed by the layer names partition prints, layerN, or N alone, plus "input" for '
+    "a file without an input layer); no input, no emulator run.",
 )
 @click.option(
     "--input-layer",

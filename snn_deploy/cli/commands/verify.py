@@ -49,18 +49,16 @@ def command(deploy, data, frames, split, input_npy, steps, input_message_bits, r
                 "--reset-offset": given(ctx, "reset_offset"),
                 "--num-layers": num_layers is not None}  # fmt: skip
     deploy_only = {"--data": data is not None, "--frames": given(ctx, "frames"),
-                   "--split": given(ctx, "split"), "--quiet": quiet}  # fmt: skip
+                   "--split": given(ctx, "split")}  # fmt: skip
     if path.is_file():
         if not input_npy:
             raise UserError(f"{path}: a netx file needs --input (the .npy to run it on)")
         refuse_options(deploy_only, "for a DEPLOY directory; a netx file takes --input")
-    elif path.is_dir():
+    else:  # a DEPLOY (read after the Lava check below, so a missing one is that error)
         refuse_options(net_only, f"for a netx file; {path} is a DEPLOY directory, which takes "
                        "--data (its manifest has the schedule)")  # fmt: skip
         if not data:
             raise UserError("a DEPLOY directory needs --data (the frames to verify)")
-    else:
-        raise UserError(f"{path}: no such DEPLOY directory or netx file")
     # why: lava.env imports multiprocessing and importlib.metadata (~20 ms on every `--help`)
     from snn_deploy.lava.env import require_lava
 
