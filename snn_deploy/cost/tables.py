@@ -109,6 +109,23 @@ def _b(fig: dict) -> str:
     return {"measured": "meas.", "assumed": "assumed"}.get(fig["basis"], "model")
 
 
+def _measured_lines(timed: dict) -> list[str]:
+    """The spread of each time measured on this CPU (the rows give the median), as `run`
+    gives its own, with the load it was taken at."""
+    if not timed:
+        return []
+    lines = ["", "Measured on this CPU (meas. rows give the median of the timed runs):", ""]
+    for fig in timed.values():
+        ms, load = fig["ms"], fig["load_average"]
+        busy = " (high: other processes shared the CPU)" if load.get("high") else ""
+        lines.append(
+            f"- {fig['what']}: median {ms['median']:.3f} ms, min {ms['min']:.3f} to max "
+            f"{ms['max']:.3f} ms over {fig['runs']} runs; load average {load['load_1min']:.1f} "
+            f"on {load['cores']} core(s){busy}"
+        )
+    return lines
+
+
 def render_markdown(report: dict) -> str:
     """Table VII, the per-layer breakdown and Table VI as Markdown."""
     net = report["network"]
@@ -150,6 +167,7 @@ def render_markdown(report: dict) -> str:
             f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
             f"| {len(r['missed_slots'])} |"
         )
+    lines += _measured_lines(net.get("measured_times") or {})
     parts = [r for r in _all_rows(report) if r.get("step_parts_us")]
     if parts:
         lines += [

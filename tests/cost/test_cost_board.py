@@ -64,8 +64,10 @@ def test_a_board_the_core_map_does_not_fit_is_refused_naming_the_cores(board_dep
 
 def test_measured_rows_give_the_median_with_min_to_max_and_the_load(board_deploy):
     """As `run`: each time measured on this CPU is timed --repeats times; the row is the
-    median, its note the min to max and the load, the JSON every figure's spread."""
+    median, its note the min to max and the load, the JSON and the Markdown every figure's
+    spread."""
     from snn_deploy.app.energy import deployment_report
+    from snn_deploy.cost.tables import render_markdown
 
     deploy, data = board_deploy
     doc = deployment_report(deploy, data, 1, ("cpu",), progress=False, repeats=4)
@@ -81,6 +83,11 @@ def test_measured_rows_give_the_median_with_min_to_max_and_the_load(board_deploy
         assert row["T_Bb"]["basis"] == "measured"
         assert any("timed 4 time(s) on this CPU: median" in n and "load average" in n
                    for n in row["notes"])  # fmt: skip
+    text = render_markdown(doc)
+    for figure in timed.values():
+        ms = figure["ms"]
+        assert (f"- {figure['what']}: median {ms['median']:.3f} ms, min {ms['min']:.3f} to max "
+                f"{ms['max']:.3f} ms over 4 runs; load average") in text  # fmt: skip
 
 
 def test_frames_asked_for_beyond_the_split_are_refused(board_deploy):
