@@ -4,7 +4,9 @@
 ``lava.lib.dl.netx.hdf5.Network._create`` does (lava-dl 0.6) and returns a :class:`NetxNetwork`
 whose ``layers[i]`` is ``Network(...).layers[i]``: an ``input`` entry without a neuron only sets
 the input shape, ``flatten`` marks the next dense layer's input as flattened in (f, y, x) order,
-``messageBits`` of a layer's neuron is the next layer's input width. It is netx-strict: a file
+``messageBits`` of a layer's neuron is the next layer's input width. Layer ``i`` is named
+``layeri`` everywhere (:func:`layer_name`); an error about a block of the file names its HDF5
+group (:func:`group_path`, ``layer/7``). It is netx-strict: a file
 netx would not build (a missing ``stride``/``padding``/``dilation``/``groups``, a type netx does
 not implement, a conv first layer without an input shape, shapes that do not chain) is a
 ``UserError`` naming the file, layer and field. Geometry is always read; the integer parameters
@@ -530,9 +532,8 @@ def read_netx(
     if num_layers is not None and not 1 <= int(num_layers) <= INT32[1]:
         raise UserError(f"num_layers must be in [1, {INT32[1]}], got {num_layers}")
     with _damaged(path), _open(path) as handle:
-        network = _read(path, _layer_groups(handle, path), input_shape, input_message_bits,
-                        reset_interval, reset_offset, params, num_layers)  # fmt: skip
-    return network
+        return _read(path, _layer_groups(handle, path), input_shape, input_message_bits,
+                     reset_interval, reset_offset, params, num_layers)  # fmt: skip
 
 
 def _check_keywords(path: Path, input_shape, input_message_bits: int, reset_interval) -> None:

@@ -18,7 +18,6 @@ from snn_deploy.errors import UserError
 from snn_deploy.fsutil import PLOT_SUFFIXES, atomic_write, check_output_file
 
 DEFAULT_FRAMES = 2
-DEFAULT_REPEATS = 3  # as `run`: each measured CPU time, timed this often (median, min to max)
 
 
 @click.command(short_help="SynOps, latency and energy per target (Table VII).")
@@ -33,10 +32,10 @@ DEFAULT_REPEATS = 3  # as `run`: each measured CPU time, timed this often (media
 @click.option(
     "--repeats",
     type=integer(1, 100),
-    default=DEFAULT_REPEATS,
-    show_default=True,
-    help="Time each figure measured on this CPU this many times (1 to 100); rows give the "
-    "median, with min to max and the load in their notes, as `run` does.",
+    default=None,
+    help="Time each figure measured on this CPU this many times (1 to 100; default: as `run "
+    "--repeats`); rows give the median, with min to max and the load in their notes, as `run` "
+    "does.",
 )
 @click.option(
     "--input",
@@ -114,6 +113,7 @@ def command(network, data, frames, split, repeats, input_npy, steps, input_messa
     if plot:
         check_output_file(plot, PLOT_SUFFIXES, inputs=inputs, option="--plot")
     progress = fmt != "json"
+    timing = {} if repeats is None else {"repeats": repeats}  # else the app's default, run's
     run_options = {"--steps": steps is not None,
                    "--input-message-bits": input_message_bits is not None,
                    "--reset-interval": reset_interval is not None,
@@ -130,7 +130,7 @@ def command(network, data, frames, split, repeats, input_npy, steps, input_messa
         names = tuple(targets) or None  # None: the DEPLOY's own board and the hosts
         report = deployment_report(
             path, data, frames or DEFAULT_FRAMES, names, split, progress, baseline,
-            exact_frames=frames is not None, repeats=repeats,
+            exact_frames=frames is not None, **timing,
         )  # fmt: skip
     else:
         refuse_options({"--data": data is not None, "--frames": frames is not None,
@@ -148,7 +148,7 @@ def command(network, data, frames, split, repeats, input_npy, steps, input_messa
                            "for a run on --input; --activity prices an assumed activity "
                            "without one")  # fmt: skip
             report = activity_report(path, activity, steps or 1, names, input_layer,
-                                     num_layers=num_layers, repeats=repeats)  # fmt: skip
+                                     num_layers=num_layers, **timing)  # fmt: skip
         elif not input_npy:
             raise UserError(
                 f"{path}: a netx file needs --input (spikes or input-layer bias .npy) or "
@@ -156,7 +156,7 @@ def command(network, data, frames, split, repeats, input_npy, steps, input_messa
             )
         else:
             report = netx_report(path, input_npy, steps, input_message_bits, names, progress,
-                                 input_layer, repeats=repeats, **netx_kw)  # fmt: skip
+                                 input_layer, **timing, **netx_kw)  # fmt: skip
     text = _render(report, fmt, render_markdown, render_csv)
     if out_file:
         atomic_write(out_file, text)
