@@ -110,6 +110,138 @@ def sdnn_rows(args, log) -> dict:
     return out
 
 
+def kitti_deployment(tmp: str, log):
+    """The packaged edge checkpoint compiled for ``recipes/kitti.yaml``'s range (``compile edge
+    --recipe kitti --target hala-point``: the KITTI grid does not fit the default target)."""
+    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
+    from snn_deploy.deploy import load_deployment
+
+    log("compile edge --recipe kitti --target hala-point")
+    out = os.path.join(tmp, "kitti-deploy")
+    options = CompileOptions(target="hala-point", recipe="kitti", progress=False)
+    compile_checkpoint("edge", out, options)
+    return load_deployment(out)
+
+
+def dense_backbone(deployment):
+    """The dense float full-scan backbone of the deployment's source network: SCNet's conv
+    and BatchNorm weights (the same tensors) in the dense reference's ``conv -> BN -> ReLU``
+    blocks, on the deployment's grid."""
+    from snn_deploy.models.checkpoint import load_checkpoint
+    from snn_deploy.models.dense_reference import DenseBEVBackbone
+
+    snn = load_checkpoint(deployment.source_checkpoint()).model.backbone
+    recipe = deployment.recipe
+    dense = DenseBEVBackbone(recipe.encoding.num_channels, recipe.model.block_channels)
+    for block, src in zip(dense.blocks, snn.blocks, strict=True):
+        block[0].load_state_dict(src.conv.state_dict())
+        block[1].load_state_dict(src.bn.state_dict())
+    return dense.eval()
+
+
+def dense_bytes(deployment) -> int:
+    """Memory of one dense float pass (bytes, from above): the input and, per block, its
+    float32 output and as much again for the convolution's workspace."""
+    x, y, c = deployment.input_shape
+    total = 4 * x * y * c * 2
+    for layer in deployment.manifest.layers:
+        total += 2 * 4 * int(np.prod(layer.out_shape))
+    return total
+
+
+def kitti_rows(args, log) -> dict:
+    """``--kitti``: one simulated KITTI-range frame through the emulated backbone (bit-exact,
+    every step) and the dense float backbone of the same network, in the same run."""
+    import resource
+
+    from snn_deploy.data.calib import Calib
+    from snn_deploy.data.simulator.dataset import simulate_frame
+    from snn_deploy.data.simulator.scanner import ScannerConfig
+    from snn_deploy.emulator import native
+    from snn_deploy.encoding.spikecloud import encode_points
+    from snn_deploy.machine import available_memory, check_memory
+
+    with tempfile.TemporaryDirectory() as tmp:
+        dep = kitti_deployment(tmp, log)
+    log(f"simulate one urban frame (seed {args.seed}) and encode it at the KITTI range")
+    frame = simulate_frame("urban", ScannerConfig(), Calib.kitti_default(),
+                           np.random.default_rng([args.seed, 0]))  # fmt: skip
+    cloud = encode_points(frame.points, dep.recipe.encoding, frame.scanline)
+    steps = dep.schedule.num_steps
+    emu = dep.emulator("cpu", "sparse")
+    need = emu.run_bytes(steps) + dense_bytes(dep)
+    check_memory(need, "the KITTI-range frame (emulator and float pass)", "use a smaller range")
+    graded = torch.as_tensor(dep.graded_input(cloud).astype(np.int32))  # (x, y, c, T)
+    bev = torch.as_tensor(cloud.to_dense()).sum(0, keepdim=True)  # [1, C, X, Y]
+    dense = dense_backbone(dep)
+
+    def emulated():
+        emu.run(steps, input_spikes=graded, record=())
+
+    def float_pass():
+        with torch.no_grad():
+            dense(bev)
+
+    log("warm-up: the emulator's tables and kernels, the float pass")
+    t0 = time.perf_counter()
+    emulated()
+    build_s = time.perf_counter() - t0
+    float_pass()
+    emu_runs, float_runs = [], []
+    for r in range(args.repeats):  # interleaved: both sides see the same load
+        log(f"timed run {r + 1} of {args.repeats}")
+        t0 = time.perf_counter()
+        emulated()
+        emu_runs.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        float_pass()
+        float_runs.append(time.perf_counter() - t0)
+    load = os.getloadavg()[0]
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    log("one more run, recording the spikes (tap spikes)")
+    trace = emu.run(steps, input_spikes=graded, record=("s",))
+    taps = {}
+    for tap, (w0, w1) in zip(dep.taps, dep.schedule.tap_windows, strict=True):
+        taps[f"layer {tap.layer}"] = int(trace.layers[tap.layer].s[..., w0:w1].sum())
+    neurons = sum(int(np.prod(layer.out_shape)) for layer in dep.manifest.layers)
+    emu_s, float_s = min(emu_runs), min(float_runs)
+    return {
+        "deployment": "edge weights compiled for recipes/kitti.yaml (compile --recipe)",
+        "grid": list(dep.input_shape), "steps": steps, "neurons": neurons,
+        "input_events": int((graded != 0).sum()),
+        "layer_spikes": [int(layer.s.sum()) for layer in trace.layers],
+        "tap_spikes": taps, "torch_threads": torch.get_num_threads(),
+        "native_kernels": native.status()[0], "emulator_warmup_s": build_s,
+        "emulator_runs_s": emu_runs, "float_runs_s": float_runs,
+        "emulator_s": emu_s, "float_s": float_s, "ratio": emu_s / float_s,
+        "frames_per_hour": 3600.0 / emu_s, "float_frames_per_hour": 3600.0 / float_s,
+        "ns_per_neuron_step": emu_s / (neurons * steps) * 1e9,
+        "predicted_bytes": need, "peak_rss_bytes": peak,
+        "available_bytes": available_memory(), "load_average_1min": round(load, 2),
+    }  # fmt: skip
+
+
+def print_kitti(r: dict) -> None:
+    gib = 2**30
+    print(f"KITTI-range frame: {r['deployment']}, grid {r['grid']}, {r['steps']} steps, "
+          f"{r['neurons']:,} neurons, {r['input_events']:,} input events; "
+          f"{r['torch_threads']} torch threads, native kernels: {r['native_kernels']}, "
+          f"load average {r['load_average_1min']}")  # fmt: skip
+    print(f"spikes per layer {r['layer_spikes']}; tap spikes (schedule windows) "
+          f"{r['tap_spikes']}")  # fmt: skip
+    runs = ", ".join(f"{t:.2f}" for t in r["emulator_runs_s"])
+    fruns = ", ".join(f"{t:.2f}" for t in r["float_runs_s"])
+    print(f"emulated backbone (bit-exact, all {r['steps']} steps): {r['emulator_s']:.2f} s "
+          f"(runs {runs}; first run {r['emulator_warmup_s']:.1f} s), "
+          f"{r['ns_per_neuron_step']:.2f} ns per neuron-step, "
+          f"{r['frames_per_hour']:.0f} frames per hour")  # fmt: skip
+    print(f"dense float full-scan backbone (one pass): {r['float_s']:.2f} s (runs {fruns}), "
+          f"{r['float_frames_per_hour']:.0f} frames per hour")  # fmt: skip
+    print(f"memory: predicted {r['predicted_bytes'] / gib:.2f} GiB, peak RSS "
+          f"{r['peak_rss_bytes'] / gib:.2f} GiB (timed runs)")  # fmt: skip
+    print(f"emulator / float {r['ratio']:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--steps", type=int, default=20)
@@ -124,8 +256,18 @@ def main() -> None:
     ap.add_argument("--sdnn", action="store_true", help="time PilotNet-SDNN and N-DNS instead")
     ap.add_argument("--ndns", default=os.path.join(os.path.dirname(__file__),
                     "../../shared/anchors/ndns/sdnn_delays.net"))  # fmt: skip
+    ap.add_argument(
+        "--kitti",
+        action="store_true",
+        help="one simulated KITTI-range frame: emulator against the float pass",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="--kitti: the simulated frame's seed")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
+    if args.kitti:
+        rows = kitti_rows(args, lambda m: args.json or print(m, file=sys.stderr, flush=True))
+        print(json.dumps(rows, indent=2)) if args.json else print_kitti(rows)
+        return
     if args.sdnn:
         rows = sdnn_rows(args, lambda m: args.json or print(m, file=sys.stderr, flush=True))
         if args.json:

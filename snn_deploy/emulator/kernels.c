@@ -305,6 +305,38 @@ void masks_time_last(int64_t f0, int64_t f1, int64_t pixels, int64_t channels, i
     }
 }
 
+/* masks_time_last for graded int32 input, which also transposes the values: x [frames][pixels]
+   [channels][T] -> masks [frames][T][pixels][words] and vals [frames][T][pixels][channels]
+   (the layer-major schedule's layouts), one pass over x, writes only where x is nonzero. */
+void values_time_last(int64_t p0, int64_t p1, int64_t frames, int64_t pixels,
+                      int64_t channels, int64_t T, const int32_t *restrict x,
+                      uint64_t *restrict masks, int32_t *restrict vals) {
+    const int64_t words = (channels + 63) / 64;
+    for (int64_t f = 0; f < frames; f++) {
+        uint64_t *restrict mf = masks + f * T * pixels * words;
+        int32_t *restrict vf = vals + f * T * pixels * channels;
+        for (int64_t t = 0; t < T; t++) { /* this thread's pixels of every step */
+            memset(mf + (t * pixels + p0) * words, 0, sizeof(uint64_t) * (p1 - p0) * words);
+            memset(vf + (t * pixels + p0) * channels, 0, sizeof(int32_t) * (p1 - p0) * channels);
+        }
+        for (int64_t p = p0; p < p1; p++) {
+            const int32_t *restrict xp = x + (f * pixels + p) * channels * T;
+            for (int64_t c = 0; c < channels; c++) {
+                const int32_t *restrict xc = xp + c * T;
+                int32_t any = 0; /* a loop without an exit: it vectorises */
+                for (int64_t t = 0; t < T; t++) any |= xc[t];
+                if (!any) continue;
+                const uint64_t bit = (uint64_t)1 << (c & 63);
+                for (int64_t t = 0; t < T; t++)
+                    if (xc[t]) {
+                        mf[(t * pixels + p) * words + (c >> 6)] |= bit;
+                        vf[(t * pixels + p) * channels + c] = xc[t];
+                    }
+            }
+        }
+    }
+}
+
 /* The inverse of the masks: out[r][c] = bit c of row r's words (0 / 1 bytes). */
 void masks_unpack(int64_t rows, int64_t channels, const uint64_t *restrict masks,
                   uint8_t *restrict out) {
@@ -549,6 +581,197 @@ void conv_lif_run(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restr
                 a->in_vals ? a->in_vals + step * val_step : 0, p0, p1, q0, q1, a->a_next + o);
         }
     }
+}
+
+/* ---- conv_lif_run with the untouched neurons as one trajectory per channel ----------------
+
+   A neuron whose a_in has been 0 at every step since its state was last zero (the run's start,
+   or a LIFReset) holds the state of a neuron of its channel driven by its bias alone: all such
+   neurons of a channel share one trajectory (the channel's "background", stepped once per
+   channel and step, with the same arithmetic). Only the pixels that an input event has reached
+   ("touched", flag 1) are stepped neuron by neuron; an untouched pixel's spikes are the
+   background's (0 unless a bias alone crosses the threshold; then they are sent like any
+   other). At the end the untouched pixels' u, v are written from the background, so the state
+   is the full state the plain kernel leaves. Exact: the same integers, not an approximation. */
+static inline void touch(int64_t r, int64_t c_out, uint8_t *restrict flags,
+                         int32_t *restrict list, int64_t *n_list, int32_t *restrict u,
+                         int32_t *restrict v, const int32_t *restrict bu,
+                         const int32_t *restrict bv) {
+    if (flags[r]) return;
+    flags[r] = 1;
+    list[(*n_list)++] = (int32_t)r;
+    memcpy(u + r * c_out, bu, sizeof(int32_t) * c_out);
+    memcpy(v + r * c_out, bv, sizeof(int32_t) * c_out);
+}
+
+/* Work items [i0, i1) of frame * n_tiles + part (a->tiles: parts of whole output rows, as for
+   conv_lif_run). acc_all [frames][pixels_out][c_out]: zero on entry, left zero; flags_all
+   [frames][pixels_out]: the touched pixels (kept between chunks); bg_in, bg_out
+   [frames][2][c_out]: the background's u and v before and after the chunk (bg_out written by
+   part 0 of each frame). The bias must be the same at every pixel of a channel (the caller
+   checks). */
+void conv_lif_tracked(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restrict acc_all,
+                      uint8_t *restrict flags_all, const int32_t *restrict bg_in,
+                      int32_t *restrict bg_out) {
+    const int64_t c_out = a->c_out, T = a->T, words = a->words_out, taps = a->taps;
+    const int64_t n_out = a->pixels_out * c_out, in_step = a->pixels_in * a->words_in;
+    const int64_t val_step = a->pixels_in * a->c_in, words_in = a->words_in;
+    const int small = a->small && a->u_mode == 1;
+    int uniform = 1;
+    for (int64_t c = 1; c < c_out; c++)
+        uniform &= a->keep_v[c] == a->keep_v[0] && a->keep_u[c] == a->keep_u[0];
+    int64_t largest = 1;
+    for (int64_t t = 0; t < a->n_tiles; t++)
+        if (a->tiles[4 * t + 1] - a->tiles[4 * t] > largest)
+            largest = a->tiles[4 * t + 1] - a->tiles[4 * t];
+    int32_t *list = malloc(sizeof(int32_t) * largest);
+    int32_t *bu = malloc(sizeof(int32_t) * 2 * c_out), *bv = bu + c_out;
+    int8_t *sb = malloc(c_out), *bs = malloc(c_out);
+    uint64_t *bmask = calloc(words, sizeof(uint64_t));
+    for (int64_t item = i0; item < i1; item++) {
+        const int64_t f = item / a->n_tiles, part = item % a->n_tiles;
+        const int64_t *tl = a->tiles + 4 * part;
+        const int64_t p0 = tl[0], p1 = tl[1], q0 = tl[2], q1 = tl[3];
+        int32_t *restrict u = a->u + f * n_out, *restrict v = a->v + f * n_out;
+        int32_t *restrict acc = acc_all + f * n_out;
+        uint8_t *restrict flags = flags_all + f * a->pixels_out;
+        const int32_t *restrict bias = a->bias + (a->bias_frames > 1 ? f * n_out : 0);
+        const int32_t *restrict b0 = bias + p0 * c_out; /* a channel's bias, every pixel */
+        memcpy(bu, bg_in + f * 2 * c_out, sizeof(int32_t) * 2 * c_out);
+        int64_t n_list = 0;
+        for (int64_t p = p0; p < p1; p++)
+            if (flags[p]) list[n_list++] = (int32_t)p;
+        for (int64_t k = 0; k < T; k++) {
+            if (a->resets[k]) { /* every neuron's state is zero again: the background's */
+                for (int64_t i = 0; i < n_list; i++) flags[list[i]] = 0;
+                n_list = 0;
+                memset(bu, 0, sizeof(int32_t) * 2 * c_out);
+            }
+            /* a_in of step k + 1 into acc: a0 at the first step, else the conv of step k's
+               input; a pixel it reaches is touched first (from the background's state) */
+            if (k == 0) {
+                if (a->a0) {
+                    const int32_t *restrict a0 = a->a0 + f * n_out;
+                    for (int64_t p = p0; p < p1; p++) {
+                        int any = 0;
+                        for (int64_t c = 0; c < c_out; c++) any |= a0[p * c_out + c] != 0;
+                        if (!any) continue;
+                        touch(p, c_out, flags, list, &n_list, u, v, bu, bv);
+                        memcpy(acc + p * c_out, a0 + p * c_out, sizeof(int32_t) * c_out);
+                    }
+                }
+            } else {
+                const int64_t step = f * T + k - 1;
+                const uint64_t *restrict masks = a->in_masks + step * in_step;
+                const int32_t *restrict vals = a->in_vals ? a->in_vals + step * val_step : 0;
+                for (int64_t q = q0; q < q1; q++) {
+                    for (int64_t w = 0; w < words_in; w++) {
+                        uint64_t m = masks[q * words_in + w];
+                        while (m) {
+                            const int64_t c = w * 64 + __builtin_ctzll(m);
+                            m &= m - 1;
+                            const uint32_t s = vals ? (uint32_t)vals[q * a->c_in + c] : 1u;
+                            const int32_t *restrict rq = a->rows + q * taps;
+                            const int32_t *restrict wc = a->table + c * taps * c_out;
+                            for (int64_t t = 0; t < taps; t++) {
+                                const int64_t r = rq[t];
+                                if (r < p0 || r >= p1) continue; /* also a missing tap's -1 */
+                                touch(r, c_out, flags, list, &n_list, u, v, bu, bv);
+                                int32_t *restrict dst = acc + r * c_out;
+                                const int32_t *restrict wt = wc + t * c_out;
+                                for (int64_t j = 0; j < c_out; j++)
+                                    dst[j] = (int32_t)((uint32_t)dst[j] + s * (uint32_t)wt[j]);
+                            }
+                        }
+                    }
+                }
+            }
+            /* the background's step: a_in 0, the general arithmetic of lif_neuron */
+            int any_bs = 0;
+            for (int64_t c = 0; c < c_out; c++) {
+                const int32_t udec = a->u_mode == 1   ? 0
+                                     : a->u_mode == 2 ? bu[c]
+                                                      : decay_double(bu[c], a->keep_u[c]);
+                int32_t un, vn;
+                const int32_t sp = lif_neuron(0, udec, bv[c], a->keep_v[c], b0[c], a->vth, 1, 0,
+                                              1, &un, &vn);
+                bu[c] = un;
+                bv[c] = vn;
+                bs[c] = (int8_t)-sp;
+                any_bs |= sp;
+            }
+            const int64_t r0 = (f * T + k) * n_out;
+            uint64_t *restrict om =
+                a->out_masks ? a->out_masks + (f * T + k) * a->pixels_out * words : 0;
+            if (om) { /* every pixel sends the background's spikes, the touched ones below */
+                if (any_bs) {
+                    pack_bits(bs, c_out, bmask);
+                    for (int64_t p = p0; p < p1; p++)
+                        memcpy(om + p * words, bmask, sizeof(uint64_t) * words);
+                } else {
+                    memset(om + p0 * words, 0, sizeof(uint64_t) * words * (p1 - p0));
+                }
+            }
+            if (a->rec_s || a->rec_u || a->rec_v)
+                for (int64_t p = p0; p < p1; p++) {
+                    if (flags[p]) continue;
+                    for (int64_t c = 0; c < c_out; c++) {
+                        if (a->rec_s) a->rec_s[r0 + p * c_out + c] = (int8_t)(bs[c] & 1);
+                        if (a->rec_u) a->rec_u[r0 + p * c_out + c] = bu[c];
+                        if (a->rec_v) a->rec_v[r0 + p * c_out + c] = bv[c];
+                    }
+                }
+            for (int64_t i = 0; i < n_list; i++) {
+                const int64_t p = list[i], o = p * c_out;
+                lif_tile(c_out, a->u_mode, small, 1, a->keep_v[0], a->keep_u[0],
+                         uniform ? 0 : a->keep_v, uniform ? 0 : a->keep_u, a->vth, acc + o, 0,
+                         u + o, v + o, bias + o, sb);
+                memset(acc + o, 0, sizeof(int32_t) * c_out);
+                if (om) pack_bits(sb, c_out, om + p * words);
+                if (a->rec_s)
+                    for (int64_t c = 0; c < c_out; c++) a->rec_s[r0 + o + c] = (int8_t)(sb[c] & 1);
+                if (a->rec_u) memcpy(a->rec_u + r0 + o, u + o, sizeof(int32_t) * c_out);
+                if (a->rec_v) memcpy(a->rec_v + r0 + o, v + o, sizeof(int32_t) * c_out);
+            }
+        }
+        if (a->a_next) { /* the conv of the input at step T: the synapse's buffer afterwards */
+            const int64_t step = f * T + T - 1;
+            int32_t *restrict an = a->a_next + f * n_out;
+            memset(an + p0 * c_out, 0, sizeof(int32_t) * (p1 - p0) * c_out);
+            const uint64_t *restrict masks = a->in_masks + step * in_step;
+            const int32_t *restrict vals = a->in_vals ? a->in_vals + step * val_step : 0;
+            for (int64_t q = q0; q < q1; q++)
+                for (int64_t w = 0; w < words_in; w++) {
+                    uint64_t m = masks[q * words_in + w];
+                    while (m) {
+                        const int64_t c = w * 64 + __builtin_ctzll(m);
+                        m &= m - 1;
+                        const uint32_t s = vals ? (uint32_t)vals[q * a->c_in + c] : 1u;
+                        const int32_t *restrict rq = a->rows + q * taps;
+                        const int32_t *restrict wc = a->table + c * taps * c_out;
+                        for (int64_t t = 0; t < taps; t++) {
+                            const int64_t r = rq[t];
+                            if (r < p0 || r >= p1) continue;
+                            int32_t *restrict dst = an + r * c_out;
+                            const int32_t *restrict wt = wc + t * c_out;
+                            for (int64_t j = 0; j < c_out; j++)
+                                dst[j] = (int32_t)((uint32_t)dst[j] + s * (uint32_t)wt[j]);
+                        }
+                    }
+                }
+        }
+        for (int64_t p = p0; p < p1; p++) /* the untouched pixels' state: the background's */
+            if (!flags[p]) {
+                memcpy(u + p * c_out, bu, sizeof(int32_t) * c_out);
+                memcpy(v + p * c_out, bv, sizeof(int32_t) * c_out);
+            }
+        if (part == 0) memcpy(bg_out + f * 2 * c_out, bu, sizeof(int32_t) * 2 * c_out);
+    }
+    free(list);
+    free(bu);
+    free(sb);
+    free(bs);
+    free(bmask);
 }
 
 /* ---- sigma-delta neurons and their graded synapses ----------------------------------------

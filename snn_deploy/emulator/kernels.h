@@ -52,6 +52,12 @@ void sparse_conv(int64_t f0, int64_t f1, int64_t pixels_in, int64_t c_in,
 void masks_time_last(int64_t f0, int64_t f1, int64_t pixels, int64_t channels, int64_t T,
                      const uint8_t *restrict x, uint64_t *restrict masks);
 
+/* Pixels [p0, p1) of x [frames][pixels][channels][T] int32 -> masks [frames][T][pixels]
+   [words] of its nonzeros and vals [frames][T][pixels][channels], the values transposed. */
+void values_time_last(int64_t p0, int64_t p1, int64_t frames, int64_t pixels,
+                      int64_t channels, int64_t T, const int32_t *restrict x,
+                      uint64_t *restrict masks, int32_t *restrict vals);
+
 void masks_unpack(int64_t rows, int64_t channels, const uint64_t *restrict masks,
                   uint8_t *restrict out);
 
@@ -60,6 +66,15 @@ void masks_i32(int64_t r0, int64_t r1, int64_t channels, const int32_t *restrict
 
 void conv_lif_run(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restrict acc,
                   int8_t *restrict sb, int32_t *restrict kv_t, double *restrict ku_t);
+
+/* conv_lif_run where only the touched pixels are stepped neuron by neuron and the untouched
+   ones share their channel's background trajectory (kernels.c); the same integers. a->tiles:
+   parts of whole output rows; acc_all [frames][pixels_out][c_out] zero (left zero); flags_all
+   [frames][pixels_out] the touched pixels, in and out; bg_in / bg_out [frames][2][c_out] the
+   background's u, v before / after. */
+void conv_lif_tracked(const conv_lif_args *a, int64_t i0, int64_t i1, int32_t *restrict acc_all,
+                      uint8_t *restrict flags_all, const int32_t *restrict bg_in,
+                      int32_t *restrict bg_out);
 
 /* Frames [f0, f1) of a sigma-delta layer (frames x n neurons, int32 state sigma / act /
    residue [frames][n], updated in place) over T steps, Lava's fixed-point SDN models exactly:

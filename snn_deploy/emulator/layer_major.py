@@ -23,15 +23,17 @@ from snn_deploy.emulator import cuba, native
 from snn_deploy.emulator.layers import (
     FAST_A_LIMIT,
     SynapseOutput,
+    Tracking,
     internal_from_lava,
     lava_view,
 )
 from snn_deploy.emulator.synapse import FLOAT32_EXACT
 
-CHUNK_BYTES = 64 << 20  # a chunk's spike masks of one layer (bit masks, 8 bytes per word)
+CHUNK_BYTES = 128 << 20  # a chunk's spike masks of one layer (bit masks, 8 bytes per word)
 BATCH_BYTES = 64 << 20  # one batched synapse call's output
 TILE_NEURONS = 8192  # neurons of a (frame, tile) work item: u, v, a_in stay in L2
 INT16_SUMS = 2**15  # binary input and sum |W| below this: every partial sum fits int16
+PARTS = 16  # conv_lif_tracked's work items per frame (rows of the output; threads share them)
 
 
 def _bits(device: torch.device) -> torch.Tensor:
@@ -133,6 +135,12 @@ def input_sequences(emu, spikes: torch.Tensor | None, x_max: float, batch: int):
     elif first.input_message_bits == 0:
         x8 = spikes.contiguous().view(torch.uint8).reshape(batch, pixels, channels, -1)
         masks = _masks_time_last(emu, x8)
+    elif spikes.device.type == "cpu" and native.available() and spikes.dtype == torch.int32:
+        x32 = spikes.contiguous().reshape(batch, pixels, channels, -1)
+        steps = x32.shape[-1]
+        masks = workspace(emu, "input", (batch, steps, pixels, words), torch.int64)
+        values = workspace(emu, "input_values", (batch, steps, pixels, channels), torch.int32)
+        native.values_time_last(x32, masks, values)  # both, in one pass over the input
     else:
         values = torch.movedim(spikes, -1, 1).to(torch.int32).contiguous()
         values = values.reshape(batch, -1, pixels, channels)
@@ -145,16 +153,12 @@ def input_sequences(emu, spikes: torch.Tensor | None, x_max: float, batch: int):
             seq.time_last = time_last
             seq.columns = torch.remainder(torch.arange(t0, t0 + steps, device=emu.device), columns)
             return seq
-        held = values if values is not None else masks
         if t0 == 0 and steps == columns:  # the columns as they are, in order
-            picked = held
-        else:
-            index = torch.remainder(torch.arange(t0, t0 + steps, device=emu.device), columns)
-            picked = held.index_select(1, index)
-        if values is not None:
-            seq.values = picked
-        else:
-            seq.masks = picked
+            seq.values, seq.masks = values, masks
+            return seq
+        index = torch.remainder(torch.arange(t0, t0 + steps, device=emu.device), columns)
+        seq.values = None if values is None else values.index_select(1, index)
+        seq.masks = None if masks is None else masks.index_select(1, index)
         return seq
 
     return chunk
@@ -220,18 +224,25 @@ def _record(rec: dict, name: str, value: torch.Tensor, t0: int, unbatched: bool)
     rec[name][..., t0 : t0 + value.shape[-1]] = value[0] if unbatched else value
 
 
-def tiles(rows: torch.Tensor, spec) -> torch.Tensor:
-    """(n_tiles, 4) int64 work tiles of whole output rows, about TILE_NEURONS neurons each:
-    output pixels [p0, p1) and the input pixels [q0, q1) whose taps can land there."""
+def tiles(rows: torch.Tensor, spec, rows_per_tile: int | None = None) -> torch.Tensor:
+    """(n_tiles, 4) int64 work tiles of whole output rows, about TILE_NEURONS neurons each
+    (or ``rows_per_tile`` rows): output pixels [p0, p1) and the input pixels [q0, q1) whose
+    taps can land there."""
     x_out, y_out, c_out = spec.shape
     per_row = y_out * c_out
-    rows_per_tile = max(1, TILE_NEURONS // max(per_row, 1))
+    rows_per_tile = rows_per_tile or max(1, TILE_NEURONS // max(per_row, 1))
     r = rows.numpy()
+    q, tap = np.nonzero(r >= 0)
+    tile = r[q, tap] // y_out // rows_per_tile  # the tile each landing tap falls in
+    n_tiles = -(-x_out // rows_per_tile)
+    first = np.full(n_tiles, np.iinfo(np.int64).max)
+    last = np.full(n_tiles, -1)
+    np.minimum.at(first, tile, q)
+    np.maximum.at(last, tile, q)
     out = []
-    for x0 in range(0, x_out, rows_per_tile):
+    for k, x0 in enumerate(range(0, x_out, rows_per_tile)):
         p0, p1 = x0 * y_out, min(x_out, x0 + rows_per_tile) * y_out
-        hit = np.nonzero(((r >= p0) & (r < p1)).any(1))[0]
-        q0, q1 = (int(hit[0]), int(hit[-1]) + 1) if hit.size else (0, 0)
+        q0, q1 = (int(first[k]), int(last[k]) + 1) if last[k] >= 0 else (0, 0)
         out.append((p0, p1, q0, q1))
     return torch.as_tensor(np.array(out, dtype=np.int64))
 
@@ -243,6 +254,8 @@ class KernelTables:
     def __init__(self, rows: torch.Tensor, table: torch.Tensor, syn, spec):
         self.tiles = tiles(rows, spec)
         self.table16 = table.to(torch.int16) if syn.unit_bound < INT16_SUMS else None
+        # conv_lif_tracked's parts: PARTS of the rows, each stepped over the whole chunk
+        self.parts = tiles(rows, spec, -(-spec.shape[0] // PARTS))
 
 
 def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_masks: bool):
@@ -297,14 +310,40 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
         out_masks=ptr(out_masks), rec_s=ptr(recs.get("s")), rec_u=ptr(recs.get("u")),
         rec_v=ptr(recs.get("v")),
     )  # fmt: skip
-    largest = int((work[:, 1] - work[:, 0]).max()) * c_out
-    native.conv_lif_run(args, batch * work.shape[0], largest)
+    if emu.track_touched and neurons.bias_by_channel:
+        _tracked(emu, args, neurons, kt.parts, batch, steps)
+    else:
+        neurons.tracking = None
+        largest = int((work[:, 1] - work[:, 0]).max()) * c_out
+        native.conv_lif_run(args, batch * work.shape[0], largest)
     layer.buffer = SynapseOutput(
         a_next.permute(0, 3, 1, 2), "exact32", min(bound, float(cuba.UV_MAX)), bound >= cuba.UV_MAX
     )
     for name, value in recs.items():
         _record(rec, name, value, t0, emu.batch is None)
     return Sequence(spec.shape, batch, steps, 1.0, masks=out_masks)
+
+
+def _tracked(emu, args, neurons, parts: torch.Tensor, batch: int, steps: int) -> None:
+    """``conv_lif_tracked`` in place of ``conv_lif_run`` (the same integers): only the pixels
+    that input events reach are stepped neuron by neuron. A state not described by touched
+    flags (stepped otherwise since the last zero state) counts as touched everywhere."""
+    x_out, y_out, c_out = neurons.lava_shape
+    pixels = batch * x_out * y_out
+    track = neurons.tracking
+    if track is None or track.flags.numel() != pixels:
+        track = Tracking(torch.ones(pixels, dtype=torch.uint8),
+                         torch.zeros((batch, 2, c_out), dtype=torch.int32))  # fmt: skip
+    n = pixels * c_out
+    acc = emu.workspaces.get("tracked_acc")
+    if acc is None or acc.numel() < n:  # zero, and each call leaves it zero
+        acc = emu.workspaces["tracked_acc"] = torch.zeros(n, dtype=torch.int32)
+    args.tiles, args.n_tiles = parts.data_ptr(), parts.shape[0]
+    bg_out = torch.empty_like(track.bg)
+    work = pixels * c_out * max(steps, 1)  # an upper bound (what the thread split needs)
+    native.conv_lif_tracked(args, batch * parts.shape[0], acc[:n], track.flags, track.bg, bg_out,
+                            work)  # fmt: skip
+    neurons.tracking = Tracking(track.flags, bg_out)
 
 
 def _step_chunk(emu, i: int, layer, seq: Sequence | None, t0: int, steps: int, rec: dict):

@@ -74,6 +74,16 @@ class SynapseOutput:
         return self.value if self.kind == "scaled" else self.value.double() * 64
 
 
+@dataclass
+class Tracking:
+    """Which pixels of a native conv layer an input event has reached since their state was
+    last zero (``flags``, uint8 per frame and pixel), and the state ``bg`` (frames, 2 (u, v),
+    channels) int32 that every other neuron of its channel holds (``conv_lif_tracked``)."""
+
+    flags: torch.Tensor
+    bg: torch.Tensor
+
+
 def wrap24_float(x: torch.Tensor) -> torch.Tensor:
     """Signed 24-bit wrap of exact integer floats (what Lava's Conv does to its int32 sums)."""
     return x - torch.floor((x + cuba.UV_MAX) / 2**24) * 2**24
@@ -157,6 +167,8 @@ class Neurons:
         self.bias_eff = eff.double()
         if self.native:
             self.bias_native = lava_view(eff).to(torch.int32).contiguous().reshape(-1)
+        self.tracking = None  # the touched pixels' flags describe a state with the old bias
+        self._bias_by_channel = None
 
     def reset(self, batch: int) -> None:
         shape = (batch, *self.internal_shape)
@@ -174,8 +186,25 @@ class Neurons:
             )
             self.v = torch.zeros_like(self.u)
         self.u_bound = 0.0
+        # every neuron's state is zero: none touched, the background's state zero too
+        self.tracking = None
+        if self.native and len(self.lava_shape) == 3:
+            pixels = batch * self.lava_shape[0] * self.lava_shape[1]
+            self.tracking = Tracking(
+                torch.zeros(pixels, dtype=torch.uint8),
+                torch.zeros((batch, 2, self.lava_shape[2]), dtype=torch.int32),
+            )
         if self.bias_eff.shape[0] not in (1, batch):
             raise ValueError(f"bias for {self.bias_eff.shape[0]} frames, state for {batch}")
+
+    @property
+    def bias_by_channel(self) -> bool:
+        """Whether every pixel of a channel has the same bias (native 3-D layers; a conv
+        layer's bias is per channel): then its untouched neurons share one trajectory."""
+        if self._bias_by_channel is None:
+            b = self.bias_native.reshape(-1, int(np.prod(self.lava_shape[:2])), self.lava_shape[2])
+            self._bias_by_channel = bool(torch.equal(b, b[:, :1].expand_as(b)))
+        return self._bias_by_channel
 
     def resets_at(self, t: int) -> bool:
         """Whether LIFReset zeroes u and v before the dynamics of (1-based) step ``t``."""
@@ -187,6 +216,7 @@ class Neurons:
         float32 0/1 from the native kernel, which with ``want_masks`` also leaves the spiking
         channels' bit masks in ``self.masks`` for a native sparse convolution)."""
         self.masks = None
+        self.tracking = None  # stepped neuron by neuron: the flags no longer describe the state
         if self.native:
             return self._native(syn, t, want_masks)
         if self.resets_at(t):

@@ -146,6 +146,8 @@ def _compile() -> ctypes.CDLL | None:
                                    ctypes.c_void_p, ctypes.c_int, ctypes.c_int]  # fmt: skip
     handle.masks_time_last.restype = None
     handle.masks_time_last.argtypes = [i64, i64, i64, i64, i64, ctypes.c_void_p, ctypes.c_void_p]
+    handle.values_time_last.restype = None
+    handle.values_time_last.argtypes = [i64, i64, i64, i64, i64, i64, *[ctypes.c_void_p] * 3]
     handle.masks_unpack.restype = None
     handle.masks_unpack.argtypes = [i64, i64, ctypes.c_void_p, ctypes.c_void_p]
     handle.masks_i32.restype = None
@@ -163,6 +165,9 @@ def _compile() -> ctypes.CDLL | None:
                                         ctypes.c_void_p, ctypes.c_void_p, i64, ctypes.c_int,
                                         ctypes.c_void_p, ctypes.c_void_p,
                                         ctypes.c_void_p]  # fmt: skip
+    handle.conv_lif_tracked.restype = None
+    handle.conv_lif_tracked.argtypes = [ctypes.POINTER(ConvLifArgs), i64, i64,
+                                        *[ctypes.c_void_p] * 4]  # fmt: skip
     handle.conv_lif_run.restype = None
     handle.conv_lif_run.argtypes = [
         ctypes.POINTER(ConvLifArgs),
@@ -408,6 +413,25 @@ def masks_time_last(x: torch.Tensor, out: torch.Tensor | None = None) -> torch.T
     return out
 
 
+def values_time_last(x: torch.Tensor, masks: torch.Tensor, values: torch.Tensor) -> None:
+    """Fill ``masks`` (frames, T, pixels, words) int64 and ``values`` (frames, T, pixels,
+    channels) int32 from a time-last int32 array x (frames, pixels, channels, T): graded
+    Lava-order input in the layer-major layouts, in one pass (a torch transpose of a time-last
+    array is slow)."""
+    frames, pixels, channels, steps = x.shape
+    if x.dtype != torch.int32 or not x.is_contiguous() or x.device.type != "cpu":
+        raise ValueError("native values_time_last: a contiguous int32 CPU array")
+    _check(masks, torch.int64, frames * steps * pixels * mask_words(channels), "masks")
+    _check(values, torch.int32, frames * steps * pixels * channels, "values")
+    lib = library()
+
+    def pixels_range(p0: int, p1: int) -> None:
+        lib.values_time_last(p0, p1, frames, pixels, channels, steps, x.data_ptr(),
+                             masks.data_ptr(), values.data_ptr())  # fmt: skip
+
+    _parallel(pixels_range, pixels, x.numel())
+
+
 def masks_i32(x: torch.Tensor) -> torch.Tensor:
     """Spike masks (..., words) int64 of the nonzero entries of an int32 array (..., channels)."""
     if x.dtype != torch.int32 or not x.is_contiguous():
@@ -445,6 +469,33 @@ def conv_lif_run(args: ConvLifArgs, items: int, scratch_neurons: int) -> None:
                          ku.data_ptr())  # fmt: skip
 
     _parallel(items_range, items, items * scratch_neurons * max(args.T, 1))
+
+
+def conv_lif_tracked(
+    args: ConvLifArgs,
+    items: int,
+    acc: torch.Tensor,
+    flags: torch.Tensor,
+    bg_in: torch.Tensor,
+    bg_out: torch.Tensor,
+    work: int,
+) -> None:
+    """Run ``conv_lif_tracked`` over its ``items`` (frame, part) pairs, split over
+    torch.get_num_threads() threads (parts own disjoint output rows). ``acc`` int32, zero, one
+    per neuron (left zero); ``flags`` uint8, one per output pixel; ``bg_in`` / ``bg_out`` int32
+    (frames, 2, c_out). ``work``: the neuron-steps the call may take (for the thread split)."""
+    lib = library()
+    ref = ctypes.byref(args)
+    _check(acc, torch.int32, args.frames * args.pixels_out * args.c_out, "acc")
+    _check(flags, torch.uint8, args.frames * args.pixels_out, "flags")
+    for t, name in ((bg_in, "bg_in"), (bg_out, "bg_out")):
+        _check(t, torch.int32, args.frames * 2 * args.c_out, name)
+    ptrs = (acc.data_ptr(), flags.data_ptr(), bg_in.data_ptr(), bg_out.data_ptr())
+
+    def items_range(i0: int, i1: int) -> None:
+        lib.conv_lif_tracked(ref, i0, i1, *ptrs)
+
+    _parallel(items_range, items, work)
 
 
 SDNN_PROCESSES = {"delta": 0, "sigma": 1, "sigma_delta": 2}

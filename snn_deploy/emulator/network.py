@@ -91,6 +91,8 @@ class Emulator:
             raise UserError(f"emulator schedule must be one of {SCHEDULES}, got {schedule!r}")
         self.schedule = schedule
         self.chunk_steps: int | None = None  # steps per layer-major chunk; None: by memory
+        # layer-major native convs step only the neurons input events reached (same integers)
+        self.track_touched = True
         self.batch: int | None = None
         self.time_step = 0
         self.workspaces: dict[str, torch.Tensor] = {}  # layer_major's scratch tensors, by name
@@ -248,9 +250,10 @@ class Emulator:
             x, x_max, masks = s, 1.0, layer.neurons.masks
         return spikes
 
-    def _validated(self, x: torch.Tensor) -> tuple[torch.Tensor, float]:
+    def _validated(self, x: torch.Tensor, integer: bool = False) -> tuple[torch.Tensor, float]:
         """Input spikes as the synapse takes them: bool when binary, else exact floats (float32
-        below 2**24), with the largest |value|."""
+        below 2**24; ``integer``: int32, what the layer-major schedule reads), with the largest
+        |value|."""
         if self.specs[0].input_message_bits == 0:
             return (x if x.dtype == torch.bool else x != 0), 1.0
         if x.is_floating_point() and not torch.equal(x, x.round()):
@@ -259,6 +262,8 @@ class Emulator:
         if lo < -(2**31) or hi >= 2**31:
             raise UserError("graded input spikes must fit int32, as Lava's ports carry them")
         x_max = float(max(abs(lo), abs(hi)))
+        if integer:
+            return x.to(torch.int32), x_max
         return x.to(torch.float32 if x_max < 2**24 else torch.float64), x_max
 
     def state(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -318,11 +323,20 @@ class Emulator:
             bias = np.asarray(input_bias)
             if batch is None and bias.ndim == len(self.specs[0].shape) + 1:
                 batch = bias.shape[0]
+        neurons = (batch or 1) * sum(int(np.prod(spec.shape)) for spec in self.specs)
+        check_memory(  # before anything of the run is allocated
+            self.run_bytes(num_steps, batch or 1, record),
+            f"a run of {num_steps} steps of {neurons:,} neurons"
+            + (f", recording {', '.join(record)}" if record else ""),
+            "use fewer steps or frames" + (", or record less" if record else ""),
+        )
         self.reset_state(batch=batch, input_bias=input_bias)
         records = self._allocate(record, num_steps)
         x_max = 0.0
         if spikes is not None:
-            spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
+            spikes, x_max = self._validated(
+                spikes if batch is not None else spikes.unsqueeze(0), integer=self._layer_major()
+            )
         if self._layer_major():
             self._run_layer_major(num_steps, spikes, x_max, records)
         else:
@@ -380,16 +394,30 @@ class Emulator:
             if "v" in rec:
                 rec["v"][..., t] = v
 
+    def run_bytes(self, num_steps: int, batch: int = 1, record=()) -> int:
+        """The memory a :meth:`run` of ``num_steps`` steps of ``batch`` frames needs (bytes, an
+        estimate from above of what it allocates): every layer's state (``u``, ``v``) and
+        synapse buffer, int32 each; the layer-major schedule's spike masks (two layers' of a
+        chunk), the first layer's input as int32 values and masks, one int32 sum per neuron of
+        the largest layer (``conv_lif_tracked``), and the records."""
+        sizes = [int(np.prod(spec.shape, dtype=np.int64)) for spec in self.specs]
+        pixels = [int(np.prod(spec.shape[:-1], dtype=np.int64)) for spec in self.specs]
+        words = [(spec.shape[-1] + 63) // 64 for spec in self.specs]
+        state = 12 * sum(sizes)
+        chunk = min(num_steps, layer_major.chunk_steps(self, num_steps, batch))
+        masks = 2 * chunk * max(p * w for p, w in zip(pixels, words, strict=True)) * 8
+        first = self.specs[0]
+        inputs = 0
+        if first.kind != "input":
+            n_in = int(np.prod(first.input_shape, dtype=np.int64))
+            inputs = num_steps * (2 * 4 * n_in + 8 * n_in // first.input_shape[-1])
+        itemsize = {"u": 4, "v": 4, "s": 1}
+        records = num_steps * sum(sizes) * sum(itemsize[name] for name in record)
+        return batch * (state + masks + inputs + 4 * max(sizes)) + batch * records
+
     def _allocate(self, record, num_steps: int) -> list[dict[str, torch.Tensor]]:
         dtypes = {"u": torch.int32, "v": torch.int32, "s": torch.int8}
         lead = () if self.batch is None else (self.batch,)
-        neurons = (self.batch or 1) * sum(int(np.prod(spec.shape)) for spec in self.specs)
-        need = num_steps * neurons * sum(dtypes[name].itemsize for name in record)
-        check_memory(
-            need,
-            f"recording {num_steps} steps of {neurons:,} neurons ({', '.join(record)})",
-            "use fewer steps or frames",
-        )
         return [
             {
                 name: torch.zeros(
