@@ -67,11 +67,30 @@ def _positive_shape(shape: tuple[int, ...]) -> tuple[int, ...]:
     return shape
 
 
+class RecipeFile(_Model):
+    """The recipe file ``compile --recipe`` took the range (grid) and decoding from, in place
+    of the checkpoint's own: its path as given, its sha256, and the name of the recipe the
+    weights were trained with."""
+
+    path: str
+    sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+    trained_recipe: str
+
+
 class CheckpointRef(_Model):
-    """The checkpoint a deployment was compiled from: its name and sha256."""
+    """The checkpoint a deployment was compiled from (its name and sha256: the weights), and,
+    where compiled for another recipe's range, that recipe's file (written only then)."""
 
     name: str
     sha256: str = Field(pattern=r"^[0-9a-f]{64}$")
+    recipe_file: RecipeFile | None = None
+
+    @model_serializer(mode="wrap")
+    def _only_set(self, handler):  # a deployment of the checkpoint's own recipe: no entry
+        out = handler(self)
+        if self.recipe_file is None:
+            out.pop("recipe_file", None)
+        return out
 
 
 class InputQuantisation(_Model):

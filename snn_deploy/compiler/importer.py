@@ -20,6 +20,7 @@ from snn_deploy.fsutil import sha256_file
 from snn_deploy.models.checkpoint import PACKAGED, load_checkpoint, resolve_checkpoint_path
 from snn_deploy.models.plif import PLIF
 from snn_deploy.netx.format import conv_output_size
+from snn_deploy.recipe import load_recipe, read_recipe_file
 
 BLOCK_MODULES = ("conv", "bn", "plif")
 
@@ -32,6 +33,7 @@ class Imported:
     checkpoint: Any  # snn_deploy.models.checkpoint.Checkpoint
     name: str
     sha256: str
+    recipe_file: dict | None = None  # compile --recipe: the range's recipe (``RecipeFile``)
 
 
 def _array(t, what: str) -> np.ndarray:
@@ -163,11 +165,79 @@ def import_model(model, recipe, source: dict | None = None) -> Graph:
         raise UserError(f"backbone: {exc}") from None
 
 
-def import_checkpoint(path_or_name: str) -> Imported:
-    """Load a checkpoint (``'default'``, ``'edge'``: the packaged ones) and import its backbone."""
+#: the recipe fields that define the network the weights belong to (dotted paths; a recipe
+#: for ``retarget`` must equal the checkpoint's in each). What is left may differ: the grid's
+#: x / y range (the convolutions slide over any grid), the decoder's settings (``model.head``
+#: top-k, thresholds, NMS) and the training section.
+ARCHITECTURE_FIELDS = (
+    "model.architecture",
+    "model.num_blocks",
+    "model.channels",
+    "model.neck",
+    "model.neck_channels",
+    "model.classes",
+    "model.head.channels",
+    "model.plif.threshold",
+    "encoding.encoding",
+    "encoding.mode",
+    "encoding.dz",
+    "encoding.sensor_scanlines",
+    "encoding.grid.z_range",
+    "encoding.grid.dx",
+    "encoding.grid.dy",
+)
+
+
+def _field(recipe, dotted: str):
+    if dotted == "model.channels":  # why: 128 and [128] * num_blocks are the same network
+        return recipe.model.block_channels
+    value = recipe
+    for part in dotted.split("."):
+        value = getattr(value, part)
+    return value
+
+
+def retarget(ckpt, recipe, recipe_source: str):
+    """``ckpt`` (a ``LoadedCheckpoint``) with its weights in the model of ``recipe`` (a
+    ``Recipe``; another range of the same network): a ``UserError`` naming every
+    architecture field in which the two recipes differ (``ARCHITECTURE_FIELDS``)."""
+    from snn_deploy.models.checkpoint import LoadedCheckpoint, build_model
+
+    differ = [
+        f"{name} {_field(recipe, name)!r} (the checkpoint's {_field(ckpt.recipe, name)!r})"
+        for name in ARCHITECTURE_FIELDS
+        if _field(recipe, name) != _field(ckpt.recipe, name)
+    ]
+    if differ:
+        raise UserError(
+            f"{recipe_source}: not the checkpoint's network, its weights do not carry over: "
+            + "; ".join(differ)
+        )
+    model = build_model(recipe)
+    model.load_state_dict(ckpt.model.state_dict())  # strict: the same tensors and shapes
+    model.eval()
+    return LoadedCheckpoint(
+        model=model, recipe=recipe, metrics=ckpt.metrics, raw=ckpt.raw, path=ckpt.path
+    )
+
+
+def import_checkpoint(path_or_name: str, recipe: str | None = None) -> Imported:
+    """Load a checkpoint (``'default'``, ``'edge'``: the packaged ones) and import its backbone;
+    with ``recipe`` (a recipe file or packaged name), on that recipe's range (:func:`retarget`),
+    recorded in the graph's source as ``recipe_file``."""
     path = resolve_checkpoint_path(path_or_name)
     ckpt = load_checkpoint(path_or_name)
     name = str(path_or_name) if str(path_or_name) in PACKAGED else Path(path).name
     sha = sha256_file(path)
-    graph = import_model(ckpt.model, ckpt.recipe, source={"name": name, "sha256": sha})
-    return Imported(graph=graph, checkpoint=ckpt, name=name, sha256=sha)
+    source: dict = {"name": name, "sha256": sha}
+    if recipe is not None:
+        _, recipe_path = read_recipe_file(recipe)
+        typed = load_recipe(recipe)
+        source["recipe_file"] = {
+            "path": str(recipe),
+            "sha256": sha256_file(recipe_path),
+            "trained_recipe": ckpt.recipe.name,
+        }
+        ckpt = retarget(ckpt, typed, str(recipe))
+    graph = import_model(ckpt.model, ckpt.recipe, source=source)
+    return Imported(graph, ckpt, name, sha, source.get("recipe_file"))

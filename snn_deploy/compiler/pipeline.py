@@ -50,6 +50,7 @@ class CompileOptions:
     train_split: str = "train"
     eval_split: str = "val"
     max_frames: int | None = None
+    recipe: str | None = None  # another recipe's range for the checkpoint's weights
 
 
 @dataclass
@@ -133,6 +134,8 @@ def emit_deployment(
             run("emit nir", write_nir, graph, tmp / "backbone.nir")
         files.append("backbone.nir")
     checkpoint = {"name": imported.name, "sha256": imported.sha256}
+    if imported.recipe_file is not None:
+        checkpoint["recipe_file"] = imported.recipe_file
     report = render_report(graph, schedule, core_map, checkpoint, target_name, metrics, activity)
     atomic_write(tmp / "report.md", report)
     hashes = {f: sha256_file(tmp / f) for f in sorted(files)}
@@ -156,7 +159,8 @@ def compile_checkpoint(
 ) -> CompileResult:
     """Compile ``checkpoint`` (a path or a packaged name) into ``out_dir``; see the module doc."""
     out_dir = Path(out_dir)
-    inputs = (checkpoint, options.data, options.target if Path(options.target).exists() else None)
+    files = (options.target, options.recipe)
+    inputs = (checkpoint, options.data, *(f for f in files if f and Path(f).exists()))
     claim = claim_output_dir(
         out_dir, "deploy", options.force, inputs, option="-o DEPLOY", what=DEPLOY_WHAT
     )
@@ -180,7 +184,7 @@ def _compile(checkpoint: str, claim, options: CompileOptions) -> CompileResult:
     names += ["partition", "emit netx", "emit onnx"] + (["emit nir"] if options.emit_nir else [])
     bar = _Progress(names, options.progress)
     try:
-        imported = bar.run("import", import_checkpoint, checkpoint)
+        imported = bar.run("import", import_checkpoint, checkpoint, options.recipe)
         fused = bar.run("fuse_bn", fuse_bn, imported.graph)
         mapped = bar.run("map_neurons", map_neurons, fused)
         graph = bar.run("quantise", quantise, mapped, target, options.input_message_bits)

@@ -31,6 +31,11 @@ from snn_deploy.cli.options import FRAMES, check_device, integer
     type=integer(1, 24),
     help="Bits of the graded input spikes.",
 )
+@click.option(
+    "--recipe",
+    help="Compile the weights for this recipe's range (a YAML file or packaged name; the same "
+    "network, another grid).",
+)
 @click.option("--max-frames", type=FRAMES, help="Use only the first frames of each split.")
 @click.option("--device", default="cpu", show_default=True, help="torch device for finetuning.")
 @click.option(
@@ -46,6 +51,7 @@ def command(
     data,
     finetune_epochs,
     input_message_bits,
+    recipe,
     max_frames,
     device,
     emit,
@@ -75,6 +81,7 @@ def command(
         progress=not quiet,
         device=device,
         max_frames=max_frames,
+        recipe=recipe,
     )
     result = compile_checkpoint(checkpoint, out_dir, options)
     summary = result.summary()
@@ -88,6 +95,12 @@ def command(
         f"{summary['layers']} layers, {summary['cores']} cores on {summary['chips']} chip(s), "
         f"{summary['num_steps']} steps per frame"
     )
+    recipe_file = summary["checkpoint"].get("recipe_file")
+    if recipe_file:
+        click.echo(
+            f"  weights trained on recipe {recipe_file['trained_recipe']}, compiled for the "
+            f"range of {recipe_file['path']}"
+        )
     if summary["overflow_risk_layers"]:
         click.echo(
             f"note: worst-case 24-bit overflow possible in layer(s) "
