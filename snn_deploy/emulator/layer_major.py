@@ -33,7 +33,7 @@ CHUNK_BYTES = 128 << 20  # a chunk's spike masks of one layer (bit masks, 8 byte
 BATCH_BYTES = 64 << 20  # one batched synapse call's output
 TILE_NEURONS = 8192  # neurons of a (frame, tile) work item: u, v, a_in stay in L2
 INT16_SUMS = 2**15  # binary input and sum |W| below this: every partial sum fits int16
-PARTS = 16  # conv_lif_tracked's work items per frame (rows of the output; threads share them)
+TRACKED_SHARE = 0.5  # conv_lif_tracked where at most this share of the pixels can be touched
 
 
 def _bits(device: torch.device) -> torch.Tensor:
@@ -254,8 +254,8 @@ class KernelTables:
     def __init__(self, rows: torch.Tensor, table: torch.Tensor, syn, spec):
         self.tiles = tiles(rows, spec)
         self.table16 = table.to(torch.int16) if syn.unit_bound < INT16_SUMS else None
-        # conv_lif_tracked's parts: PARTS of the rows, each stepped over the whole chunk
-        self.parts = tiles(rows, spec, -(-spec.shape[0] // PARTS))
+        # the output pixels each input pixel's taps reach
+        self.landings = (rows.numpy() >= 0).sum(1).astype(np.int64)
 
 
 def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_masks: bool):
@@ -310,8 +310,8 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
         out_masks=ptr(out_masks), rec_s=ptr(recs.get("s")), rec_u=ptr(recs.get("u")),
         rec_v=ptr(recs.get("v")),
     )  # fmt: skip
-    if emu.track_touched and neurons.bias_by_channel:
-        _tracked(emu, args, neurons, kt.parts, batch, steps)
+    if emu.track_touched and neurons.bias_by_channel and _few_touched(kt, masks, neurons):
+        _tracked(emu, args, neurons, work, batch, steps)
     else:
         neurons.tracking = None
         largest = int((work[:, 1] - work[:, 0]).max()) * c_out
@@ -324,16 +324,30 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
     return Sequence(spec.shape, batch, steps, 1.0, masks=out_masks)
 
 
-def _tracked(emu, args, neurons, parts: torch.Tensor, batch: int, steps: int) -> None:
-    """``conv_lif_tracked`` in place of ``conv_lif_run`` (the same integers): only the pixels
-    that input events reach are stepped neuron by neuron. A state not described by touched
-    flags (stepped otherwise since the last zero state) counts as touched everywhere."""
-    x_out, y_out, c_out = neurons.lava_shape
-    pixels = batch * x_out * y_out
+def _few_touched(kt: KernelTables, masks: torch.Tensor, neurons) -> bool:
+    """Whether at most TRACKED_SHARE of the layer's pixels can be touched after the chunk (a
+    bound from the input pixels that carry a spike at some step of it and the output pixels
+    their taps reach): then ``conv_lif_tracked`` pays, else every neuron is stepped (the tiled
+    ``conv_lif_run`` is faster where nearly all are). Both give the same integers."""
+    batch, _, pixels_in, _ = masks.shape
+    pixels = batch * int(kt.tiles[-1, 1])
     track = neurons.tracking
     if track is None or track.flags.numel() != pixels:
-        track = Tracking(torch.ones(pixels, dtype=torch.uint8),
-                         torch.zeros((batch, 2, c_out), dtype=torch.int32))  # fmt: skip
+        return False  # no flags: every pixel counts as touched
+    # numpy, one thread: a torch reduction here leaves OpenMP threads spinning on the cores
+    # the kernel's threads are about to use
+    active = (masks.numpy() != 0).any(-1).any(1)  # (batch, pixels_in)
+    reached = int(active @ kt.landings) if batch == 1 else int((active * kt.landings).sum())
+    reached += int(np.count_nonzero(track.flags.numpy()))
+    return reached <= TRACKED_SHARE * pixels
+
+
+def _tracked(emu, args, neurons, parts: torch.Tensor, batch: int, steps: int) -> None:
+    """``conv_lif_tracked`` in place of ``conv_lif_run`` (the same integers), over the same
+    tiles: only the pixels that input events reach are stepped neuron by neuron."""
+    x_out, y_out, c_out = neurons.lava_shape
+    pixels = batch * x_out * y_out
+    track = neurons.tracking  # valid: _few_touched checked it
     n = pixels * c_out
     acc = emu.workspaces.get("tracked_acc")
     if acc is None or acc.numel() < n:  # zero, and each call leaves it zero

@@ -151,6 +151,7 @@ class Neurons:
         self.u = self.v = None
         self.masks = None
         self.u_bound = 0.0
+        self.tracking_buffers: Tracking | None = None  # kept between runs (reset zeroes them)
 
     def set_bias(self, bias_mant: np.ndarray | torch.Tensor) -> None:
         """Replace ``bias_mant``: Lava order, (*shape) or (B, *shape); int16-wrapped like Lava."""
@@ -190,10 +191,15 @@ class Neurons:
         self.tracking = None
         if self.native and len(self.lava_shape) == 3:
             pixels = batch * self.lava_shape[0] * self.lava_shape[1]
-            self.tracking = Tracking(
-                torch.zeros(pixels, dtype=torch.uint8),
-                torch.zeros((batch, 2, self.lava_shape[2]), dtype=torch.int32),
-            )
+            track = self.tracking_buffers
+            if track is None or track.flags.numel() != pixels:
+                track = self.tracking_buffers = Tracking(
+                    torch.empty(pixels, dtype=torch.uint8),
+                    torch.empty((batch, 2, self.lava_shape[2]), dtype=torch.int32),
+                )
+            zero(track.flags)  # memset, not a torch fill (see above)
+            zero(track.bg)
+            self.tracking = track
         if self.bias_eff.shape[0] not in (1, batch):
             raise ValueError(f"bias for {self.bias_eff.shape[0]} frames, state for {batch}")
 

@@ -4,6 +4,8 @@ neuron stepped) and the torch step schedule: integer equality of every layer's u
 
 from __future__ import annotations
 
+from unittest import mock
+
 import numpy as np
 import pytest
 import torch
@@ -15,7 +17,7 @@ from snn_deploy.data.calib import Calib
 from snn_deploy.data.simulator.dataset import simulate_frame
 from snn_deploy.data.simulator.scanner import ScannerConfig
 from snn_deploy.deploy import load_deployment
-from snn_deploy.emulator import Emulator, native
+from snn_deploy.emulator import Emulator, layer_major, native
 from snn_deploy.encoding.spikecloud import encode_points
 from snn_deploy.netx.testing import conv_layer, neuron, write_layers
 
@@ -150,8 +152,6 @@ def test_streaming_before_a_run_chunk_counts_as_touched(tmp_path):
         for t in range(3):
             e.step(x[..., t])
     assert emu.layers[0].neurons.tracking is None
-    from snn_deploy.emulator import layer_major
-
     emu.chunk_steps = 4
     seq = layer_major.input_sequences(emu, torch.as_tensor(x[None, ..., 3:7]), 1.0, 1)
     records = [{} for _ in emu.layers]
@@ -179,10 +179,14 @@ def test_the_trained_edge_network_on_a_simulated_frame(edge_deployment):
     assert np.count_nonzero(x) > 100
     steps = dep.schedule.num_steps
     tracked = dep.emulator("cpu", "sparse")
-    trace = tracked.run(steps, input_spikes=x)
+    # every layer takes the shortcut, however many pixels its input reaches (the edge range's
+    # ground points reach most: the bound alone would step every neuron there)
+    always = lambda kt, masks, neurons: neurons.tracking is not None  # noqa: E731
+    with mock.patch.object(layer_major, "_few_touched", always):
+        trace = tracked.run(steps, input_spikes=x)
     assert sum(int(layer.s.sum()) for layer in trace.layers) > 0
-    flags = tracked.layers[0].neurons.tracking.flags
-    assert int(flags.sum()) < flags.numel()  # some pixels were never reached
+    flags = [layer.neurons.tracking.flags for layer in tracked.layers]
+    assert any(int(f.sum()) < f.numel() for f in flags)  # pixels were left untouched
     plain = dep.emulator("cpu", "sparse")
     plain.track_touched = False
     _same(trace, plain.run(steps, input_spikes=x), "every neuron")
