@@ -199,7 +199,10 @@ def kitti_rows(args, log) -> dict:
     load = os.getloadavg()[0]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     log("one more run, recording the spikes (tap spikes)")
+    emu.chunk_steps = 5  # the kernels' per-chunk records are a fifth of the frame's
     trace = emu.run(steps, input_spikes=graded, record=("s",))
+    emu.chunk_steps = None
+    peak_recorded = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     taps = {}
     for tap, (w0, w1) in zip(dep.taps, dep.schedule.tap_windows, strict=True):
         taps[f"layer {tap.layer}"] = int(trace.layers[tap.layer].s[..., w0:w1].sum())
@@ -216,7 +219,7 @@ def kitti_rows(args, log) -> dict:
         "emulator_s": emu_s, "float_s": float_s, "ratio": emu_s / float_s,
         "frames_per_hour": 3600.0 / emu_s, "float_frames_per_hour": 3600.0 / float_s,
         "ns_per_neuron_step": emu_s / (neurons * steps) * 1e9,
-        "predicted_bytes": need, "peak_rss_bytes": peak,
+        "predicted_bytes": need, "peak_rss_bytes": peak, "peak_rss_recorded_bytes": peak_recorded,
         "available_bytes": available_memory(), "load_average_1min": round(load, 2),
     }  # fmt: skip
 
@@ -238,7 +241,8 @@ def print_kitti(r: dict) -> None:
     print(f"dense float full-scan backbone (one pass): {r['float_s']:.2f} s (runs {fruns}), "
           f"{r['float_frames_per_hour']:.0f} frames per hour")  # fmt: skip
     print(f"memory: predicted {r['predicted_bytes'] / gib:.2f} GiB, peak RSS "
-          f"{r['peak_rss_bytes'] / gib:.2f} GiB (timed runs)")  # fmt: skip
+          f"{r['peak_rss_bytes'] / gib:.2f} GiB (timed runs), "
+          f"{r['peak_rss_recorded_bytes'] / gib:.2f} GiB with the recording run")  # fmt: skip
     print(f"emulator / float {r['ratio']:.2f}")
 
 
