@@ -242,3 +242,24 @@ def test_runs_on_cuda_when_available(tmp_path):
     cpu = Emulator.from_netx(path, **kw).run(9, **inputs)
     for mode in ("dense", "sparse"):
         _same(cpu, Emulator.from_netx(path, device="cuda", mode=mode, **kw).run(9, **inputs))
+
+
+def test_a_run_that_cannot_fit_is_refused_before_anything_is_allocated(tmp_path, monkeypatch):
+    """``run_bytes`` (state, buffers, masks, input, records) against the available memory,
+    checked before the run's state exists; a run that fits goes ahead."""
+    rng = np.random.default_rng(0)
+    path = tmp_path / "m.net"
+    write_layers(path, [conv_layer(rng.integers(-9, 10, (8, 2, 3, 3)) * 2, (6, 5, 8),
+                                   padding=(1, 1))])  # fmt: skip
+    spikes = rng.random((6, 5, 2, 4)) < 0.3
+    emu = Emulator.from_netx(path, input_shape=(6, 5, 2), mode="sparse")
+    need = emu.run_bytes(4, 1, ("s", "u"))
+    # the state alone: 240 neurons' u, v and synapse buffer; the records: 4 steps x 9 bytes
+    assert need >= 240 * (12 + 4 * 9)
+    assert emu.run_bytes(4, 3, ("s", "u")) == 3 * need  # per frame
+    monkeypatch.setattr("snn_deploy.machine.available_memory", lambda: need - 1)
+    with pytest.raises(UserError, match=r"a run of 4 steps of 240 neurons, recording s, u needs"):
+        emu.run(4, input_spikes=spikes, record=("s", "u"))
+    assert emu.layers[0].neurons.u is None  # refused before the state was allocated
+    monkeypatch.setattr("snn_deploy.machine.available_memory", lambda: need)
+    assert emu.run(4, input_spikes=spikes, record=("s", "u")).layers[0].s.shape == (6, 5, 8, 4)
