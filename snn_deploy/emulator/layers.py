@@ -161,13 +161,19 @@ class Neurons:
             bias = torch.broadcast_to(bias, self.lava_shape).unsqueeze(0)
         if tuple(bias.shape[1:]) != tuple(self.lava_shape):
             raise ValueError(f"bias of shape {tuple(bias.shape)} does not fit {self.lava_shape}")
+        per_channel = len(self.lava_shape) == 3 and (
+            np.ndim(bias_mant) <= 1 or torch.equal(bias, bias[:, :1, :1].expand_as(bias))
+        )
+        if per_channel:  # (B, 1, 1, f): the torch paths broadcast it (a conv layer's 82 M
+            bias = bias[:, :1, :1]  # neurons would hold 1.3 GB of copies of f values)
         bias = cuba.wrap_int(bias, 16)
         self.bias_mant = internal_from_lava(bias).to(self.device)
         eff = cuba.effective_bias(self.bias_mant, self.spec.bias_exp)
         self.bias_zero = not bool(eff.any())
         self.bias_eff = eff.double()
-        if self.native:
-            self.bias_native = lava_view(eff).to(torch.int32).contiguous().reshape(-1)
+        if self.native:  # the kernels read one bias per neuron
+            full = lava_view(eff).expand(eff.shape[0], *self.lava_shape)
+            self.bias_native = full.to(torch.int32).contiguous().reshape(-1)
         self.tracking = None  # the touched pixels' flags describe a state with the old bias
         self._bias_by_channel = None
 
