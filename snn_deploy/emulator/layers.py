@@ -74,6 +74,16 @@ class SynapseOutput:
         return self.value if self.kind == "scaled" else self.value.double() * 64
 
 
+@dataclass
+class Tracking:
+    """Which pixels of a native conv layer an input event has reached since their state was
+    last zero (``flags``, uint8 per frame and pixel), and the state ``bg`` (frames, 2 (u, v),
+    channels) int32 that every other neuron of its channel holds (``conv_lif_tracked``)."""
+
+    flags: torch.Tensor
+    bg: torch.Tensor
+
+
 def wrap24_float(x: torch.Tensor) -> torch.Tensor:
     """Signed 24-bit wrap of exact integer floats (what Lava's Conv does to its int32 sums)."""
     return x - torch.floor((x + cuba.UV_MAX) / 2**24) * 2**24
@@ -141,6 +151,7 @@ class Neurons:
         self.u = self.v = None
         self.masks = None
         self.u_bound = 0.0
+        self.tracking_buffers: Tracking | None = None  # kept between runs (reset zeroes them)
 
     def set_bias(self, bias_mant: np.ndarray | torch.Tensor) -> None:
         """Replace ``bias_mant``: Lava order, (*shape) or (B, *shape); int16-wrapped like Lava."""
@@ -150,13 +161,21 @@ class Neurons:
             bias = torch.broadcast_to(bias, self.lava_shape).unsqueeze(0)
         if tuple(bias.shape[1:]) != tuple(self.lava_shape):
             raise ValueError(f"bias of shape {tuple(bias.shape)} does not fit {self.lava_shape}")
+        per_channel = len(self.lava_shape) == 3 and (
+            np.ndim(bias_mant) <= 1 or torch.equal(bias, bias[:, :1, :1].expand_as(bias))
+        )
+        if per_channel:  # (B, 1, 1, f): the torch paths broadcast it (a conv layer's 82 M
+            bias = bias[:, :1, :1]  # neurons would hold 1.3 GB of copies of f values)
         bias = cuba.wrap_int(bias, 16)
         self.bias_mant = internal_from_lava(bias).to(self.device)
         eff = cuba.effective_bias(self.bias_mant, self.spec.bias_exp)
         self.bias_zero = not bool(eff.any())
         self.bias_eff = eff.double()
-        if self.native:
-            self.bias_native = lava_view(eff).to(torch.int32).contiguous().reshape(-1)
+        if self.native:  # the kernels read one bias per neuron
+            full = lava_view(eff).expand(eff.shape[0], *self.lava_shape)
+            self.bias_native = full.to(torch.int32).contiguous().reshape(-1)
+        self.tracking = None  # the touched pixels' flags describe a state with the old bias
+        self._bias_by_channel = None
 
     def reset(self, batch: int) -> None:
         shape = (batch, *self.internal_shape)
@@ -174,8 +193,30 @@ class Neurons:
             )
             self.v = torch.zeros_like(self.u)
         self.u_bound = 0.0
+        # every neuron's state is zero: none touched, the background's state zero too
+        self.tracking = None
+        if self.native and len(self.lava_shape) == 3:
+            pixels = batch * self.lava_shape[0] * self.lava_shape[1]
+            track = self.tracking_buffers
+            if track is None or track.flags.numel() != pixels:
+                track = self.tracking_buffers = Tracking(
+                    torch.empty(pixels, dtype=torch.uint8),
+                    torch.empty((batch, 2, self.lava_shape[2]), dtype=torch.int32),
+                )
+            zero(track.flags)  # memset, not a torch fill (see above)
+            zero(track.bg)
+            self.tracking = track
         if self.bias_eff.shape[0] not in (1, batch):
             raise ValueError(f"bias for {self.bias_eff.shape[0]} frames, state for {batch}")
+
+    @property
+    def bias_by_channel(self) -> bool:
+        """Whether every pixel of a channel has the same bias (native 3-D layers; a conv
+        layer's bias is per channel): then its untouched neurons share one trajectory."""
+        if self._bias_by_channel is None:
+            b = self.bias_native.reshape(-1, int(np.prod(self.lava_shape[:2])), self.lava_shape[2])
+            self._bias_by_channel = bool(torch.equal(b, b[:, :1].expand_as(b)))
+        return self._bias_by_channel
 
     def resets_at(self, t: int) -> bool:
         """Whether LIFReset zeroes u and v before the dynamics of (1-based) step ``t``."""
@@ -187,6 +228,7 @@ class Neurons:
         float32 0/1 from the native kernel, which with ``want_masks`` also leaves the spiking
         channels' bit masks in ``self.masks`` for a native sparse convolution)."""
         self.masks = None
+        self.tracking = None  # stepped neuron by neuron: the flags no longer describe the state
         if self.native:
             return self._native(syn, t, want_masks)
         if self.resets_at(t):

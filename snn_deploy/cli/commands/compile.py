@@ -32,6 +32,11 @@ from snn_deploy.wording import plural
     type=integer(1, 24),
     help="Bits of the graded input spikes.",
 )
+@click.option(
+    "--recipe",
+    help="Compile the weights for this recipe's range (a YAML file or packaged name; the same "
+    "network, another grid).",
+)
 @click.option("--max-frames", type=FRAMES, help="Use only the first frames of each split.")
 @click.option("--device", default="cpu", show_default=True, help="torch device for finetuning.")
 @click.option(
@@ -47,6 +52,7 @@ def command(
     data,
     finetune_epochs,
     input_message_bits,
+    recipe,
     max_frames,
     device,
     emit,
@@ -76,6 +82,7 @@ def command(
         progress=not quiet,
         device=device,
         max_frames=max_frames,
+        recipe=recipe,
     )
     result = compile_checkpoint(checkpoint, out_dir, options)
     summary = result.summary()
@@ -89,6 +96,12 @@ def command(
         f"{plural(summary['layers'], 'layer')}, {plural(summary['cores'], 'core')} on "
         f"{plural(summary['chips'], 'chip')}, {plural(summary['num_steps'], 'step')} per frame"
     )
+    recipe_file = summary["checkpoint"].get("recipe_file")
+    if recipe_file:
+        click.echo(
+            f"  weights trained on recipe {recipe_file['trained_recipe']}, compiled for the "
+            f"range of {recipe_file['path']}"
+        )
     if summary["overflow_risk_layers"]:
         click.echo(
             f"note: worst-case 24-bit overflow possible in "
