@@ -16,7 +16,8 @@ Backends:
   runner; the reference, slow. The Lava runtime is always stopped (``close``).
 - ``torch``: the float SCNet of the checkpoint the deployment was compiled from, in single-step
   mode (the paper's end-to-end GPU recipe, III-F1): no quantisation and no per-layer delay, so
-  its spikes are close to, not equal to, the deployed ones. It is there to time the GPU recipe
+  its spikes are close to, not equal to, the deployed ones, and a frame ends with its last
+  scanline's update (no flush steps: ``stream.frame_steps``). It is there to time the GPU recipe
   and to compare the float model with the deployed one.
 """
 

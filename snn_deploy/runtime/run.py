@@ -316,6 +316,8 @@ def _run(
                     "missed_slots": list(fr.missed_slots),
                     "realtime": fr.realtime,
                     "timed_per_step": fr.timed_per_step,
+                    "steps": fr.steps,
+                    "flush_steps": fr.steps - num_scanlines * dep.schedule.steps_per_scanline,
                     "dense_backbone_ms": ms(dense.backbone_runs_s),
                     "dense_neck_head_ms": ms(dense.head_runs_s),
                     "dense_T_Tot_ms": ms(dense_ttot),

@@ -7,7 +7,7 @@ Per frame::
     for each time step t of the schedule (scanline k's packet at step k * steps_per_scanline):
         spikes = backbone.step(payload_t)          # timed per scanline: the update
         for each tap: if t in its window: sums += spikes      (host side, streamed)
-    after the last scanline: the flush steps        # the final update
+    after the last scanline: the flush steps        # the final update (Lava's delay only)
     host.onnx(spike sums) -> head outputs -> boxes  # neck + head, once per scan
 
 Timing is wall-clock on this machine. Without ``realtime`` the scanlines arrive as fast as the
@@ -68,13 +68,14 @@ class FrameRun:
     detections: list
     spike_sums: list[np.ndarray]  # per tap, host layout (C, X, Y)
     update_s: list[float]  # per scanline: its backbone steps
-    final_s: float  # the flush steps after the last scanline
+    final_s: float  # the flush steps after the last scanline (0 without Lava's delay)
     head_s: float  # host.onnx + decoding
     encode_s: float
     pipeline: Pipeline
     realtime: bool = False
     timed_per_step: bool = True  # False: a whole-frame backend's time spread evenly over steps
     peaks: int = 0  # heatmap peaks the decoder took its top_k from
+    steps: int = 0  # time steps the backbone ran (``frame_steps``)
 
     @property
     def t_tot_s(self) -> float:
@@ -86,13 +87,24 @@ class FrameRun:
         return self.pipeline.missed_slots
 
 
+def frame_steps(deployment: Deployment, backbone: Backbone) -> int:
+    """Time steps ``backbone`` runs per frame: the manifest's schedule with its flush steps
+    where it keeps Lava's one step of delay per layer; without that delay every layer sees a
+    scanline in the step that carries it, so the frame ends with the last scanline's steps and
+    the final update is that scanline's one update (no flush steps)."""
+    sched = deployment.schedule
+    if backbone.delay_per_layer:
+        return sched.num_steps
+    return sched.num_scanlines * sched.steps_per_scanline
+
+
 def tap_windows(deployment: Deployment, backbone: Backbone) -> list[tuple[int, int]]:
     """Steps each tap sums: the manifest's windows (Lava's delay), or, for a delay-free
     backbone, the steps that carry scanlines."""
     sched = deployment.schedule
     if backbone.delay_per_layer:
         return [tuple(w) for w in sched.tap_windows]
-    return [(0, sched.num_scanlines * sched.steps_per_scanline)] * len(deployment.taps)
+    return [(0, frame_steps(deployment, backbone))] * len(deployment.taps)
 
 
 class SplitRuntime:
@@ -135,7 +147,7 @@ class SplitRuntime:
             cloud = self.encode(frame)
         encode_s = time.perf_counter() - t0
         dep, sched = self.deployment, self.deployment.schedule
-        payloads = dep.frame_payloads(cloud)
+        payloads = dep.frame_payloads(cloud)[: frame_steps(dep, self.backbone)]
         sums = [np.zeros(t.shape, np.int64) for t in dep.taps]
         spl, k_lines = sched.steps_per_scanline, sched.num_scanlines
         step_end = np.zeros(len(payloads))  # wall time at the end of each step
@@ -170,7 +182,9 @@ class SplitRuntime:
                 start_wall[k] = scan_start + total * k * spl / len(payloads)
             start_wall["final"] = scan_start + total * k_lines * spl / len(payloads)
         update_s = [float(step_end[(k + 1) * spl - 1] - start_wall[k]) for k in range(k_lines)]
-        final_s = float(step_end[-1] - start_wall["final"]) if sched.flush_steps else 0.0
+        # the steps after the last scanline's (none for a delay-free backbone)
+        flushed = len(payloads) > k_lines * spl
+        final_s = float(step_end[-1] - start_wall["final"]) if flushed else 0.0
 
         h0 = time.perf_counter()
         head = self.host(
@@ -202,6 +216,7 @@ class SplitRuntime:
             realtime=self.realtime,
             timed_per_step=self.backbone.streams,
             peaks=peaks,
+            steps=len(payloads),
         )
 
 

@@ -103,6 +103,34 @@ def test_torch_backend_runs_the_float_checkpoint_without_delay(spec, frame_and_c
     assert [s.shape for s in fr.spike_sums] == [t.torch_shape for t in spec.taps]
 
 
+@pytest.mark.parametrize("name", ["torch", "emulator"])
+def test_only_a_delayed_backbone_runs_and_times_the_flush_steps(
+    name, spec, frame_and_cloud, tiny_deploy
+):
+    """The torch backbone has no per-layer delay: it runs the frame's scanline steps only and
+    its final update is the last scanline's update (T_BbTot ends there); the emulator keeps
+    Lava's delay and times its flush steps as the final update."""
+    from snn_deploy.runtime.backends import get_backend
+
+    frame, cloud = frame_and_cloud
+    sched = spec.schedule
+    options = {"checkpoint": str(tiny_deploy.parent / "tiny.pt")} if name == "torch" else {}
+    with get_backend(name, spec, **options) as bb:
+        stepped = []
+        real_step = bb.step
+        bb.step = lambda p: stepped.append(p) or real_step(p)
+        fr = make_runtime(spec, bb).run_frame(frame, cloud)
+    scan_steps = sched.num_scanlines * sched.steps_per_scanline
+    if name == "torch":
+        assert len(stepped) == fr.steps == scan_steps
+        assert fr.final_s == 0.0
+        assert fr.pipeline.t_bbtot_s == fr.pipeline.finish_s[-1]
+    else:
+        assert len(stepped) == fr.steps == scan_steps + sched.flush_steps == sched.num_steps
+        assert fr.final_s > 0
+        assert fr.pipeline.t_bbtot_s > fr.pipeline.finish_s[-1]
+
+
 def test_torch_backend_refuses_another_checkpoint(spec, tmp_path, tiny_recipe):
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
     from snn_deploy.runtime.backends import get_backend
