@@ -38,6 +38,7 @@ from pydantic import (
     model_validator,
 )
 
+from snn_deploy import safejson
 from snn_deploy.emulator import Emulator
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import read_text, sha256_file
@@ -431,7 +432,41 @@ class Manifest(_Model):
                 f"{self.input_shape[2]} input channels"
             )
         self._sizes_follow_the_recipe()
+        self._schedule_is_the_compilers()
+        self._input_bits_carry_the_input()
         return self
+
+    def _schedule_is_the_compilers(self) -> None:
+        """Every field of ``schedule`` follows from the scanlines, the layers and the taps (Lava's
+        delay, the netx reset that starts each frame from rest): a changed field would run
+        another schedule than the windows and resets were built for."""
+        want = Schedule.for_layers(
+            self.schedule.num_scanlines, len(self.layers), tuple(t.layer for t in self.taps)
+        )
+        for name in Schedule.model_fields:
+            got, ok = getattr(self.schedule, name), getattr(want, name)
+            if got != ok:
+                raise ValueError(
+                    f"schedule.{name} is {_plain(got)}; the schedule of "
+                    f"{self.schedule.num_scanlines} scanlines through {len(self.layers)} layers "
+                    f"with taps on layers {[t.layer for t in self.taps]} has {_plain(ok)}"
+                )
+
+    def _input_bits_carry_the_input(self) -> None:
+        """The first layer receives what the input quantisation sends: ``input_message_bits``
+        wide messages (0: binary spikes) that hold ``input_quantisation.clip``."""
+        bits, clip = self.input_message_bits, self.input_quantisation.clip
+        first = self.layers[0].num_message_bits
+        if bits != first:
+            raise ValueError(
+                f"input_message_bits is {bits}, but layers[0] receives {first}-bit messages"
+            )
+        most = 1 if bits == 0 else 2**bits - 1
+        if clip > most:
+            what = "binary spikes" if bits == 0 else f"{bits}-bit messages (at most {most})"
+            raise ValueError(
+                f"input_message_bits {bits} gives {what}, but input_quantisation.clip is {clip}"
+            )
 
     def _sizes_follow_the_recipe(self) -> None:
         """The input and the scanlines are the recipe's encoding, and one frame's dense input
@@ -457,6 +492,13 @@ class Manifest(_Model):
 
     def dumps(self) -> str:
         return json.dumps(self.model_dump(mode="json"), indent=2, allow_nan=False) + "\n"
+
+
+def _plain(value):
+    """A tuple field as JSON writes it (a list), for messages."""
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
 
 
 def _complete(model: BaseModel, loc: str) -> BaseModel:
@@ -487,7 +529,7 @@ def _field_errors(exc: ValidationError) -> str:
 def parse_manifest(text: str, where: str | Path) -> Manifest:
     """``manifest.json`` text -> :class:`Manifest`; any bad field is a UserError naming it."""
     try:
-        doc = json.loads(text)
+        doc = safejson.loads(text, str(where))
     except json.JSONDecodeError as exc:
         raise UserError(f"{where}: not valid JSON ({exc})") from None
     if not isinstance(doc, dict) or doc.get("format") != FORMAT:
@@ -662,9 +704,43 @@ def load_deployment(path: str | Path, check_hashes: bool = True) -> Deployment:
             f"{len(manifest.layers)}"
         )
     for entry, layer in zip(manifest.layers, network.layers, strict=True):
-        if tuple(layer.shape) != entry.out_shape:
-            raise UserError(
-                f"{root / 'backbone.net'}: layer {entry.index} has shape {layer.shape}, "
-                f"{MANIFEST} says {entry.out_shape}"
-            )
+        _check_layer(root / "backbone.net", entry, layer)
     return Deployment(path=root, manifest=manifest, network=network)
+
+
+def _check_layer(path: Path, entry: LayerEntry, layer) -> None:
+    """``backbone.net``'s layer is the one the manifest describes: what the compiler emits (a
+    conv layer of CUBA neurons) with the manifest's geometry, neuron parameters and message
+    widths. The hashes show that nobody changed the files by accident; this, that they belong
+    together (the runtime builds on the manifest's statement)."""
+    where = f"{path}: layer {entry.index}"
+    if layer.kind != entry.kind:
+        raise UserError(f"{where} is a {layer.kind} layer, {MANIFEST} says {entry.kind}")
+    if layer.neuron is None:
+        raise UserError(
+            f"{where} has {layer.neuron_type} neurons, {MANIFEST} says CUBA (vth, du, dv): "
+            "recompile the deployment rather than edit its backbone"
+        )
+    neuron = layer.neuron
+    stated = {
+        "shape": (tuple(layer.shape), entry.out_shape),
+        "input shape": (tuple(layer.input_shape or ()), entry.in_shape),
+        "kernel": (tuple(layer.kernel), entry.kernel),
+        "stride": (tuple(layer.stride), entry.stride),
+        "padding": (tuple(layer.padding), entry.padding),
+        "vth": (int(neuron.vth), entry.vth),
+        "du": (_one_value(neuron.du), entry.du),
+        "dv": (_one_value(neuron.dv), entry.dv),
+        "input message bits": (layer.input_message_bits, entry.num_message_bits),
+        "output message bits": (layer.message_bits, entry.output_message_bits),
+    }
+    for name, (found, said) in stated.items():
+        if found != said:
+            raise UserError(f"{where} has {name} {_plain(found)}, {MANIFEST} says {_plain(said)}")
+
+
+def _one_value(values) -> int | list[int]:
+    """A per-neuron parameter as one int where every neuron has the same (as the manifest
+    stores it), else its distinct values."""
+    distinct = np.unique(np.asarray(values))
+    return int(distinct[0]) if distinct.size == 1 else [int(v) for v in distinct]

@@ -75,15 +75,19 @@ def _block_layer(i: int, block, in_shape: tuple[int, int, int]) -> ConvLayer:
         )
     gamma = _array(bn.weight, f"{name}.bn.weight") if bn.affine else np.ones(bn.num_features)
     beta = _array(bn.bias, f"{name}.bn.bias") if bn.affine else np.zeros(bn.num_features)
+    var = _array(bn.running_var, f"{name}.bn.running_var")
+    if np.any(var < 0):  # before BatchNorm, whose own check is a ValueError (a bug)
+        raise UserError(
+            f"{name}.bn.running_var has {int((var < 0).sum())} negative entries (a variance is "
+            f">= 0; min {float(var.min()):.4g})"
+        )
     norm = BatchNorm(
         gamma=gamma,
         beta=beta,
         mean=_array(bn.running_mean, f"{name}.bn.running_mean"),
-        var=_array(bn.running_var, f"{name}.bn.running_var"),
+        var=var,
         eps=float(bn.eps),
     )
-    if np.any(norm.var < 0):
-        raise UserError(f"{name}.bn.running_var has negative entries")
     decay = float(plif.decay.detach())
     if not 0.0 < decay < 1.0:
         raise UserError(f"{name}.plif.decay_logit gives decay {decay}, outside (0, 1)")

@@ -71,7 +71,7 @@ class DeploymentSession:
     @cached_property
     def host(self) -> HostNetwork:
         """``host.onnx`` on onnxruntime (opened at first use)."""
-        return HostNetwork(self.deployment.host)
+        return HostNetwork(self.deployment.host, classes=self.decode.classes)
 
     def backend(self, name: str = "emulator", **options) -> Backbone:
         """The backbone backend ``name`` on this session's device."""

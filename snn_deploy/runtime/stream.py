@@ -35,7 +35,9 @@ from snn_deploy.timeline import Pipeline, streaming_pipeline
 class HostNetwork:
     """``host.onnx`` on onnxruntime: spike sums of the taps -> the six head outputs."""
 
-    def __init__(self, path, threads: int = 1) -> None:
+    def __init__(self, path, threads: int = 1, classes: Sequence[str] | None = None) -> None:
+        """``classes``: the decoder's (the recipe's ``model.classes``), one per heatmap channel
+        of the graph; a graph with another count is refused."""
         import onnxruntime as ort
 
         opts = ort.SessionOptions()
@@ -49,6 +51,8 @@ class HostNetwork:
             raise UserError(f"{path}: onnxruntime cannot load it ({exc})") from None
         self.inputs = [i.name for i in self.session.get_inputs()]
         self.outputs = [o.name for o in self.session.get_outputs()]
+        if classes is not None:
+            _check_heatmap_classes(path, self.session.get_outputs(), classes)
 
     def __call__(self, spike_sums: Sequence[np.ndarray]) -> dict[str, np.ndarray]:
         if len(spike_sums) != len(self.inputs):
@@ -58,6 +62,19 @@ class HostNetwork:
             for name, s in zip(self.inputs, spike_sums, strict=True)
         }
         return dict(zip(self.outputs, self.session.run(None, feeds), strict=True))
+
+
+def _check_heatmap_classes(path, outputs, classes: Sequence[str]) -> None:
+    """The graph's heatmap has one channel per class the decoder names."""
+    shape = next((o.shape for o in outputs if o.name == "heatmap"), None)
+    if shape is None:
+        raise UserError(f"{path}: the graph has no 'heatmap' output")
+    channels = shape[1] if len(shape) == 4 else None
+    if isinstance(channels, int) and channels != len(classes):
+        raise UserError(
+            f"{path}: the head's heatmap has {channels} class channel(s), the deployment's "
+            f"recipe.model.classes (manifest.json) names {len(classes)}: {', '.join(classes)}"
+        )
 
 
 @dataclass
