@@ -530,9 +530,19 @@ def _check_replaceable(out: Path, kind: str, what: str, force: bool, option: str
         )
     foreign = foreign_paths(out, record)
     if foreign:
+        # A link the user put there is the user's entry like a file (replacing the directory
+        # would drop it); removing the link leaves what it points to alone, so say so.
+        first = out / foreign[0]
         more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+        if first.is_symlink():
+            raise UserError(
+                f"{out}: holds the symbolic link {first} (to {os.readlink(first)}){more}, which "
+                f"snn-deploy did not write there; an earlier output is replaced only when it "
+                f"holds nothing else: remove the link (what it points to is not touched), move "
+                f"it out of {out.name} or choose another {option}"
+            )
         raise UserError(
-            f"{out}: holds {out / foreign[0]}{more}, which snn-deploy did not write there; "
+            f"{out}: holds {first}{more}, which snn-deploy did not write there; "
             f"an earlier output is replaced only when it holds nothing else: move it out of "
             f"{out.name} or choose another {option}"
         )

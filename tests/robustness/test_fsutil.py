@@ -95,6 +95,24 @@ def test_force_replaces_only_the_same_kind_of_output(tmp_path):
     fsutil.claim_output_dir(dep, "deploy", force=True).close()
 
 
+def test_a_link_the_user_put_in_an_output_is_theirs_and_the_refusal_says_what_to_do(tmp_path):
+    """A symbolic link inside an earlier output (to the data, say) is the user's entry: --force
+    does not drop it; the refusal names it as a link, where it points, and how to go on."""
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "scan.bin").write_text("keep")
+    run = _deploy_like(tmp_path / "run", "old")
+    (run / "data").symlink_to(data)
+    with pytest.raises(UserError) as exc:
+        fsutil.claim_output_dir(run, "deploy", force=True)
+    message = str(exc.value)
+    assert f"the symbolic link {run / 'data'} (to {data})" in message
+    assert "remove the link (what it points to is not touched)" in message
+    assert (run / "data").is_symlink() and (data / "scan.bin").read_text() == "keep"
+    (run / "data").unlink()  # what the message says to do
+    fsutil.claim_output_dir(run, "deploy", force=True).close()
+
+
 @pytest.mark.parametrize("where", ["/", "home", "cwd", "parent of cwd"])
 def test_protected_directories_are_refused(tmp_path, monkeypatch, where):
     sub = tmp_path / "a" / "b"
