@@ -21,19 +21,21 @@ citation). Nothing is fitted to them: where the model lands is the model's.
 
 from __future__ import annotations
 
-import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
+import click
+
 from snn_deploy.app.energy import deployment_report
+from snn_deploy.cli.main import run_command
+from snn_deploy.cli.options import FRAMES, SEED
 from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
 from snn_deploy.cost.paper import TABLE_VII_FIGURES, load_paper_tables
 from snn_deploy.cost.tables import plot_report
 from snn_deploy.data.simulator import simulate_dataset
 from snn_deploy.deploy import load_deployment
-from snn_deploy.errors import UserError
+from snn_deploy.fsutil import check_output_file
 
 #: Our report's figure of each Table VII column.
 OURS = {"T_Bb_ms": "T_Bb", "T_BbTot_ms": "T_BbTot", "E_dyn_mJ": "E_dyn", "EDP_mJs": "EDP"}
@@ -157,49 +159,50 @@ def render(result: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=3, help="frames priced (default 3)")
-    ap.add_argument("--seed", type=int, default=4321, help="simulator seed (default 4321)")
-    ap.add_argument("--data", help="a KITTI tree instead of simulated scans")
-    ap.add_argument("--checkpoint", default="edge", help="checkpoint path or name [edge]")
-    ap.add_argument("--deploy", help="a compiled deployment to price instead of compiling")
-    ap.add_argument("--json", action="store_true", help="print the numbers as JSON")
-    ap.add_argument("--plot", help="write the energy command's PNG of the rows here")
-    args = ap.parse_args(argv)
-    if args.frames < 1:
-        ap.error("--frames must be at least 1")
-    try:
-        with tempfile.TemporaryDirectory(prefix="table-vii-") as tmp:
-            data = args.data
-            if data is None:
-                data = str(Path(tmp) / "sim")
-                simulate_dataset(data, args.frames, seed=args.seed)
-            deploy = args.deploy
-            if deploy is None:
-                deploy = str(Path(tmp) / "deploy")
-                compile_checkpoint(args.checkpoint, deploy, CompileOptions(target="loihi2"))
-            report = deployment_report(deploy, data, args.frames)
-            # its recipe and chips; deployment_report has just checked the files' hashes
-            manifest = load_deployment(deploy, check_hashes=False).manifest
-        result = compare(report, manifest.recipe.train.lambda_reg)
-    except UserError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 1
+@click.command(
+    help=__doc__.splitlines()[0], context_settings={"help_option_names": ["-h", "--help"]}
+)
+@click.option("--frames", type=FRAMES, default=3, show_default=True, help="Frames priced.")
+@click.option("--seed", type=SEED, default=4321, show_default=True, help="Simulator seed.")
+@click.option("--data", help="A KITTI tree instead of simulated scans.")
+@click.option("--checkpoint", default="edge", show_default=True, help="Checkpoint path or name.")
+@click.option("--deploy", help="A compiled deployment to price instead of compiling.")
+@click.option("--json", "as_json", is_flag=True, help="Print the numbers as JSON.")
+@click.option("--plot", help="Write the energy command's PNG of the rows here.")
+def command(frames, seed, data, checkpoint, deploy, as_json, plot) -> None:
+    if plot:  # before any work; never onto or inside an input (a deployment directory)
+        check_output_file(plot, (".png",), inputs=(data, deploy, checkpoint), option="--plot")
+    with tempfile.TemporaryDirectory(prefix="table-vii-") as tmp:
+        data_dir = data
+        if data_dir is None:
+            data_dir = str(Path(tmp) / "sim")
+            simulate_dataset(data_dir, frames, seed=seed)
+        deploy_dir = deploy
+        if deploy_dir is None:
+            deploy_dir = str(Path(tmp) / "deploy")
+            compile_checkpoint(checkpoint, deploy_dir, CompileOptions(target="loihi2"))
+        report = deployment_report(deploy_dir, data_dir, frames)
+        # its recipe and chips; deployment_report has just checked the files' hashes
+        manifest = load_deployment(deploy_dir, check_hashes=False).manifest
+    result = compare(report, manifest.recipe.train.lambda_reg)
     net = report["network"]
     result["run"] = {
-        "checkpoint": args.deploy or args.checkpoint,
-        "data": args.data or f"simulated urban scans, seed {args.seed}",
+        "checkpoint": deploy or checkpoint,
+        "data": data or f"simulated urban scans, seed {seed}",
         "frames": net["frames"],
         "cores": net["cores"],
         "chips": manifest.core_map.chips_used,
         "steps_per_frame": net["steps_per_frame"],
     }
-    if args.plot:
-        plot_report(report, args.plot)
-    print(json.dumps(result, indent=2) if args.json else render(result), end="")
-    return 0
+    if plot:
+        plot_report(report, plot)
+    click.echo(json.dumps(result, indent=2) if as_json else render(result), nl=False)
+
+
+def main(argv=None) -> None:
+    """A user command: the CLI's error lines, signals and exit codes (``cli.main.run_command``)."""
+    run_command(command, argv, "reproduce_table_vii.py")
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    main()

@@ -188,9 +188,18 @@ def _say_error(message: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    run_command(cli, argv, "snn-deploy")
+
+
+def run_command(command: click.Command, argv: list[str] | None, prog_name: str) -> None:
+    """Run a click ``command`` as a user command: what ``snn-deploy`` and the user scripts in
+    ``scripts/`` share (one place): every ``UserError`` and usage error as one ``error:`` line
+    (exit 1), anything else one internal-error line (``SNN_DEPLOY_DEBUG=1``: the traceback), a
+    full stdout or disk named, SIGTERM / SIGHUP / SIGINT raised like Ctrl-C so the same clean-up
+    runs (exit 128 + signal). Returns when the command succeeded."""
     previous = _install_signal_handlers()
     try:
-        cli.main(args=argv, prog_name="snn-deploy", standalone_mode=False)
+        command.main(args=argv, prog_name=prog_name, standalone_mode=False)
     except UserError as exc:
         _say_error(str(exc))
         sys.exit(1)
