@@ -69,12 +69,7 @@ def main() -> None:
         x = torch.rand(1, t_steps, recipe.encoding.num_channels, gx, gy, generator=g) < 0.01
         x = x.float() * torch.randint(1, 4, x.shape, generator=g).float()
     period = scan_period / t_steps
-    dense = build_model(
-        {
-            **recipe.to_dict(),
-            "model": {**recipe.to_dict()["model"], "architecture": "dense-reference"},
-        }
-    ).eval()
+    dense = build_model(recipe.with_architecture("dense-reference")).eval()
 
     with torch.no_grad():
         taps, _ = model.backbone(x, return_all=True)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -185,6 +185,27 @@ class Recipe(StrictModel):
     def to_dict(self) -> dict[str, Any]:
         """Primitives only (lists, dicts, str, numbers, bools, None): what a checkpoint stores."""
         return self.model_dump(mode="json")
+
+    def with_architecture(self, architecture: str) -> Recipe:
+        """The same recipe with ``model.architecture`` replaced (the dense full-scan reference
+        of a SpikeCloudNet recipe: same grid, channels, neck and head)."""
+        known = get_args(ModelConfig.model_fields["architecture"].annotation)
+        if architecture not in known:
+            raise ValueError(f"architecture {architecture!r} is none of {known}")
+        model = self.model.model_copy(update={"architecture": architecture})
+        return self.model_copy(update={"model": model})
+
+
+def typed_recipe(recipe: Any, who: str) -> Recipe:
+    """``recipe`` itself, which must be a ``Recipe``: the models, the decoder and the runtime
+    take the recipe read once (``load_recipe``, or a deployment's manifest), never a path or
+    dict to validate again."""
+    if not isinstance(recipe, Recipe):
+        raise TypeError(
+            f"{who} takes a snn_deploy.recipe.Recipe, got {type(recipe).__name__} (read a file or "
+            "dict once with load_recipe)"
+        )
+    return recipe
 
 
 def validation_message(exc: ValidationError, source: str, what: str = "recipe") -> str:

@@ -37,7 +37,7 @@ from snn_deploy.fsutil import atomic_write, make_dirs
 from snn_deploy.models.decode import DecodeConfig
 from snn_deploy.models.dense_reference import DenseReference
 from snn_deploy.models.spikecloudnet import SpikeCloudNet
-from snn_deploy.recipe import ModelConfig, Recipe, load_recipe
+from snn_deploy.recipe import Recipe, load_recipe, typed_recipe
 
 FORMAT = "snn-deploy.spikecloudnet"
 FORMAT_VERSION = 1
@@ -80,19 +80,13 @@ def resolve_checkpoint_path(path_or_name: str | os.PathLike) -> Path:
     return path
 
 
-def build_model(recipe_or_model_config: Any, encoding: Any = None) -> nn.Module:
-    """A fresh (untrained) model from a ``Recipe``, a recipe dict, or a ``ModelConfig`` plus
-    ``encoding`` (an ``EncodingConfig``, for the input channels and the grid)."""
-    if isinstance(recipe_or_model_config, ModelConfig):
-        if encoding is None:
-            raise ValueError("build_model(ModelConfig) needs encoding= for channels and grid")
-        recipe = Recipe(model=recipe_or_model_config, encoding=encoding)
-    else:
-        recipe = load_recipe(recipe_or_model_config)
-    return _build(recipe)
+def build_model(recipe: Recipe) -> nn.Module:
+    """A fresh (untrained) model of a ``Recipe`` (read once: ``load_recipe``, a checkpoint's or a
+    deployment's), SpikeCloudNet or the dense reference as its ``model.architecture`` says."""
+    return _build(typed_recipe(recipe, "build_model"))
 
 
-def _build(recipe: Any) -> nn.Module:
+def _build(recipe: Recipe) -> nn.Module:
     cls = SpikeCloudNet if recipe.model.architecture == "spikecloudnet" else DenseReference
     return cls(recipe.model, recipe.encoding.num_channels, DecodeConfig.from_recipe(recipe))
 

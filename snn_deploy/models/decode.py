@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from snn_deploy.models.backbone import cumulative_strides
-from snn_deploy.recipe import HeadConfig, Recipe, load_recipe
+from snn_deploy.recipe import HeadConfig, Recipe, typed_recipe
 
 _HEAD = HeadConfig.model_fields
 
@@ -89,10 +89,10 @@ class DecodeConfig:
         object.__setattr__(self, "classes", tuple(self.classes))
 
     @classmethod
-    def from_recipe(cls, recipe: Recipe | dict, score_threshold: float | None = None):
-        """From a ``Recipe`` or its primitive dict (as stored in a checkpoint); the head's
+    def from_recipe(cls, recipe: Recipe, score_threshold: float | None = None):
+        """From a ``Recipe`` (read once, ``snn_deploy.recipe.load_recipe``); the head's
         ``score_threshold`` replaced by ``score_threshold`` where given."""
-        typed = load_recipe(recipe)
+        typed = typed_recipe(recipe, "DecodeConfig.from_recipe")
         grid, model = typed.encoding.grid, typed.model
         stride = cumulative_strides(model.num_blocks)[model.num_blocks - 2]
         head = model.head
@@ -148,17 +148,17 @@ def _as_named(outputs: Mapping[str, Any] | Sequence[Any]) -> dict[str, np.ndarra
 
 def decode_head_outputs(
     outputs: Mapping[str, Any] | Sequence[Any],
-    config: DecodeConfig | Any,
+    config: DecodeConfig,
     score_threshold: float | None = None,
 ) -> list[list[Detection]]:
     """Decode raw head outputs (dict by name or tuple in ``HEAD_OUTPUTS`` order, numpy or torch)
     into one list of ``Detection`` per batch element, best score first.
 
-    ``config`` is a ``DecodeConfig`` or a recipe (object or dict); ``score_threshold`` overrides
+    ``config``: a ``DecodeConfig`` (``DecodeConfig.from_recipe``); ``score_threshold`` overrides
     the config's.
     """
     if not isinstance(config, DecodeConfig):
-        config = DecodeConfig.from_recipe(config)
+        raise TypeError(f"decode_head_outputs takes a DecodeConfig, got {type(config).__name__}")
     thr = config.score_threshold if score_threshold is None else float(score_threshold)
     o = _as_named(outputs)
     heat = o["heatmap"]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from snn_deploy.errors import UserError
 from snn_deploy.models.checkpoint import build_model, load_checkpoint
 from snn_deploy.models.decode import HEAD_OUTPUTS
-from snn_deploy.recipe import load_recipe
+from snn_deploy.recipe import Recipe, typed_recipe
 
 
 def conv_macs(module, example) -> list[tuple[str, int]]:
@@ -45,14 +45,6 @@ def conv_macs(module, example) -> list[tuple[str, int]]:
         for h in hooks:
             h.remove()
     return found
-
-
-def _recipe_for(recipe, architecture: str):
-    """``recipe`` (a ``Recipe`` or its dict) with the model's architecture replaced."""
-    typed = load_recipe(recipe)
-    return typed.model_copy(
-        update={"model": typed.model.model_copy(update={"architecture": architecture})}
-    )
 
 
 def timed_runs(fn, repeats: int, sync) -> list[float]:
@@ -141,8 +133,12 @@ class FullScanReference:
     """The dense full-scan reference detector (``snn_deploy.models.dense_reference``): sum the
     scan's SpikeCloud over time, one dense backbone forward, then the host network."""
 
-    def __init__(self, recipe, device: str = "cpu", checkpoint: str | None = None) -> None:
+    def __init__(self, recipe: Recipe, device: str = "cpu", checkpoint: str | None = None) -> None:
+        """``recipe``: the deployment's (its grid, channels, neck and head); ``checkpoint``: a
+        trained dense-reference checkpoint, else seeded untrained weights."""
         import torch
+
+        recipe = typed_recipe(recipe, "FullScanReference")
 
         self.torch = torch
         self.device = device
@@ -154,7 +150,7 @@ class FullScanReference:
         else:
             with torch.random.fork_rng():  # seeded untrained weights: same counts every run
                 torch.manual_seed(0)
-                model = build_model(_recipe_for(recipe, "dense-reference"))
+                model = build_model(recipe.with_architecture("dense-reference"))
         self.model = model.to(device).eval()
 
     def run(self, cloud, repeats: int = 3) -> tuple[DenseTiming, dict, int]:

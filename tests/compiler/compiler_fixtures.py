@@ -32,9 +32,10 @@ TINY_RECIPE = {
 def make_tiny_model(seed: int = 0, recipe: dict | None = None):
     """A SpikeCloudNet with random weights and BN statistics that make its blocks spike."""
     from snn_deploy.models.checkpoint import build_model
+    from snn_deploy.recipe import load_recipe
 
     torch.manual_seed(seed)
-    model = build_model(recipe or TINY_RECIPE)
+    model = build_model(load_recipe(recipe or TINY_RECIPE))
     g = torch.Generator().manual_seed(seed)
     with torch.no_grad():
         for i, block in enumerate(model.backbone.blocks):

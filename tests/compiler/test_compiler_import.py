@@ -39,7 +39,7 @@ def test_wrong_architecture_is_named(tmp_path):
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
 
     recipe = {**TINY_RECIPE, "model": {**TINY_RECIPE["model"], "architecture": "dense-reference"}}
-    path = save_checkpoint(tmp_path / "dense.pt", build_model(recipe), recipe)
+    path = save_checkpoint(tmp_path / "dense.pt", build_model(load_recipe(recipe)), recipe)
     with pytest.raises(UserError, match="dense-reference"):
         import_checkpoint(str(path))
 

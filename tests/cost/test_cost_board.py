@@ -23,10 +23,11 @@ def board_deploy(tmp_path_factory):
     from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
     from snn_deploy.data.simulator import simulate_dataset
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
+    from snn_deploy.recipe import load_recipe
 
     base = tmp_path_factory.mktemp("board")
     torch.manual_seed(0)
-    ckpt = save_checkpoint(base / "tiny.pt", build_model(RECIPE).eval(), RECIPE)
+    ckpt = save_checkpoint(base / "tiny.pt", build_model(load_recipe(RECIPE)).eval(), RECIPE)
     out = base / "deploy"
     compile_checkpoint(str(ckpt), out, CompileOptions(target="oheo-gulch", progress=False))
     data = base / "sim"

@@ -25,7 +25,7 @@ RECIPE = {
 @pytest.fixture()
 def saved(tmp_path):
     torch.manual_seed(0)
-    model = build_model(RECIPE)
+    model = build_model(load_recipe(RECIPE))
     path = save_checkpoint(tmp_path / "m.pt", model, RECIPE, {"note": "test", "ap": 12.5})
     return path, model
 
@@ -128,7 +128,7 @@ def test_missing_and_misshapen_weights(tmp_path, saved):
 
 
 def test_architecture_and_recipe_checked(tmp_path, saved):
-    dense = build_model({**RECIPE, "model": {**RECIPE["model"], "architecture": "dense-reference"}})
+    dense = build_model(load_recipe(RECIPE).with_architecture("dense-reference"))
     path = save_checkpoint(
         tmp_path / "dense.pt",
         dense,

@@ -10,6 +10,7 @@ from snn_deploy.models.decode import (
     decode_head_outputs,
     max_pool_keep,
 )
+from snn_deploy.recipe import load_recipe
 
 CFG = DecodeConfig(("Car", "Pedestrian"), x_min=0.0, y_min=-4.0, cell_x=1.0, cell_y=0.5, top_k=5)
 
@@ -78,8 +79,8 @@ def test_detection_validates_box():
         Detection("Car", 0.5, np.array([np.nan] * 7))
 
 
-def test_decode_config_from_recipe_dict():
-    cfg = DecodeConfig.from_recipe(
+def test_decode_config_from_recipe():
+    recipe = load_recipe(
         {
             "encoding": {
                 "grid": {"x_range": [0, 40], "y_range": [-20, 20], "dx": 0.25, "dy": 0.25}
@@ -87,4 +88,5 @@ def test_decode_config_from_recipe_dict():
             "model": {"num_blocks": 7, "classes": ["Car"], "head": {"top_k": 7}},
         }
     )
+    cfg = DecodeConfig.from_recipe(recipe)
     assert (cfg.cell_x, cfg.cell_y, cfg.top_k, cfg.y_min) == (2.0, 2.0, 7, -20.0)

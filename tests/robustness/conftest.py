@@ -28,6 +28,7 @@ def inputs(tmp_path_factory):
     from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
     from snn_deploy.data.simulator import simulate_dataset
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
+    from snn_deploy.recipe import load_recipe
     from snn_deploy.training.trainer import train
 
     base = tmp_path_factory.mktemp("robust-inputs")
@@ -36,7 +37,7 @@ def inputs(tmp_path_factory):
     recipe = base / "recipe.yaml"
     recipe.write_text(yaml.safe_dump(RECIPE))
     torch.manual_seed(0)
-    model = build_model(RECIPE)
+    model = build_model(load_recipe(RECIPE))
     with torch.no_grad():  # make the blocks spike on simulated scans
         for block in model.backbone.blocks:
             block.conv.weight.mul_(3.0)

@@ -25,9 +25,10 @@ RECIPE = {
 
 def tiny_checkpoint(path):
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
+    from snn_deploy.recipe import load_recipe
 
     torch.manual_seed(0)
-    model = build_model(RECIPE)
+    model = build_model(load_recipe(RECIPE))
     g = torch.Generator().manual_seed(0)
     with torch.no_grad():
         for block in model.backbone.blocks:

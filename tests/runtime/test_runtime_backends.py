@@ -133,10 +133,11 @@ def test_only_a_delayed_backbone_runs_and_times_the_flush_steps(
 
 def test_torch_backend_refuses_another_checkpoint(spec, tmp_path, tiny_recipe):
     from snn_deploy.models.checkpoint import build_model, save_checkpoint
+    from snn_deploy.recipe import load_recipe
     from snn_deploy.runtime.backends import get_backend
 
     other = tmp_path / "other.pt"
-    save_checkpoint(other, build_model(tiny_recipe), tiny_recipe)  # untouched weights
+    save_checkpoint(other, build_model(load_recipe(tiny_recipe)), tiny_recipe)  # untouched weights
     with pytest.raises(UserError, match="not the checkpoint"):
         get_backend("torch", spec, checkpoint=str(other))
 

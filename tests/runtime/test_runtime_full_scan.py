@@ -18,11 +18,12 @@ def test_dense_reference_runs_on_the_recipe(tiny_recipe, sim_data):
     from snn_deploy.data.kitti import KittiDataset
     from snn_deploy.encoding.config import EncodingConfig
     from snn_deploy.encoding.spikecloud import encode_points
+    from snn_deploy.recipe import load_recipe
     from snn_deploy.runtime.full_scan import FullScanReference
 
     frame = KittiDataset(sim_data, "all").load("000000")
     cloud = encode_points(frame.points, EncodingConfig.model_validate(tiny_recipe["encoding"]))
-    timing, outputs, nonzero = FullScanReference(tiny_recipe).run(cloud, repeats=1)
+    timing, outputs, nonzero = FullScanReference(load_recipe(tiny_recipe)).run(cloud, repeats=1)
     assert timing.backbone_s > 0 and timing.head_s > 0
     # four 3x3 blocks, 4 channels, strides 2, 1, 2, 1 on 32 x 32: 16x16, 16x16, 8x8, 8x8
     assert [m for _, m in timing.backbone_macs] == [16 * 16 * 4 * 9, 16 * 16 * 4 * 36,

@@ -25,3 +25,28 @@ def test_open_deployment_gives_what_the_work_needs(tiny_deploy, sim_data):
     assert session.host.inputs and session.host is session.host  # opened once
     with pytest.raises(UserError, match="split file not found"):
         open_deployment(tiny_deploy, sim_data, split="nosuch").frame_ids(None)
+
+
+def test_the_recipe_is_read_once_the_models_take_only_a_typed_one(tiny_deploy, tiny_recipe):
+    """The decoder, the models and the dense reference take the ``Recipe`` the manifest's reading
+    gave (or ``load_recipe``'s): a path or a dict, which each would validate again, is refused."""
+    from snn_deploy.deploy import load_deployment
+    from snn_deploy.models.checkpoint import build_model
+    from snn_deploy.models.decode import DecodeConfig
+    from snn_deploy.runtime.full_scan import FullScanReference
+
+    recipe = load_deployment(tiny_deploy).recipe
+    takers = {
+        "DecodeConfig.from_recipe": DecodeConfig.from_recipe,
+        "build_model": build_model,
+        "FullScanReference": FullScanReference,
+    }
+    for name, take in takers.items():
+        for untyped in (tiny_recipe, str(tiny_deploy / "recipe.yaml")):
+            with pytest.raises(TypeError, match=f"{name} takes a snn_deploy.recipe.Recipe"):
+                take(untyped)
+    assert DecodeConfig.from_recipe(recipe).classes == tuple(recipe.model.classes)
+    dense = FullScanReference(recipe).model
+    assert dense.architecture == "dense-reference"
+    assert dense.config == recipe.with_architecture("dense-reference").model
+    assert recipe.model.architecture == "spikecloudnet"  # the deployment's own is unchanged
