@@ -25,6 +25,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,6 +82,7 @@ def run_netx(
     reset_offset: int = 0,
     input_message_bits: int = 0,
     record=RECORDABLE,
+    on_step: Callable[[int], None] | None = None,
 ) -> LavaRun:
     """Run ``path`` for ``num_steps`` steps on Lava's fixed-point CPU models.
 
@@ -88,6 +90,8 @@ def run_netx(
     SDNN input layer's shape + (T,) for such a file; ``input_bias``: the input layer's
     ``bias_mant`` in Lava order. Keywords as ``netx.hdf5.Network``. ``record``: any of "u", "v",
     "s", "sigma", "act", "residue" (one recorder process per layer and variable it has).
+    ``on_step(steps)``: called from another thread with the steps Lava has run so far (as the
+    first spike recorder writes them), while it runs and once at the end.
     """
     unknown = set(record) - set(GRADED_RECORDABLE)
     if unknown:
@@ -125,10 +129,15 @@ def run_netx(
         layers[0].neuron.bias_mant.init = np.asarray(input_bias).astype(int)
 
     # why: the recorders' module imports Lava at its top, so it is imported only once Lava runs
-    from snn_deploy.lava.recorders.process import SpikeRecorder, StateRecorder
+    from snn_deploy.lava.recorders.process import (
+        SpikeRecorder,
+        StateRecorder,
+        create_progress_file,
+    )
 
     with tempfile.TemporaryDirectory(prefix="snn-deploy-lava-") as workdir:
         files: list[dict[str, str]] = []
+        progress = ""  # the first spike recorder's step counter, when someone watches
         for i, layer in enumerate(layers):
             names = {}
             for name in record:
@@ -138,7 +147,12 @@ def run_netx(
                 if name == "s":
                     shape = tuple(layer.out.shape)
                     _record_file(names[name], shape, num_steps, workdir)
-                    recorder = SpikeRecorder(shape=shape, num_steps=num_steps, path=names[name])
+                    counts = on_step is not None and not progress
+                    if counts:
+                        progress = f"{workdir}/progress"
+                        create_progress_file(progress)
+                    recorder = SpikeRecorder(shape=shape, num_steps=num_steps, path=names[name],
+                                             progress=progress if counts else "")  # fmt: skip
                     layer.out.connect(recorder.a_in)
                 else:
                     var = getattr(layer.neuron, name)
@@ -153,7 +167,7 @@ def run_netx(
             try:
                 net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # + start
                 t2 = time.perf_counter()
-                with watch_workers(before, path):
+                with watch_workers(before, path), report_steps(progress, on_step):
                     net.run(condition=RunSteps(num_steps=num_steps))
                 t3 = time.perf_counter()
             finally:
@@ -196,6 +210,41 @@ def _record_file(path: str, shape: tuple, num_steps: int, workdir: str) -> None:
             f"{workdir}: cannot make Lava's record files there ({exc.strerror or exc}); free "
             "space in TMPDIR or point TMPDIR elsewhere"
         ) from None
+
+
+@contextlib.contextmanager
+def report_steps(progress: str, on_step: Callable[[int], None] | None, period_s: float = 0.25):
+    """While the block runs (Lava stepping), call ``on_step`` with the steps the recorder wrote
+    into the ``progress`` file each time it grows, from a watcher thread; once more after the
+    block. Without a file or a callback, a no-op."""
+    if not progress or on_step is None:
+        yield
+        return
+    # why: the recorders' module imports Lava at its top (see run_netx)
+    from snn_deploy.lava.recorders.process import read_progress_file
+
+    done = threading.Event()
+    shown = [-1]
+
+    def report() -> None:
+        steps = read_progress_file(progress)
+        if steps != shown[0]:
+            shown[0] = steps
+            on_step(steps)
+
+    def watch() -> None:
+        while not done.wait(period_s):
+            with contextlib.suppress(OSError):
+                report()
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        yield
+    finally:
+        done.set()
+        watcher.join()
+    report()  # only after a run that completed
 
 
 class _WorkerDied(BaseException):

@@ -165,9 +165,15 @@ def verify_deployment(
         num_steps = graded.shape[-1]
         bar.set_postfix_str(f"{fid}: lava")
         t0 = time.perf_counter()
-        lava = lava_run.run_netx(
-            netx_path, num_steps, input_spikes=graded, record=variables, **kwargs
-        )
+        # Lava builds, compiles and starts its processes before the first step (the longest
+        # part of a small frame), then steps: its own bar shows the steps and the time taken
+        # (every report drawn: they come from run_netx's watcher, a few per second at most)
+        with tqdm(total=num_steps, desc=f"  lava, frame {fid}", unit="step", file=sys.stderr,
+                  leave=False, disable=not progress, mininterval=0) as steps:  # fmt: skip
+            lava = lava_run.run_netx(
+                netx_path, num_steps, input_spikes=graded, record=variables,
+                on_step=lambda n, bar=steps: bar.update(n - bar.n), **kwargs,
+            )  # fmt: skip
         t1 = time.perf_counter()
         bar.set_postfix_str(f"{fid}: emulator")
         emu = emulator.run(num_steps, input_spikes=graded, record=variables)

@@ -137,3 +137,46 @@ def test_lava_runtime_is_stopped_on_interrupt(tmp_path, monkeypatch):
     run = lava_run.run_netx(path, 4, input_spikes=np.ones((4, 4, 1, 4)), input_shape=(4, 4, 1))
     assert run.trace.layers[0].u[..., 0].max() == 0 and run.trace.layers[0].u[1, 1, 0, 1] == 72 * 64
     assert not multiprocessing.active_children()
+
+
+def test_verify_shows_lavas_steps_and_time(deployment, capsys, monkeypatch):
+    """While Lava runs a frame, verify shows a bar of its steps (what ``run_netx`` reports
+    through ``on_step``) with the elapsed time, not only "0/1 frames"."""
+    from snn_deploy.emulator import Emulator
+
+    deploy, data = deployment
+    seen = []
+
+    def fake_run_netx(path, num_steps, input_spikes=None, record=("u", "v", "s"), on_step=None,
+                      **kw):  # fmt: skip
+        for done in (0, num_steps // 2, num_steps):
+            on_step(done)
+            seen.append(done)
+        trace = Emulator.from_netx(path, **kw).run(num_steps, input_spikes=input_spikes,
+                                                   record=record)  # fmt: skip
+        return lava_run.LavaRun(trace, 0.0, 0.0, 0.0)
+
+    monkeypatch.setattr(lava_run, "run_netx", fake_run_netx)
+    monkeypatch.setattr(lava_env, "require_lava", lambda what: None)
+    capsys.readouterr()
+    report = verify_deployment(deploy, data, frames=1, progress=True)
+    err = capsys.readouterr().err
+    steps = report.frames[0].num_steps
+    assert seen == [0, steps // 2, steps]
+    assert f"lava, frame {report.frames[0].frame}: " in err
+    assert f"{steps // 2}/{steps} [00:0" in err and "step" in err  # steps done, time taken
+
+
+@pytest.mark.lava
+def test_run_netx_reports_the_steps_lava_has_run(tmp_path):
+    """``on_step`` gets the steps Lava's recorder wrote, in order, ending with all of them."""
+    from snn_deploy.netx.testing import conv_layer, write_layers
+
+    path = tmp_path / "net.net"
+    write_layers(path, [conv_layer(np.full((2, 1, 3, 3), 8), (4, 4, 2), padding=(1, 1))])
+    calls = []
+    run = lava_run.run_netx(path, 60, input_spikes=np.ones((4, 4, 1, 60)), input_shape=(4, 4, 1),
+                            record=("s",), on_step=calls.append)  # fmt: skip
+    assert run.trace.num_steps == 60
+    assert calls and calls[-1] == 60 and calls == sorted(set(calls))
+    assert not multiprocessing.active_children()

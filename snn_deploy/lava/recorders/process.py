@@ -40,12 +40,27 @@ def create_record_file(path: str, shape: tuple[int, ...], num_steps: int) -> Non
         os.close(fd)
 
 
+def create_progress_file(path: str) -> None:
+    """The 8-byte file a recorder writes the last step it recorded into (0: none yet)."""
+    with open(path, "wb") as fh:
+        fh.write((0).to_bytes(8, "little"))
+
+
+def read_progress_file(path: str) -> int:
+    """The last step written into ``path`` (:func:`create_progress_file`)."""
+    with open(path, "rb") as fh:
+        return int.from_bytes(fh.read(8), "little")
+
+
 class SpikeRecorder(AbstractProcess):
     """Records the data arriving at ``a_in`` at every step into ``path`` (see
-    :func:`create_record_file`)."""
+    :func:`create_record_file`); with ``progress`` (:func:`create_progress_file`) it also writes
+    there the step it has just recorded, so the caller can show how far Lava is."""
 
-    def __init__(self, *, shape: tuple[int, ...], num_steps: int, path: str) -> None:
-        super().__init__(shape=shape, num_steps=num_steps, path=str(path))
+    def __init__(
+        self, *, shape: tuple[int, ...], num_steps: int, path: str, progress: str = ""
+    ) -> None:
+        super().__init__(shape=shape, num_steps=num_steps, path=str(path), progress=progress)
         self.a_in = InPort(shape=shape)
 
 
@@ -69,6 +84,11 @@ class _FileWriter:
         self._out[time_step - 1] = np.asarray(data)
         if time_step == num_steps:
             self._out.flush()
+        progress = self.proc_params.get("progress")
+        if progress:  # after the row: a step counted is a step recorded
+            if getattr(self, "_progress_fd", None) is None:
+                self._progress_fd = os.open(progress, os.O_WRONLY)
+            os.pwrite(self._progress_fd, int(time_step).to_bytes(8, "little"), 0)
 
 
 @implements(proc=SpikeRecorder, protocol=LoihiProtocol)
