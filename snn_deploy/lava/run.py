@@ -162,10 +162,12 @@ def run_netx(
                     recorder.ref.connect_var(var)
             files.append((names, _neuron_var(layer.neuron, "u")))
 
+        _start_resource_tracker()
         before = children_now()
         with private_socket_dir():
             try:
-                net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # + start
+                with children_die_with_this_process():  # Lava forks its processes in here
+                    net.create_runtime(run_cfg=Loihi2SimCfg(select_tag="fixed_pt"))  # + start
                 t2 = time.perf_counter()
                 with watch_workers(before, path), report_steps(progress, on_step):
                     net.run(condition=RunSteps(num_steps=num_steps))
@@ -185,6 +187,59 @@ def run_netx(
             trace.layers.append(rec)
     t4 = time.perf_counter()
     return LavaRun(trace, build_seconds=t2 - t0, run_seconds=t3 - t2, read_seconds=t4 - t3)
+
+
+def _start_resource_tracker() -> None:
+    """Start multiprocessing's resource tracker (which Lava's shared memory registers with)
+    before the children to end are listed: started inside the run, it was one of them, and it
+    ignores SIGTERM, so every stop waited for its kill; started here it serves every run of the
+    process, and Lava's processes, forked after it, share it."""
+    from multiprocessing import resource_tracker
+
+    resource_tracker.ensure_running()
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_dying_with_parent: dict = {}  # while children_die_with_this_process: {"thread", "pid"}
+
+
+def _die_with_parent() -> None:
+    """In a child just forked inside ``children_die_with_this_process``: ask the kernel for
+    SIGKILL when the parent ends (a SIGKILLed ``verify`` would otherwise leave Lava's workers
+    waiting forever, and the resource tracker with them)."""
+    if _dying_with_parent.get("thread") != threading.get_ident():
+        return  # not forked by the thread inside the block
+    import ctypes
+    import signal
+
+    parent = _dying_with_parent["pid"]
+    with contextlib.suppress(OSError, AttributeError):
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:  # the parent ended before the request was made
+        os._exit(128 + int(signal.SIGKILL))
+
+
+_at_fork_registered = []
+
+
+@contextlib.contextmanager
+def children_die_with_this_process():
+    """Every process forked by this thread inside the block (Lava's runtime service, workers and
+    shared-memory manager) is killed by the kernel when this process ends, however it ends
+    (SIGKILL included). Linux only (``prctl(PR_SET_PDEATHSIG)``); elsewhere a no-op. The fork
+    must come from this thread: the kernel ties the signal to the thread that forked."""
+    if not sys.platform.startswith("linux"):
+        yield
+        return
+    if not _at_fork_registered:
+        os.register_at_fork(after_in_child=_die_with_parent)
+        _at_fork_registered.append(True)
+    _dying_with_parent.update(thread=threading.get_ident(), pid=os.getpid())
+    try:
+        yield
+    finally:
+        _dying_with_parent.clear()
 
 
 def _neuron_var(neuron, name: str) -> bool:
@@ -307,32 +362,73 @@ def watch_workers(children_before: set[int], what, period_s: float = 0.25):
 
 
 def stop_runtime(net, children_before: set[int], timeout_s: float = 20.0) -> None:
-    """Stop ``net``'s Lava runtime and make sure every process it started has ended.
+    """Stop ``net``'s Lava runtime and make sure every process it started has ended, also when a
+    signal (SIGINT, or the CLI's SIGTERM / SIGHUP) interrupts the stop itself: the clean-up is
+    then finished at once, without waiting for Lava's goodbyes, and the interrupt raised after
+    it (cut short, it left every Lava process running and their sockets and shared memory to
+    fail in their finalizers)."""
+    runtime = getattr(net, "runtime", None)
+    segments = shared_memory_names(runtime)
+    try:
+        _stop_runtime(net, children_before, timeout_s, segments)
+    except KeyboardInterrupt:
+        _stop_runtime(net, children_before, 0.0, segments, ask_lava=False)
+        raise
+
+
+def _stop_runtime(net, children_before: set[int], timeout_s: float, segments: list[str],
+                  ask_lava: bool = True) -> None:  # fmt: skip
+    """Stop ``net``'s Lava runtime and end every process it started (see ``stop_runtime``).
 
     A started runtime is stopped first (``net.stop()`` in a daemon thread with a timeout: Lava's
     stop waits for every process to acknowledge, which never comes from one that died, and
     Ctrl-C reaches Lava's children too). Then the children that appeared since
     ``children_before`` and are still alive are terminated by pid (killed if SIGTERM does not
     end them within 5 s). A runtime that was created but never started is stopped only after
-    that: its stop joins processes that would otherwise wait for commands forever."""
+    that: its stop joins processes that would otherwise wait for commands forever.
+    ``ask_lava=False``: no stop is asked of Lava (one is under way), its processes are ended."""
     runtime = getattr(net, "runtime", None)
     started = bool(runtime is not None and getattr(runtime, "_is_started", False))
-    segments = shared_memory_names(runtime)
-    if started:
+    if started and ask_lava:
         _stop_with_timeout(net, timeout_s)
+    manager = _shared_memory_manager(runtime)
+    keep = set(children_before)
+    if manager is not None:  # ended last, by its own shutdown (below)
+        with contextlib.suppress(ValueError, AttributeError):
+            keep.add(manager._process.pid)
+    _end_children(keep)
+    if manager is not None:
+        # the manager's own shutdown unlinks every segment and tells the resource tracker;
+        # terminated instead, it leaves them to the tracker's "leaked shared_memory" warning
+        with contextlib.suppress(Exception):
+            manager.shutdown()
+        _end_children(set(children_before))
+    if not started and ask_lava:
+        _stop_with_timeout(net, timeout_s)
+    _end_untracked_children(children_before)
+    release_shared_memory(segments)
+
+
+def _end_children(keep: set[int]) -> None:
+    """Terminate (then kill, 5 s later) every multiprocessing child whose pid is not in
+    ``keep``."""
     for child in multiprocessing.active_children():
-        if child.pid in children_before:
-            continue
-        with contextlib.suppress(ValueError):  # closed meanwhile by Lava's own join
+        with contextlib.suppress(ValueError):  # closed meanwhile by Lava's own join (even .pid)
+            if child.pid in keep:
+                continue
             child.terminate()
             multiprocessing.Process.join(child, 5)  # Lava's SystemProcess.join has no timeout
             if child.is_alive():
                 child.kill()
                 multiprocessing.Process.join(child, 5)
-    if not started:
-        _stop_with_timeout(net, timeout_s)
-    _end_untracked_children(children_before)
-    release_shared_memory(segments)
+
+
+def _shared_memory_manager(runtime):
+    """The multiprocessing ``SharedMemoryManager`` behind Lava's message infrastructure, while
+    it runs (None once Lava shut it down)."""
+    infra = getattr(runtime, "_messaging_infrastructure", None)
+    smm = getattr(infra, "smm", None) or getattr(infra, "_smm", None)
+    return getattr(smm, "_manager", None)
 
 
 def children_now() -> set[int]:
@@ -388,8 +484,9 @@ def shared_memory_names(runtime) -> list[str]:
 
 
 def release_shared_memory(names: list[str]) -> None:
-    """Unlink segments that outlived the runtime: Lava frees them only when its stop completes,
-    which a stuck or killed worker prevents (they would stay in /dev/shm until reboot)."""
+    """Unlink segments that outlived the runtime: Lava frees them only when its stop completes
+    (or its shared-memory manager's shutdown, which ``stop_runtime`` asks for), which a manager
+    killed outright prevents (they would stay in /dev/shm until reboot)."""
     for name in names:
         with contextlib.suppress(OSError):
             os.unlink(os.path.join("/dev/shm", name.lstrip("/")))

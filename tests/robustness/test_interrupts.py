@@ -195,3 +195,92 @@ def test_two_compiles_into_the_same_deploy_cannot_both_succeed(inputs, tmp_path)
     assert "another snn-deploy command is writing it" in second.stderr or "use --force" in (
         second.stderr
     )
+
+
+def _descendants(pid: int) -> set[int]:
+    """Every live process below ``pid`` (from /proc: its children, theirs, ...)."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if stat[0] != "Z":
+                children.setdefault(int(stat[1]), []).append(int(entry))
+    found, todo = set(), [pid]
+    while todo:
+        for child in children.get(todo.pop(), []):
+            found.add(child)
+            todo.append(child)
+    return found
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.lava
+@pytest.mark.slow
+def test_sigkill_of_verify_takes_lavas_processes_with_it(inputs, tmp_path):
+    """SIGKILL runs no clean-up, so Lava's workers, its shared-memory manager and (then) the
+    resource tracker must end by themselves: the kernel kills the workers with the command
+    (``PR_SET_PDEATHSIG``), and the tracker ends when the last of them has."""
+    deploy = tmp_path / "dep"
+    os.symlink(inputs["deploy"], deploy)
+    tmpdir = tmp_path / "tmp"
+    tmpdir.mkdir()
+    cmd = CLI + ["verify", str(deploy), "--data", str(inputs["data"]), "--frames", "2", "--quiet"]
+    proc = subprocess.Popen(cmd, env=_env(tmpdir), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    with _reaped(proc):
+        workers = lambda: len(_descendants(proc.pid)) > 3  # noqa: E731 - Lava's processes are up
+        assert _wait_for(lambda: workers() or proc.poll() is not None, 180)
+        assert proc.poll() is None, "finished before it could be killed"
+        below = _descendants(proc.pid)
+        proc.kill()
+        proc.wait()
+    try:
+        assert _wait_for(lambda: not any(map(_alive, below)), 15), [
+            Path(f"/proc/{p}/cmdline").read_bytes()[:80] for p in below if _alive(p)
+        ]
+    finally:
+        for pid in below:  # never leave them to the next test
+            with contextlib.suppress(OSError):
+                if _alive(pid):
+                    os.kill(pid, signal.SIGKILL)
+
+
+@pytest.mark.lava
+def test_a_signal_while_lava_stops_still_ends_every_process(tmp_path, monkeypatch, capfd):
+    """A signal that arrives while Lava's runtime is being stopped (between two frames of
+    ``verify``, say) cut the stop short: Lava's processes outlived it, their socket directory
+    was removed under them (a finalizer's traceback) and their shared memory was left to the
+    resource tracker's "leaked shared_memory objects" warning. Now the clean-up finishes
+    first, then the interrupt goes on."""
+    import multiprocessing
+
+    import numpy as np
+
+    from snn_deploy.lava import run as lava_run
+    from snn_deploy.netx.testing import conv_layer, write_layers
+
+    path = tmp_path / "net.net"
+    write_layers(path, [conv_layer(np.full((2, 1, 3, 3), 8), (4, 4, 2), padding=(1, 1))])
+    real_stop = lava_run._stop_with_timeout
+
+    def signal_while_stopping(net, timeout_s):
+        real_stop(net, 0.0)  # Lava's stop is under way in its thread ...
+        raise KeyboardInterrupt  # ... when the signal comes
+
+    monkeypatch.setattr(lava_run, "_stop_with_timeout", signal_while_stopping)
+    shm = _shm()
+    with pytest.raises(KeyboardInterrupt):
+        lava_run.run_netx(path, 4, input_spikes=np.ones((4, 4, 1, 4)), input_shape=(4, 4, 1))
+    assert not multiprocessing.active_children()
+    assert not _leaked(_shm() - shm)
+    time.sleep(1.0)  # a straggler's finalizer would print by now
+    assert "Traceback" not in capfd.readouterr().err

@@ -75,7 +75,8 @@ def test_verify_reports_the_first_divergence(deployment, capsys, monkeypatch):
 
     deploy, data = deployment
 
-    def fake_run_netx(path, num_steps, input_spikes=None, record=("u", "v", "s"), **kw):
+    def fake_run_netx(path, num_steps, input_spikes=None, record=("u", "v", "s"), on_step=None,
+                      **kw):  # fmt: skip
         trace = Emulator.from_netx(path, **kw).run(num_steps, input_spikes=input_spikes,
                                                    record=record)  # fmt: skip
         trace.layers[1].s[2, 3, 1, 6] ^= 1
