@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Creates (or refreshes) the project's virtual environment .venv/ with CPython 3.10, the `lava` and
-# `dev` extras and the pinned versions in constraints.txt. lava-nc 0.10 / lava-dl 0.6 import only
-# on CPython 3.10 (the core without Lava, on 3.12 or later: scripts/setup_env_core.sh).
+# Creates (or refreshes) the project's virtual environment .venv/ with CPython 3.10, the `lava`,
+# `cluster` (Ray, for `--cluster`) and `dev` extras and the pinned versions in constraints.txt.
+# lava-nc 0.10 / lava-dl 0.6 import only on CPython 3.10 (the core without Lava, on 3.12 or later: scripts/setup_env_core.sh).
 # Idempotent: a stamp of constraints.txt + pyproject.toml skips the install when nothing changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,7 +29,7 @@ if [ ! -x .venv/bin/python ]; then
 fi
 
 echo "[setup] installing pinned dependencies (first time: a few minutes, ~6 GB)"
-pip_install .venv constraints.txt dev,lava
+pip_install .venv constraints.txt dev,lava,cluster
 # unittest2 (a lava-dl dependency) drags in the argparse backport, which shadows the standard
 # library and breaks pytest: remove it.
 .venv/bin/python -m pip uninstall -y -q argparse >/dev/null 2>&1 || true

@@ -92,3 +92,24 @@ def netx_run_options(prefix: str = ""):
         return command
 
     return decorate
+
+
+WORKERS = integer(1, 1024)
+
+
+def parallel_options(command):
+    """``--workers N`` and ``--cluster ADDRESS``, the frames-in-parallel options of ``eval``,
+    ``energy``, ``run`` and ``verify`` (``snn_deploy.parallel``), defined once."""
+    options = (
+        click.option("--workers", type=WORKERS, default=None,
+                     help="Frames in parallel on N local processes (default 1; with --cluster: "
+                     "N actors, default one per CPU of the cluster). Results are the same "
+                     "bytes as one process's."),
+        click.option("--cluster", metavar="ADDRESS", default=None,
+                     help="Frames in parallel on an existing Ray cluster: ray://HOST:PORT (Ray "
+                     "Client), HOST:PORT, or auto (RAY_ADDRESS, else the cluster `ray start` "
+                     "began here). Needs the `cluster` extra (Ray)."),
+    )  # fmt: skip
+    for option in reversed(options):
+        command = option(command)
+    return command

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import click
 
-from snn_deploy.cli.options import FRAMES, SCORE, check_device
+from snn_deploy.cli.options import FRAMES, SCORE, check_device, parallel_options
 from snn_deploy.errors import UserError
 
 
@@ -68,9 +68,18 @@ def _is_deployment(path: str) -> bool:
     "variant, not KITTI AP) samples each recall step k/40. Above 40 objects both are the "
     "devkit's.",
 )
+@parallel_options
+@click.option("-o", "--out", "out_dir", type=click.Path(file_okay=False), default=None,
+              help="DEPLOY: write OUT/eval.json (the --json report) once every frame is "
+              "scored, and each frame's record as it finishes (for --resume).")  # fmt: skip
+@click.option("--resume", is_flag=True,
+              help="DEPLOY with -o OUT: keep the frames OUT already holds and score the rest "
+              "(the same DEPLOY, data, split, frames and options only).")  # fmt: skip
+@click.option("--force", is_flag=True, help="-o OUT: replace an earlier evaluation there.")
 def command(
-    model, data, split, results_dir, frames, as_json, device, score_threshold, region, small_sets
-) -> None:
+    model, data, split, results_dir, frames, as_json, device, score_threshold, region, small_sets,
+    workers, cluster, out_dir, resume, force,
+) -> None:  # fmt: skip
     """Average precision with the KITTI devkit's rules (R40 and R11; 2D, BEV and 3D boxes;
     IoU 0.7 car / 0.5 pedestrian and cyclist in the rectified camera frame; difficulty filters
     on ground truth and detections; DontCare and Van / Person_sitting ignored).
@@ -79,6 +88,11 @@ def command(
     deployment directory from `snn-deploy compile` (the integer model, run through the emulator
     backend as `snn-deploy run` streams it). Without MODEL, --results DIR scores a KITTI results
     directory. A class without ground truth has no AP (null).
+
+    A DEPLOY's frames run in parallel with --workers N (local processes) or --cluster ADDRESS
+    (Ray); the report is the same bytes as one process's. With -o OUT the run can be
+    interrupted and continued with --resume; OUT/eval.json appears only when every frame is
+    scored.
     """
     import json
 
@@ -93,36 +107,57 @@ def command(
         raise UserError("--frames applies to a deployment only")
     if score_threshold is not None and model is None:
         raise UserError("--score-threshold applies to a model (the result files hold their own)")
+    deployment = model is not None and _is_deployment(model)
+    for flag, given in (("--workers", workers), ("--cluster", cluster), ("-o", out_dir),
+                        ("--resume", resume), ("--force", force)):  # fmt: skip
+        if given and not deployment:
+            raise UserError(f"{flag} applies to a deployment only")
+    if (resume or force) and out_dir is None:
+        raise UserError("--resume and --force apply to -o OUT")
+    if resume and force:
+        raise UserError("give --resume (go on) or --force (start anew), not both")
     notes = []
     if split is None:
         split = "all" if results_dir is not None else "val"
         if model is not None:
             notes.append(_default_split_note(data, split))
     scored = None
+
+    def report_doc(evaluation, source, scored) -> dict:
+        doc = {"source": source, "data": str(data), "split": split, **evaluation.as_dict()}
+        if score_threshold is not None:
+            doc["score_threshold"] = score_threshold
+        if scored:
+            doc["frames"] = scored
+        doc["warnings"] = notes + doc["warnings"]
+        return doc
+
     if results_dir is not None:
         evaluation, n, total = ev.evaluate_results(results_dir, data, split, **options)
         source, scored = f"results {results_dir}", f"{n} of {total} frames have a result file"
     elif _is_deployment(model):
         # why: imported when the command runs, so that `--help` imports no numpy or torch
         from snn_deploy.app.evaluate import evaluate_deployment
+        from snn_deploy.parallel import check_workers
+
+        source = f"deployment {model} (integer model, emulator backend)"
+
+        def report_text(evaluation, n) -> str:  # OUT/eval.json: the --json report, same bytes
+            return json.dumps(report_doc(evaluation, source, f"{n} frames"), indent=2) + "\n"
 
         evaluation, n = evaluate_deployment(
             model, data, split, frames=frames, device=device, progress=not as_json,
-            score_threshold=score_threshold, **options,
+            score_threshold=score_threshold, workers=check_workers(workers, cluster),
+            out_dir=out_dir, resume=resume, force=force, report=report_text, **options,
         )  # fmt: skip
-        source, scored = f"deployment {model} (integer model, emulator backend)", f"{n} frames"
+        scored = f"{n} frames"
     else:
         evaluation = ev.evaluate_checkpoint(
             model, data, split, device=device, score_threshold=score_threshold,
             progress=not as_json, **options,
         )  # fmt: skip
         source = f"checkpoint {model} (float model)"
-    doc = {"source": source, "data": str(data), "split": split, **evaluation.as_dict()}
-    if score_threshold is not None:
-        doc["score_threshold"] = score_threshold
-    if scored:
-        doc["frames"] = scored
-    doc["warnings"] = notes + doc["warnings"]
+    doc = report_doc(evaluation, source, scored)
     for line in doc["warnings"]:  # on stderr, so that --json keeps stdout one JSON document
         click.echo(f"warning: {line}", err=True)
     if as_json:
@@ -143,6 +178,8 @@ def command(
                 )
     for variant in evaluation.variants:
         click.echo(f"variant {variant}: not the KITTI benchmark's AP")
+    if out_dir is not None:
+        click.echo(f"wrote {Path(out_dir) / 'eval.json'}")
 
 
 def _default_split_note(data: str, split: str) -> str:

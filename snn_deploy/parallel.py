@@ -1,0 +1,284 @@
+"""Frames in parallel: one per-frame function mapped over frames on a backend chosen by name.
+
+Backends (:data:`BACKENDS`):
+
+- ``serial``: this process, frame after frame (``--workers 1``, the default);
+- ``processes``: ``--workers N`` local processes (``spawn``: a fresh interpreter each, so no
+  thread or lock of this process is copied into a worker);
+- ``ray``: the actors of an existing Ray cluster (``--cluster ADDRESS``: ``ray://host:port``
+  through Ray Client, ``host:port`` of a cluster this machine belongs to, or ``auto`` for Ray's
+  own discovery: ``RAY_ADDRESS``, else the cluster ``ray start`` began here). Ray is the
+  optional ``cluster`` extra.
+
+The per-frame function is a picklable callable object (``work(item) -> result``). Each worker
+receives it once and keeps it for all its frames, so it can build its heavy state (a deployment,
+an emulator) at its first frame. Results come back in the order of ``items`` whatever the
+backend; ``on_result(index, result)`` sees each as soon as it is done (a caller saves it there,
+for a resume), in the order the frames finish. One tqdm progress bar counts every worker's
+frames. A frame whose function raises fails the map with a :class:`FrameFailed` naming it; the
+other workers are ended (on Ctrl-C too), and nothing is returned.
+
+Same bytes whatever the backend: the function is the same object everywhere and the caller
+merges in frame order. A worker runs torch on one thread (N workers share the cores), which
+changes no result of the deployed model: the emulator is integer, ``host.onnx`` runs on one
+onnxruntime thread everywhere (``runtime.stream.HostNetwork``), and no frame draws a random
+number.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from snn_deploy.errors import UserError
+
+BACKENDS = ("serial", "processes", "ray")
+CLUSTER_EXTRA = "snn-deploy[cluster]"
+WORKER_TORCH_THREADS = 1
+"""torch threads in a worker process or actor: the workers, not torch, share out the cores."""
+
+
+class FrameFailed(UserError):
+    """A frame's function raised in a worker: the frame and the worker's error, in one line."""
+
+
+@dataclass(frozen=True)
+class Workers:
+    """Where the frames run: ``count`` local processes, or a Ray cluster at ``cluster``
+    (``count`` actors there, None: one per CPU of the cluster)."""
+
+    count: int | None = None
+    cluster: str | None = None
+
+    @property
+    def backend(self) -> str:
+        if self.cluster:
+            return "ray"
+        return "processes" if (self.count or 1) > 1 else "serial"
+
+    def describe(self) -> str:
+        if self.cluster:
+            per = f"{self.count} actors" if self.count else "one actor per CPU"
+            return f"Ray cluster {self.cluster} ({per})"
+        n = self.count or 1
+        return "one process" if n == 1 else f"{n} local processes"
+
+
+def check_workers(workers: int | None, cluster: str | None) -> Workers:
+    """The CLI's ``--workers`` / ``--cluster``, checked: a cluster address is refused at once
+    where Ray (the ``cluster`` extra) is not installed."""
+    if workers is not None and workers < 1:
+        raise UserError(f"--workers must be >= 1, got {workers}")
+    if cluster is not None:
+        cluster = cluster.strip()
+        if not cluster:
+            raise UserError("--cluster: give an address (ray://HOST:PORT, HOST:PORT or auto)")
+        require_ray()
+    return Workers(workers, cluster)
+
+
+def require_ray() -> None:
+    """Ray is importable, else one UserError naming the extra."""
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise UserError(
+            f"--cluster needs Ray, the optional `cluster` extra: pip install '{CLUSTER_EXTRA}'"
+        ) from None
+
+
+def map_frames(
+    work: Callable[[Any], Any],
+    items: Sequence,
+    workers: Workers | None = None,
+    desc: str = "frames",
+    progress: bool = False,
+    on_result: Callable[[int, Any], None] | None = None,
+) -> list:
+    """``[work(item) for item in items]`` on the backend of ``workers`` (see the module doc)."""
+    from tqdm import tqdm
+
+    workers = workers or Workers()
+    items = list(items)
+    results: list = [None] * len(items)
+    bar = tqdm(total=len(items), desc=desc, unit="frame", file=sys.stderr, disable=not progress)
+    run = {"serial": _serial, "processes": _processes, "ray": _ray}[workers.backend]
+    try:
+        for index, outcome in run(work, items, workers):
+            results[index] = _result(items[index], outcome)
+            if on_result is not None:
+                on_result(index, results[index])
+            bar.update(1)
+    finally:
+        bar.close()
+    return results
+
+
+# --- one frame, wherever it runs -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Failure:
+    """What a worker sends back instead of a result: the error, as one line."""
+
+    error: str
+
+
+def _call(work, item):
+    """``work(item)``, or a :class:`_Failure` describing its exception (it travels back from
+    any worker, whatever the exception's class)."""
+    try:
+        return work(item)
+    except Exception as exc:  # noqa: BLE001 - every failure is named with its frame
+        if isinstance(exc, UserError):
+            return _Failure(str(exc))
+        return _Failure(f"{type(exc).__name__}: {exc}")
+
+
+def _result(item, outcome):
+    if isinstance(outcome, _Failure):
+        raise FrameFailed(f"frame {item}: {outcome.error}")
+    return outcome
+
+
+def _serial(work, items, workers):
+    for index, item in enumerate(items):
+        yield index, _call(work, item)
+
+
+# --- local processes --------------------------------------------------------------------------
+
+_WORK = None  # the function of this worker process, received once (_start_worker)
+
+
+def _start_worker(work) -> None:
+    global _WORK
+    # Ctrl-C reaches the whole process group: the parent ends the workers, which must not die
+    # half-way through a frame on their own first
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _limit_torch_threads()
+    _WORK = work
+
+
+def _limit_torch_threads() -> None:
+    import torch  # every per-frame function of the project runs torch
+
+    torch.set_num_threads(WORKER_TORCH_THREADS)
+
+
+def _run_in_worker(index: int, item):
+    return index, _call(_WORK, item)
+
+
+def _processes(work, items, workers):
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    count = min(workers.count or 1, len(items)) or 1
+    pool = ProcessPoolExecutor(count, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_start_worker, initargs=(work,))  # fmt: skip
+    pending = {pool.submit(_run_in_worker, i, item): i for i, item in enumerate(items)}
+    finished = False
+    try:
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=pending.get):
+                index = pending.pop(future)
+                try:
+                    yield future.result()
+                except BrokenProcessPool:
+                    raise FrameFailed(
+                        f"frame {items[index]}: a worker process died (killed, or out of "
+                        "memory) while the frames ran"
+                    ) from None
+        finished = True
+    finally:
+        if not finished:
+            _end_processes(pool)
+        pool.shutdown(wait=finished, cancel_futures=True)
+
+
+def _end_processes(pool) -> None:
+    """End a pool's workers now (Ctrl-C, a failed frame): a running frame is not waited for.
+    Python 3.14 has ``terminate_workers()``; before it, the pool's own table of processes."""
+    for process in list(getattr(pool, "_processes", {}).values()):
+        if process.is_alive():
+            process.terminate()
+    for process in list(getattr(pool, "_processes", {}).values()):
+        process.join(5)
+
+
+# --- a Ray cluster ----------------------------------------------------------------------------
+
+
+class _Actor:
+    """A Ray actor holding the per-frame function for all its frames."""
+
+    def __init__(self, work) -> None:
+        _limit_torch_threads()
+        self.work = work
+
+    def run(self, index: int, item):
+        return index, _call(self.work, item)
+
+
+def _ray(work, items, workers):
+    import ray
+
+    address = workers.cluster
+    try:
+        ray.init(address=address, log_to_driver=False, logging_level="ERROR",
+                 configure_logging=False)  # fmt: skip
+    except Exception as exc:  # noqa: BLE001 - Ray's connection errors are of many kinds
+        raise UserError(f"--cluster {address}: cannot connect to a Ray cluster ({exc})") from None
+    try:
+        yield from _ray_map(ray, work, items, workers)
+    finally:
+        ray.shutdown()
+
+
+def _ray_map(ray, work, items, workers):
+    from ray.exceptions import RayActorError, RayTaskError
+
+    cpus = int(ray.cluster_resources().get("CPU", 1))
+    count = max(1, min(workers.count or cpus, len(items)))
+    actor_class = ray.remote(num_cpus=1)(_Actor)
+    shared = ray.put(work)
+    actors = [actor_class.remote(shared) for _ in range(count)]
+    queue = list(enumerate(items))
+    running = {}  # object ref -> (actor, index)
+
+    def submit(actor) -> None:
+        if queue:
+            index, item = queue.pop(0)
+            running[actor.run.remote(index, item)] = (actor, index)
+
+    try:
+        for actor in actors:
+            submit(actor)
+        while running:
+            done, _ = ray.wait(list(running), num_returns=1)
+            actor, index = running.pop(done[0])
+            try:
+                yield ray.get(done[0])
+            except (RayActorError, RayTaskError) as exc:
+                first = str(exc).strip().splitlines()[-1] if str(exc).strip() else ""
+                raise FrameFailed(
+                    f"frame {items[index]}: the Ray worker failed ({type(exc).__name__}"
+                    f"{': ' + first[:200] if first else ''}); every node of the cluster needs "
+                    "this snn-deploy installed and the DEPLOY and DATA paths"
+                ) from None
+            submit(actor)
+    finally:
+        for actor in actors:
+            ray.kill(actor)
+
+
+def absolute(path: str | os.PathLike | None) -> str | None:
+    """A path as a worker elsewhere sees it (another working directory): absolute."""
+    return None if path is None else os.path.abspath(os.fspath(path))
