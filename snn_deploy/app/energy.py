@@ -23,6 +23,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +48,7 @@ from snn_deploy.encoding.metrics import m_feat_bits, sensor_footprint
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import read_text
 from snn_deploy.netx import LayerGeometry, NetxNetwork
+from snn_deploy.parallel import Workers, absolute, map_frames
 from snn_deploy.runtime.full_scan import FullScanReference, time_dense_netx_update
 from snn_deploy.runtime.session import open_deployment
 from snn_deploy.targets import Target, load_target
@@ -77,16 +79,51 @@ def count_emulated(
     counter = ActivityCounter(geometry, core_map, taps)
     for inp in tqdm(frames_inputs, desc="activity (emulator)", unit="frame", file=sys.stderr,
                     disable=not progress):  # fmt: skip
-        trace = emulator.run(num_steps, input_spikes=inp, input_bias=input_bias, record=("s",))
-        counter.begin_frame()
-        for t in range(num_steps):
-            if inp is None:
-                x = np.zeros(geometry[0].in_shape)
-            else:
-                x = inp[..., t % inp.shape[-1]]
-            counter.observe(x, [layer.s[..., t] for layer in trace.layers])
-        counter.end_frame()
+        _count_frame(counter, geometry, emulator, inp, num_steps, input_bias)
     return counter.result()
+
+
+class ActivityFrame:
+    """One frame of a DEPLOY through the emulator, its operations counted -> the counter's
+    frame (``ActivityCounter.finished_frames``). The deployment and its emulator are opened at
+    the first frame, in the process that runs it (a worker receives this object, not its
+    state)."""
+
+    def __init__(self, deploy_dir, data, split: str) -> None:
+        self.args = (absolute(deploy_dir), absolute(data), split)
+
+    def __getstate__(self) -> dict:
+        return {"args": self.args}
+
+    @cached_property
+    def _opened(self):
+        deploy_dir, data, split = self.args
+        session = open_deployment(deploy_dir, data, split=split)
+        dep = session.deployment
+        core_map = CoreSlices.from_partition(
+            CoreMap.from_dict(dep.manifest.core_map.model_dump()), dep.network.geometry
+        )
+        return session, core_map, dep.emulator()
+
+    def __call__(self, frame_id: str) -> list:
+        session, core_map, emu = self._opened
+        dep = session.deployment
+        graded = dep.graded_input(session.encode(session.dataset.load(frame_id)))
+        taps = [t.layer for t in dep.taps]
+        geometry = dep.network.geometry
+        counter = ActivityCounter(geometry, core_map, taps)
+        _count_frame(counter, geometry, emu, graded, dep.schedule.num_steps)
+        return counter.finished_frames()
+
+
+def _count_frame(counter, geometry, emulator, inp, num_steps, input_bias=None) -> None:
+    """One frame's input through ``emulator``, every step's operations counted."""
+    trace = emulator.run(num_steps, input_spikes=inp, input_bias=input_bias, record=("s",))
+    counter.begin_frame()
+    for t in range(num_steps):
+        x = np.zeros(geometry[0].in_shape) if inp is None else inp[..., t % inp.shape[-1]]
+        counter.observe(x, [layer.s[..., t] for layer in trace.layers])
+    counter.end_frame()
 
 
 def _host_rows(
@@ -124,8 +161,11 @@ def deployment_report(
     split: str = "all",
     progress: bool = True,
     baseline: bool = False,
+    workers: Workers | None = None,
 ) -> dict:
-    """Table VII / VI for a DEPLOY on frames of ``data``; see the module docstring."""
+    """Table VII / VI for a DEPLOY on frames of ``data``; see the module docstring. ``workers``:
+    where the emulated frames run (``snn_deploy.parallel``); the counts are the same whatever
+    the workers, the measured times are taken in this process after them."""
     session = open_deployment(deploy_dir, data, split=split)
     dep, sched = session.deployment, session.deployment.schedule
     board = dep.manifest.target
@@ -148,15 +188,15 @@ def deployment_report(
     core_map = CoreSlices.from_partition(
         CoreMap.from_dict(dep.manifest.core_map.model_dump()), geometry
     )
-    emu = dep.emulator()
-
-    clouds, inputs = [], []
-    for fid in ids:
-        cloud = session.encode(ds.load(fid))
-        clouds.append(cloud)
-        inputs.append(dep.graded_input(cloud))
-    counts = count_emulated(geometry, core_map, emu, inputs, sched.num_steps,
-                            taps=[t.layer for t in dep.taps], progress=progress)  # fmt: skip
+    taps = [t.layer for t in dep.taps]
+    # the emulated activity, frame by frame wherever the frames run (snn_deploy.parallel),
+    # summed in frame order; what is timed below runs here, one frame at a time
+    counter = ActivityCounter(geometry, core_map, taps)
+    work = ActivityFrame(deploy_dir, data, split)
+    for frames_counts in map_frames(work, ids, workers, "activity (emulator)", progress):
+        counter.add_frames(frames_counts)
+    counts = counter.result()
+    clouds = [session.encode(ds.load(fid)) for fid in ids]
 
     streaming: list[TargetResult] = []
     for t in targets:

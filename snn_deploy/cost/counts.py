@@ -247,6 +247,21 @@ class ActivityCounter:
             self._frames.append(self._current)
             self._current = None
 
+    def finished_frames(self) -> list:
+        """The counts of the frames observed so far (for :meth:`add_frames` of the counter that
+        sums frames counted elsewhere, a worker process)."""
+        self.end_frame()
+        return list(self._frames)
+
+    def add_frames(self, frames: Sequence) -> None:
+        """Frames counted by another counter of the same layers and core map
+        (:meth:`finished_frames`), appended in the order given."""
+        self.end_frame()
+        if self._expected:
+            raise ValueError("a counter takes spikes (observe) or rates (observe_rates), not both")
+        self._expected = False
+        self._frames.extend(frames)
+
     def observe(self, network_input: np.ndarray, outputs: Sequence[np.ndarray]) -> None:
         """One time step: the input to layer 0 and every layer's output (any shape with the
         layer's number of elements, in its (x, y, c) C order; nonzero = spike)."""

@@ -16,9 +16,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import sys
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +26,7 @@ import numpy as np
 from snn_deploy.data.labels import Object3D, write_label_file
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import atomic_write, claim_output_dir
+from snn_deploy.parallel import Workers, absolute, map_frames
 from snn_deploy.runtime.full_scan import FullScanReference
 from snn_deploy.runtime.plots import LatencyRow, plot_bev, plot_latency_pipeline
 from snn_deploy.runtime.session import open_deployment
@@ -193,9 +194,14 @@ def run_deployment(
     score_threshold: float | None = None,
     repeats: int = DEFAULT_REPEATS,
     threads: int | None = DEFAULT_THREADS,
+    workers: Workers | None = None,
 ) -> RunSummary:
     """Stream ``frames`` frames of ``data`` through the deployment, each timed ``repeats``
-    times on ``threads`` torch CPU threads (None: torch's default); see the module docstring."""
+    times on ``threads`` torch CPU threads (None: torch's default); see the module docstring.
+    ``workers``: where the frames run (``snn_deploy.parallel``; not with ``realtime``, whose
+    pacing is the sensor's, one frame after another)."""
+    if realtime and workers is not None and workers.backend != "serial":
+        raise UserError("--realtime paces one frame after another: no --workers or --cluster")
     if not 1 <= int(repeats) <= 100:
         raise UserError(f"--repeats must be 1 to 100, got {repeats}")
     if threads is not None and not 1 <= int(threads) <= 256:
@@ -208,7 +214,8 @@ def run_deployment(
         ids = session.frame_ids(frames)
         with _torch_threads(threads):
             summary = _run(session, ids, claim, backend, device, realtime, dense_checkpoint,
-                           checkpoint, progress, score_threshold, int(repeats))  # fmt: skip
+                           checkpoint, progress, score_threshold, int(repeats), workers,
+                           threads)  # fmt: skip
         atomic_write(claim.tmp / "run.json", json.dumps(summary.as_dict(), indent=2) + "\n")
         claim.install()
     return summary
@@ -229,6 +236,140 @@ def _torch_threads(threads: int | None):
             torch.set_num_threads(before)
 
 
+class RunFrame:
+    """One frame of ``run``: encoded, streamed and timed ``repeats`` times, the dense
+    reference beside it -> :class:`FrameOutput`. The deployment, the backbone backend and the
+    reference are opened at the first frame, in the process that runs it (a worker receives this
+    object, not its state); the files are written by the caller."""
+
+    def __init__(self, deploy_dir, data, split, backend, device, realtime, dense_checkpoint,
+                 checkpoint, score_threshold, repeats, threads) -> None:  # fmt: skip
+        self.args = dict(deploy_dir=absolute(deploy_dir), data=absolute(data), split=split,
+                         backend=backend, device=device, realtime=realtime,
+                         dense_checkpoint=absolute(dense_checkpoint),
+                         checkpoint=checkpoint if checkpoint is None or not os.path.exists(
+                             checkpoint) else absolute(checkpoint),
+                         score_threshold=score_threshold, repeats=repeats,
+                         threads=threads)  # fmt: skip
+
+    def __getstate__(self) -> dict:
+        return {"args": self.args}  # never the opened backend: each worker opens its own
+
+    @cached_property
+    def _opened(self):
+        a = self.args
+        if a["threads"] is not None:  # a worker process times on the run's torch threads
+            import torch
+
+            torch.set_num_threads(int(a["threads"]))
+        session = open_deployment(a["deploy_dir"], a["data"], split=a["split"], device=a["device"])
+        dep = session.deployment
+        dt, _ = session.scanline_period
+        options = {"checkpoint": a["checkpoint"]} if a["backend"] == "torch" else {}
+        backbone = session.backend(a["backend"], **options)
+        runtime = SplitRuntime(dep, backbone, session.host, session.encoding, session.decode, dt,
+                               realtime=a["realtime"])  # fmt: skip
+        reference = FullScanReference(dep.recipe, a["device"], a["dense_checkpoint"])
+        score_threshold = a["score_threshold"]
+        if score_threshold is None:  # the pictures' threshold: the recipe's
+            score_threshold = float(dep.recipe.model.head.display_score_threshold)
+        return session, backbone, runtime, reference, score_threshold
+
+    def close(self) -> None:
+        if "_opened" in self.__dict__:
+            self._opened[1].close()
+
+    def __call__(self, fid: str) -> FrameOutput:
+        import tempfile
+
+        session, _, runtime, reference, score_threshold = self._opened
+        a = self.args
+        backend, device, repeats = a["backend"], a["device"], a["repeats"]
+        dep, encoding, decode_config = session.deployment, session.encoding, session.decode
+        num_scanlines = dep.schedule.num_scanlines
+        dt, _ = session.scanline_period
+        scan_s = num_scanlines * dt
+        frame = session.dataset.load(fid)
+        encode_s = []
+        for _ in range(repeats):
+            t_enc = time.perf_counter()
+            cloud = runtime.encode(frame)
+            encode_s.append(time.perf_counter() - t_enc)
+        runs = [runtime.run_frame(frame, cloud) for _ in range(repeats)]
+        dense, _, _ = reference.run(cloud, repeats=repeats)
+        dense_tbbtot = [scan_s + b for b in dense.backbone_runs_s]
+        dense_ttot = [t + h for t, h in zip(dense_tbbtot, dense.head_runs_s, strict=True)]
+        # the repeat whose T_Tot is the median (the lower one of an even count) gives the
+        # per-scanline times, the missed slots, the boxes and the pictures
+        fr = runs[int(np.argsort([r.t_tot_s for r in runs], kind="stable")[(repeats - 1) // 2])]
+        truth = [o.to_lidar_box(frame.calib) for o in frame.objects if o.cls != "DontCare"]
+        with tempfile.TemporaryDirectory(prefix="snn-deploy-run-") as scratch:
+            # written here and sent back as bytes: a worker on another machine writes nothing
+            labels, png = Path(scratch) / f"{fid}.txt", Path(scratch) / f"bev_{fid}.png"
+            write_label_file(
+                labels,
+                [Object3D.from_lidar_box(d.box, frame.calib, score=d.score, cls_name=d.cls)
+                 for d in fr.detections],
+            )  # fmt: skip
+            plot_bev(
+                png, frame.points, fr.detections, truth,
+                encoding.grid.x_range, encoding.grid.y_range,
+                title=f"frame {fid} ({backend} backbone, host.onnx); green = ground truth",
+                score_threshold=score_threshold, peaks=fr.peaks, top_k=decode_config.top_k,
+            )  # fmt: skip
+            label_text, bev_png = labels.read_text(), png.read_bytes()
+
+        def ms(values):
+            return spread([v * 1e3 for v in values])
+
+        summary = {
+            "frame": fid,
+            "detections": len(fr.detections),
+            "heatmap_peaks": fr.peaks,
+            "top_k": decode_config.top_k,
+            "tap_spikes": [int(s.sum()) for s in fr.spike_sums],
+            "encode_ms": ms(encode_s),
+            "update_mean_ms": ms([float(np.mean(r.update_s)) for r in runs]),
+            "final_update_ms": ms([r.final_s for r in runs]),
+            "neck_head_ms": ms([r.head_s for r in runs]),
+            "T_BbTot_ms": ms([r.pipeline.t_bbtot_s for r in runs]),
+            "T_Tot_ms": ms([r.t_tot_s for r in runs]),
+            "update_ms": [u * 1e3 for u in fr.update_s],
+            "missed_slots": list(fr.missed_slots),
+            "realtime": fr.realtime,
+            "timed_per_step": fr.timed_per_step,
+            "dense_backbone_ms": ms(dense.backbone_runs_s),
+            "dense_neck_head_ms": ms(dense.head_runs_s),
+            "dense_T_Tot_ms": ms(dense_ttot),
+        }
+        p = fr.pipeline
+        d_bb, d_tot = float(np.median(dense_tbbtot)), float(np.median(dense_ttot))
+        rows = [
+            LatencyRow(
+                f"SpikeCloudNet ({backend}, {device})", p.scan_time_s,
+                list(zip(p.start_s, p.finish_s, strict=True)),
+                (p.final_start_s, p.final_finish_s),
+                (p.t_bbtot_s, p.t_bbtot_s + fr.head_s),
+            ),
+            LatencyRow(
+                f"dense full-scan reference ({device})", scan_s, [],
+                (scan_s, d_bb), (d_bb, d_tot),
+            ),
+        ]  # fmt: skip
+        return FrameOutput(summary, label_text, bev_png, rows)
+
+
+@dataclass
+class FrameOutput:
+    """What one frame of ``run`` gives: its ``run.json`` entry, its KITTI result lines, its BEV
+    picture (PNG bytes) and its latency rows (the picture of the first frame)."""
+
+    summary: dict
+    result_text: str
+    bev_png: bytes
+    latency_rows: list
+
+
 def _run(
     session,
     ids,
@@ -241,101 +382,39 @@ def _run(
     progress,
     score_threshold,
     repeats,
+    workers=None,
+    threads=DEFAULT_THREADS,
 ):
-    from tqdm import tqdm
-
-    dep, ds = session.deployment, session.dataset
-    encoding, decode_config = session.encoding, session.decode
+    dep = session.deployment
     num_scanlines = dep.schedule.num_scanlines
     dt, dt_source = session.scanline_period
-    if score_threshold is None:  # the pictures' threshold: the recipe's
-        score_threshold = float(dep.recipe.model.head.display_score_threshold)
-    out_dir = claim.out
     tmp = claim.make_tmp()  # removed by the claim on any failure
     (tmp / "data").mkdir()
     import torch
 
-    summary = RunSummary(out_dir, backend, device, repeats=repeats, realtime=realtime,
+    summary = RunSummary(claim.out, backend, device, repeats=repeats, realtime=realtime,
                          threads=torch.get_num_threads(),
                          scanline_period_s=dt, period_source=dt_source,
                          num_scanlines=num_scanlines)  # fmt: skip
-    reference = FullScanReference(dep.recipe, device, dense_checkpoint)
-    options = {"checkpoint": checkpoint} if backend == "torch" else {}
+    work = RunFrame(session.deployment.path, session.dataset.root, session.dataset.split,
+                    backend, device, realtime, dense_checkpoint, checkpoint, score_threshold,
+                    repeats, threads)  # fmt: skip
     load = load_average()
-    scan_s = num_scanlines * dt
-    with session.backend(backend, **options) as bb:
-        runtime = SplitRuntime(dep, bb, session.host, encoding,
-                               decode_config, dt, realtime=realtime)  # fmt: skip
-        rows_first = None
-        bar = tqdm(ids, desc=f"run ({backend}, {repeats} repeats)", unit="frame",
-                   file=sys.stderr, disable=not progress)  # fmt: skip
-        for fid in bar:
-            frame = ds.load(fid)
-            encode_s = []
-            for _ in range(repeats):
-                t_enc = time.perf_counter()
-                cloud = runtime.encode(frame)
-                encode_s.append(time.perf_counter() - t_enc)
-            runs = [runtime.run_frame(frame, cloud) for _ in range(repeats)]
-            dense, _, _ = reference.run(cloud, repeats=repeats)
-            dense_tbbtot = [scan_s + b for b in dense.backbone_runs_s]
-            dense_ttot = [t + h for t, h in zip(dense_tbbtot, dense.head_runs_s, strict=True)]
-            # the repeat whose T_Tot is the median (the lower one of an even count) gives the
-            # per-scanline times, the missed slots, the boxes and the pictures
-            fr = runs[int(np.argsort([r.t_tot_s for r in runs], kind="stable")[(repeats - 1) // 2])]
-            write_label_file(
-                tmp / "data" / f"{fid}.txt",
-                [Object3D.from_lidar_box(d.box, frame.calib, score=d.score, cls_name=d.cls)
-                 for d in fr.detections],
-            )  # fmt: skip
-            truth = [o.to_lidar_box(frame.calib) for o in frame.objects if o.cls != "DontCare"]
-            plot_bev(
-                tmp / f"bev_{fid}.png", frame.points, fr.detections, truth,
-                encoding.grid.x_range, encoding.grid.y_range,
-                title=f"frame {fid} ({backend} backbone, host.onnx); green = ground truth",
-                score_threshold=score_threshold, peaks=fr.peaks, top_k=decode_config.top_k,
-            )  # fmt: skip
+    rows_first = None
 
-            def ms(values):
-                return spread([v * 1e3 for v in values])
+    def write(index: int, out: FrameOutput) -> None:  # as each frame finishes
+        fid = ids[index]
+        atomic_write(tmp / "data" / f"{fid}.txt", out.result_text)
+        atomic_write(tmp / f"bev_{fid}.png", out.bev_png)
 
-            summary.frames.append(
-                {
-                    "frame": fid,
-                    "detections": len(fr.detections),
-                    "heatmap_peaks": fr.peaks,
-                    "top_k": decode_config.top_k,
-                    "tap_spikes": [int(s.sum()) for s in fr.spike_sums],
-                    "encode_ms": ms(encode_s),
-                    "update_mean_ms": ms([float(np.mean(r.update_s)) for r in runs]),
-                    "final_update_ms": ms([r.final_s for r in runs]),
-                    "neck_head_ms": ms([r.head_s for r in runs]),
-                    "T_BbTot_ms": ms([r.pipeline.t_bbtot_s for r in runs]),
-                    "T_Tot_ms": ms([r.t_tot_s for r in runs]),
-                    "update_ms": [u * 1e3 for u in fr.update_s],
-                    "missed_slots": list(fr.missed_slots),
-                    "realtime": fr.realtime,
-                    "timed_per_step": fr.timed_per_step,
-                    "dense_backbone_ms": ms(dense.backbone_runs_s),
-                    "dense_neck_head_ms": ms(dense.head_runs_s),
-                    "dense_T_Tot_ms": ms(dense_ttot),
-                }
-            )
-            if rows_first is None:
-                p = fr.pipeline
-                d_bb, d_tot = float(np.median(dense_tbbtot)), float(np.median(dense_ttot))
-                rows_first = [
-                    LatencyRow(
-                        f"SpikeCloudNet ({backend}, {device})", p.scan_time_s,
-                        list(zip(p.start_s, p.finish_s, strict=True)),
-                        (p.final_start_s, p.final_finish_s),
-                        (p.t_bbtot_s, p.t_bbtot_s + fr.head_s),
-                    ),
-                    LatencyRow(
-                        f"dense full-scan reference ({device})", scan_s, [],
-                        (scan_s, d_bb), (d_bb, d_tot),
-                    ),
-                ]  # fmt: skip
+    try:
+        outputs = map_frames(work, ids, workers, f"run ({backend}, {repeats} repeats)",
+                             progress, on_result=write)  # fmt: skip
+    finally:
+        work.close()
+    for out in outputs:
+        summary.frames.append(out.summary)
+        rows_first = rows_first or out.latency_rows
     after = load_average()
     summary.load = after if after["load_1min"] > load["load_1min"] else load
     plot_latency_pipeline(

@@ -17,9 +17,9 @@ divergence (layer, step, neuron).
 
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 
@@ -27,6 +27,7 @@ from snn_deploy.emulator.network import Trace
 from snn_deploy.errors import UserError
 from snn_deploy.lava import run as lava_run  # by module: the tests replace run_netx there
 from snn_deploy.models.decode import decode_head_outputs
+from snn_deploy.parallel import Workers, absolute, map_frames
 from snn_deploy.runtime.session import open_deployment
 from snn_deploy.verify.compare import Divergence, compare_traces
 
@@ -142,34 +143,52 @@ def verify_deployment(
     mode: str = "dense",
     variables: tuple[str, ...] = ("u", "v", "s"),
     progress: bool = True,
+    workers: Workers | None = None,
 ) -> VerifyReport:
-    """Verify ``frames`` frames of ``data`` (see the module docstring)."""
-    from tqdm import tqdm
-
+    """Verify ``frames`` frames of ``data`` (see the module docstring); ``workers``: where the
+    frames run (``snn_deploy.parallel``), the report in frame order whatever they are."""
     if "s" not in variables:
         raise UserError("verify compares spikes at least: variables must include 's'")
     session = open_deployment(deploy_dir, data, split=split, device=device)
-    deployment = session.deployment
-    kwargs = deployment.netx_network_kwargs()  # the compiler's schedule: shape, bits, reset
-    netx_path = kwargs.pop("net_config")
     ids = session.frame_ids(frames)
-    decode_config = session.decode
-    host = session.host
-    emulator = deployment.emulator(device, mode)
     report = VerifyReport(str(deploy_dir), str(data), tuple(variables))
-    bar = tqdm(ids, desc="verify", unit="frame", file=sys.stderr, disable=not progress)
-    for fid in bar:
+    work = VerifyFrame(deploy_dir, data, split, device, mode, tuple(variables))
+    report.frames.extend(map_frames(work, ids, workers, "verify", progress))
+    return report
+
+
+class VerifyFrame:
+    """One frame through Lava and the emulator, compared -> its :class:`FrameReport`. The
+    deployment, its emulator and host.onnx are opened at the first frame, in the process that
+    runs it (a worker receives this object, not its state)."""
+
+    def __init__(self, deploy_dir, data, split, device, mode, variables) -> None:
+        self.args = (absolute(deploy_dir), absolute(data), split, device, mode, variables)
+
+    def __getstate__(self) -> dict:
+        return {"args": self.args}
+
+    @cached_property
+    def _opened(self):
+        deploy_dir, data, split, device, mode, _ = self.args
+        session = open_deployment(deploy_dir, data, split=split, device=device)
+        return session, session.deployment.emulator(device, mode)
+
+    def __call__(self, fid: str) -> FrameReport:
+        session, emulator = self._opened
+        variables = self.args[-1]
+        deployment = session.deployment
+        kwargs = deployment.netx_network_kwargs()  # the compiler's schedule: shape, bits, reset
+        netx_path = kwargs.pop("net_config")
         frame = session.dataset.load(fid)
         cloud = session.encode(frame)
         graded = deployment.graded_input(cloud)  # (x, y, c, T) on the schedule's steps
         num_steps = graded.shape[-1]
-        bar.set_postfix_str(f"{fid}: lava")
         t0 = time.perf_counter()
         lava = lava_run.run_netx(
             netx_path, num_steps, input_spikes=graded, record=variables, **kwargs
         )
         t1 = time.perf_counter()
-        bar.set_postfix_str(f"{fid}: emulator")
         emu = emulator.run(num_steps, input_spikes=graded, record=variables)
         t2 = time.perf_counter()
         comp = compare_traces(lava.trace, emu, variables)
@@ -179,26 +198,23 @@ def verify_deployment(
         ]
         dets = {}
         for name, sums in (("lava", sums_lava), ("emulator", sums_emu)):
-            head = host([s.transpose(2, 0, 1) for s in sums])  # (x, y, c) -> host (C, X, Y)
-            dets[name] = decode_head_outputs(head, decode_config)[0]
-        report.frames.append(
-            FrameReport(
-                frame=fid,
-                num_steps=num_steps,
-                layer_mismatches=[c.mismatches for c in comp.layers],
-                layer_spikes=[
-                    {"spikes_lava": c.spikes_reference, "spikes_emulator": c.spikes_candidate}
-                    for c in comp.layers
-                ],
-                spike_sum_mismatches=sum_mismatch,
-                box_mismatches=_box_mismatches(dets["lava"], dets["emulator"]),
-                detections={k: len(v) for k, v in dets.items()},
-                first=comp.first,
-                lava_s=t1 - t0,
-                emulator_s=t2 - t1,
-            )
+            head = session.host([s.transpose(2, 0, 1) for s in sums])  # (x, y, c) -> (C, X, Y)
+            dets[name] = decode_head_outputs(head, session.decode)[0]
+        return FrameReport(
+            frame=fid,
+            num_steps=num_steps,
+            layer_mismatches=[c.mismatches for c in comp.layers],
+            layer_spikes=[
+                {"spikes_lava": c.spikes_reference, "spikes_emulator": c.spikes_candidate}
+                for c in comp.layers
+            ],
+            spike_sum_mismatches=sum_mismatch,
+            box_mismatches=_box_mismatches(dets["lava"], dets["emulator"]),
+            detections={k: len(v) for k, v in dets.items()},
+            first=comp.first,
+            lava_s=t1 - t0,
+            emulator_s=t2 - t1,
         )
-    return report
 
 
 def describe_failure(report: VerifyReport) -> str:

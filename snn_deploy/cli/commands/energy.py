@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from snn_deploy.cli.options import FRAMES, MESSAGE_BITS, STEPS
+from snn_deploy.cli.options import FRAMES, MESSAGE_BITS, STEPS, parallel_options
 
 # the one definition of --input-layer (a light module, so --help stays fast)
 from snn_deploy.compiler.input_layer import INPUT_LAYER_CHOICES, INPUT_LAYER_HELP
@@ -71,13 +71,20 @@ from snn_deploy.fsutil import PLOT_SUFFIXES, atomic_write, check_output_file
     type=click.Path(dir_okay=False),
     help="Also write the table to this file.",
 )
+@parallel_options
 def command(network, data, frames, split, input_npy, steps, activity, input_layer,
-            input_message_bits, targets, baseline, fmt, plot, out_file) -> None:  # fmt: skip
+            input_message_bits, targets, baseline, fmt, plot, out_file, workers,
+            cluster) -> None:  # fmt: skip
     """Per-layer SynOps, neuron updates, spike messages and tile hops from a real run, and per
     target T_Bb, T_BbTot, E_dyn and EDP (paper Table VII) with Table VI's sparsity, MACs, ACs,
     M_Sensor and M_Feat. NETWORK is a DEPLOY directory (with --data) or any netx file (with
     --input, or --activity for a price at an assumed activity). Every figure says whether it
-    was measured, modelled or assumed, and from what."""
+    was measured, modelled or assumed, and from what.
+
+    A DEPLOY's emulated frames run in parallel with --workers N or --cluster ADDRESS (Ray); the
+    counts and everything priced from them are the same whatever the workers. The measured CPU
+    times (the dense update, the dense full-scan reference, --baseline) are timed in this
+    process after the frames, one at a time, and differ from run to run as timings do."""
     from pathlib import Path
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
@@ -102,9 +109,15 @@ def command(network, data, frames, split, input_npy, steps, activity, input_laye
         for flag, given in (("--activity", activity), ("--input-layer", input_layer)):
             if given:
                 raise UserError(f"{flag} is for a netx file, not a DEPLOY directory")
+        # why: imported when the command runs (`--cluster` checks that Ray is installed)
+        from snn_deploy.parallel import check_workers
+
         names = tuple(targets) or None  # None: the DEPLOY's own board and the hosts
-        report = deployment_report(path, data, frames, names, split, progress, baseline)
+        report = deployment_report(path, data, frames, names, split, progress, baseline,
+                                   check_workers(workers, cluster))  # fmt: skip
     else:
+        if workers is not None or cluster is not None:
+            raise UserError("--workers and --cluster are for a DEPLOY directory's frames")
         names = tuple(targets) or DEFAULT_TARGETS
         if activity is not None and input_npy:
             raise UserError("give --input (a run) or --activity (an assumed activity), not both")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from snn_deploy.cli.options import FRAMES, SCORE, check_device, integer
+from snn_deploy.cli.options import FRAMES, SCORE, check_device, integer, parallel_options
 
 
 @click.command(short_help="Stream frames through the split deployment and time T_Tot.")
@@ -48,23 +48,31 @@ from snn_deploy.cli.options import FRAMES, SCORE, check_device, integer
               "wait for each other and the times swing.")  # fmt: skip
 @click.option("--force", is_flag=True, help="Replace OUT if it holds an earlier run's output.")
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON summary to stdout.")
+@parallel_options
 def command(deploy, data, frames, split, backend, device, realtime, checkpoint, dense_checkpoint,
-            out_dir, score_threshold, repeats, threads, force, as_json) -> None:  # fmt: skip
+            out_dir, score_threshold, repeats, threads, force, as_json, workers,
+            cluster) -> None:  # fmt: skip
     """Stream each frame of DATA scanline by scanline through the DEPLOY backbone, sum the tap
     spikes on the host, run host.onnx once per scan and decode boxes. Writes KITTI result files
     (OUT/data/NNNNNN.txt), a BEV PNG per frame and a latency pipeline PNG, and measures the
     end-to-end latency T_Tot beside the dense full-scan reference on this machine (median and
-    min to max of --repeats timed runs per frame)."""
+    min to max of --repeats timed runs per frame).
+
+    Without --realtime the frames can run in parallel (--workers N, --cluster ADDRESS): the
+    result files are the same bytes; each frame is then timed while the others run."""
     import json
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
+    from snn_deploy.parallel import check_workers
     from snn_deploy.runtime.run import run_deployment, run_table
 
     check_device(device)
+    parallel = check_workers(workers, cluster)
     s = run_deployment(
         deploy, data, out_dir, frames=frames, backend=backend, device=device, realtime=realtime,
         split=split, force=force, progress=not as_json, dense_checkpoint=dense_checkpoint,
         checkpoint=checkpoint, score_threshold=score_threshold, repeats=repeats, threads=threads,
+        workers=parallel,
     )  # fmt: skip
     doc = s.as_dict()
     if as_json:

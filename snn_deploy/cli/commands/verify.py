@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from snn_deploy.cli.options import FRAMES, check_device, netx_run_options
+from snn_deploy.cli.options import FRAMES, check_device, netx_run_options, parallel_options
 from snn_deploy.errors import UserError
 
 
@@ -30,17 +30,24 @@ from snn_deploy.errors import UserError
 @click.option("--spikes-only", is_flag=True, help="Compare outputs only (skip neuron state).")
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON report to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@parallel_options
 def command(deploy, data, frames, split, input_npy, steps, input_message_bits, reset_interval,
-            reset_offset, mode, device, spikes_only, as_json, quiet) -> None:  # fmt: skip
+            reset_offset, mode, device, spikes_only, as_json, quiet, workers,
+            cluster) -> None:  # fmt: skip
     """DEPLOY (with --data): stream FRAMES frames of DATA, encoded with DEPLOY's recipe, through
     Lava's CPU simulation of DEPLOY/backbone.net (Loihi2SimCfg, fixed_pt) and through the
     emulator; compare every layer's spikes (and u, v) at every step, the taps' spike sums and the
     boxes host.onnx makes from them. NET (a netx .net file, with --input): run it on Lava's
     fixed_pt models and on the emulator with the same input; compare every layer's output and
-    neuron state at every step. Exit 1 on any mismatch, naming the first divergence."""
+    neuron state at every step. Exit 1 on any mismatch, naming the first divergence.
+
+    A DEPLOY's frames can run in parallel (--workers N, --cluster ADDRESS): the report is the
+    same but for the measured lava_seconds and emulator_seconds of each frame."""
     from pathlib import Path
 
     path = Path(deploy)
+    if path.is_file() and (workers is not None or cluster is not None):
+        raise UserError("--workers and --cluster are for a DEPLOY directory's frames")
     if path.is_file():
         if not input_npy:
             raise UserError(f"{path}: a netx file needs --input (the .npy to run it on)")
@@ -63,7 +70,12 @@ def command(deploy, data, frames, split, input_npy, steps, input_message_bits, r
         _verify_net(path, input_npy, steps, input_message_bits, reset, mode, device, spikes_only,
                     as_json)  # fmt: skip
         return
-    _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet)
+    # why: imported when the command runs (`--cluster` checks that Ray is installed)
+    from snn_deploy.parallel import check_workers
+
+    parallel = check_workers(workers, cluster)
+    _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet,
+                   parallel)  # fmt: skip
 
 
 def _verify_net(path, input_npy, steps, bits, reset, mode, device, spikes_only, as_json) -> None:
@@ -92,7 +104,8 @@ def _verify_net(path, input_npy, steps, bits, reset, mode, device, spikes_only, 
         raise UserError(report.describe_failure())
 
 
-def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet):
+def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet,
+                   workers):  # fmt: skip
     import json
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
@@ -101,7 +114,7 @@ def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_js
     variables = ("s",) if spikes_only else ("u", "v", "s")
     report = verify_deployment(
         deploy, data, frames=frames, split=split, device=device, mode=mode,
-        variables=variables, progress=not quiet,
+        variables=variables, progress=not quiet, workers=workers,
     )  # fmt: skip
     result = report.as_dict()
     if as_json:
