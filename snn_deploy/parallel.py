@@ -27,6 +27,7 @@ number.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
@@ -107,14 +108,16 @@ def map_frames(
     results: list = [None] * len(items)
     bar = tqdm(total=len(items), desc=desc, unit="frame", file=sys.stderr, disable=not progress)
     run = {"serial": _serial, "processes": _processes, "ray": _ray}[workers.backend]
-    try:
-        for index, outcome in run(work, items, workers):
-            results[index] = _result(items[index], outcome)
-            if on_result is not None:
-                on_result(index, results[index])
-            bar.update(1)
-    finally:
-        bar.close()
+    # closing: a failed frame or a failing on_result ends the workers now, not at the next GC
+    with contextlib.closing(run(work, items, workers)) as outcomes:
+        try:
+            for index, outcome in outcomes:
+                results[index] = _result(items[index], outcome)
+                if on_result is not None:
+                    on_result(index, results[index])
+                bar.update(1)
+        finally:
+            bar.close()
     return results
 
 

@@ -165,6 +165,9 @@ def test_a_failing_frame_is_named_and_no_report_written(default_deploy, frames_d
                         "2", "-o", out], capsys)  # fmt: skip
     assert code == 1
     assert "frame 000002" in err and "000002.bin" in err, err
+    import multiprocessing
+
+    assert not multiprocessing.active_children()  # the other worker was ended, not left running
     assert not (out / "eval.json").exists()
     assert "000002.json" not in [p.name for p in (out / "frames").iterdir()]
 
