@@ -79,6 +79,7 @@ def check_workers(workers: int | None, cluster: str | None) -> Workers:
         if not cluster:
             raise UserError("--cluster: give an address (ray://HOST:PORT, HOST:PORT or auto)")
         require_ray()
+        _probe(cluster)
     return Workers(workers, cluster)
 
 
@@ -230,10 +231,30 @@ class _Actor:
         return index, _call(self.work, item)
 
 
+def _probe(address: str, timeout_s: float = 10.0) -> None:
+    """A ``[ray://]HOST:PORT`` that nothing answers is refused at once: Ray itself would wait
+    for the cluster's control store for minutes. ``auto`` is Ray's to resolve."""
+    import socket
+
+    host_port = address.removeprefix("ray://")
+    host, sep, port = host_port.rpartition(":")
+    if address == "auto" or not sep or not port.isdigit():
+        return
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise UserError(
+            f"--cluster {address}: nothing answers at {host_port} ({exc.strerror or exc}); "
+            "start the cluster (`ray start --head`) or give its address"
+        ) from None
+
+
 def _ray(work, items, workers):
     import ray
 
     address = workers.cluster
+    _probe(address)
     try:
         ray.init(address=address, log_to_driver=False, logging_level="ERROR",
                  configure_logging=False)  # fmt: skip

@@ -84,6 +84,22 @@ def test_cluster_without_ray_names_the_extra(monkeypatch):
         check_workers(None, "127.0.0.1:6379")
 
 
+def test_cluster_where_nothing_answers_is_refused_at_once():
+    pytest.importorskip("ray", reason="the cluster extra (Ray) is not installed")
+    import socket
+
+    from snn_deploy.errors import UserError
+    from snn_deploy.parallel import check_workers
+
+    with socket.socket() as sock:  # a port that was free a moment ago: nothing listens there
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    t0 = time.monotonic()
+    with pytest.raises(UserError, match=rf"--cluster ray://127.0.0.1:{port}: nothing answers"):
+        check_workers(None, f"ray://127.0.0.1:{port}")
+    assert time.monotonic() - t0 < 15  # not Ray's minutes of waiting for its control store
+
+
 def test_eval_workers_2_gives_the_bytes_of_one_process(default_deploy, frames_data, one_process,
                                                        tmp_path, capsys):  # fmt: skip
     args = ["eval", default_deploy, "--data", frames_data, "--split", "all"]
