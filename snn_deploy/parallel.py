@@ -61,13 +61,6 @@ class Workers:
             return "ray"
         return "processes" if (self.count or 1) > 1 else "serial"
 
-    def describe(self) -> str:
-        if self.cluster:
-            per = f"{self.count} actors" if self.count else "one actor per CPU"
-            return f"Ray cluster {self.cluster} ({per})"
-        n = self.count or 1
-        return "one process" if n == 1 else f"{n} local processes"
-
 
 def check_workers(workers: int | None, cluster: str | None) -> Workers:
     """The CLI's ``--workers`` / ``--cluster``, checked: a cluster address is refused at once
@@ -100,14 +93,17 @@ def map_frames(
     desc: str = "frames",
     progress: bool = False,
     on_result: Callable[[int, Any], None] | None = None,
+    done: int = 0,
 ) -> list:
-    """``[work(item) for item in items]`` on the backend of ``workers`` (see the module doc)."""
+    """``[work(item) for item in items]`` on the backend of ``workers`` (see the module doc);
+    ``done``: frames finished before (a resume), counted in the progress bar."""
     from tqdm import tqdm
 
     workers = workers or Workers()
     items = list(items)
     results: list = [None] * len(items)
-    bar = tqdm(total=len(items), desc=desc, unit="frame", file=sys.stderr, disable=not progress)
+    bar = tqdm(total=len(items) + done, initial=done, desc=desc, unit="frame", file=sys.stderr,
+               disable=not progress)  # fmt: skip
     run = {"serial": _serial, "processes": _processes, "ray": _ray}[workers.backend]
     # closing: a failed frame or a failing on_result ends the workers now, not at the next GC
     with contextlib.closing(run(work, items, workers)) as outcomes:

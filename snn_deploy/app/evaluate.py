@@ -169,7 +169,7 @@ def evaluate_deployment(
                 atomic_write(out.out / FRAMES_DIR / f"{todo[index]}.json", text)
                 write_record(out.out, OUTPUT_KIND, OUTPUT_WHAT)
 
-        map_frames(work, todo, workers, desc, progress, on_result=save)
+        map_frames(work, todo, workers, desc, progress, on_result=save, done=len(done))
         records = []
         for fid in ids:
             path = out.out / FRAMES_DIR / f"{fid}.json"

@@ -208,12 +208,16 @@ def test_eval_on_a_local_ray_cluster_gives_the_bytes_of_one_process(
         pytest.skip(reason)
     ray_bin = Path(sys.executable).with_name("ray")
     port = 20000 + os.getpid() % 20000
-    # a network namespace of its own: Ray then binds 127.0.0.1 and its traffic stays on loopback
+    # a network namespace of its own: Ray then binds 127.0.0.1 and its traffic stays on loopback;
+    # GRPC_POLL_STRATEGY=poll: Ray Client's server aborts in grpc's epoll1 poller here
+    cli_py = f"'{sys.executable}' -c 'from snn_deploy.cli.main import main; main()' eval"
+    args = f"'{default_deploy}' --data '{frames_data}' --split all --json"
     script = f"""ip link set lo up
-'{ray_bin}' start --head --num-cpus 2 --port {port} --include-dashboard=false \\
-  --disable-usage-stats > '{tmp_path}/ray.log' 2>&1 || exit 3
-'{sys.executable}' -c 'from snn_deploy.cli.main import main; main()' eval '{default_deploy}' \\
-  --data '{frames_data}' --split all --json --cluster 127.0.0.1:{port} > '{tmp_path}/out.json'
+GRPC_POLL_STRATEGY=poll '{ray_bin}' start --head --num-cpus 2 --port {port} \\
+  --ray-client-server-port {port + 1} --include-dashboard=false --disable-usage-stats \\
+  > '{tmp_path}/ray.log' 2>&1 || exit 3
+{cli_py} {args} --cluster 127.0.0.1:{port} > '{tmp_path}/out.json' &&
+{cli_py} {args} --cluster ray://127.0.0.1:{port + 1} > '{tmp_path}/client.json'
 rc=$?
 '{ray_bin}' stop --force > /dev/null 2>&1
 exit $rc
@@ -222,6 +226,7 @@ exit $rc
                             text=True, env=_env(), timeout=300, check=False)  # fmt: skip
     log = (tmp_path / "ray.log").read_text() if (tmp_path / "ray.log").exists() else ""
     assert result.returncode == 0, result.stderr[-2000:] + log[-1000:]
+    assert (tmp_path / "client.json").read_text() == one_process  # Ray Client (ray://)
     assert (tmp_path / "out.json").read_text() == one_process
 
 
