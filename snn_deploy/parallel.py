@@ -101,6 +101,8 @@ def map_frames(
 
     workers = workers or Workers()
     items = list(items)
+    if not items:  # a resume with every frame done: no worker to start
+        return []
     results: list = [None] * len(items)
     bar = tqdm(total=len(items) + done, initial=done, desc=desc, unit="frame", file=sys.stderr,
                disable=not progress)  # fmt: skip
@@ -194,7 +196,7 @@ def _processes(work, items, workers):
                 except BrokenProcessPool:
                     raise FrameFailed(
                         f"frame {items[index]}: a worker process died (killed, or out of "
-                        "memory) while the frames ran"
+                        "memory) while this frame or one beside it ran"
                     ) from None
         finished = True
     finally:
