@@ -52,6 +52,7 @@ from snn_deploy.compiler.resources import (
 from snn_deploy.errors import UserError
 from snn_deploy.netx import LayerGeometry
 from snn_deploy.targets import Target, load_target
+from snn_deploy.wording import plural
 
 
 def place_input_layer(layers: list[LayerGeometry], input_layer: str | None) -> list[LayerGeometry]:
@@ -143,19 +144,29 @@ def _ratio_tile(layer: LayerGeometry, core) -> tuple[tuple[int, int, int], str] 
     61440 words against 12000, ``max_ratio=6``, then a further split): from the whole layer,
     divide the output channels by ``ceil(use / limit)`` while a register is over its limit."""
     f = layer.shape[2]
-    tf, binding = f, "whole layer"
+    tf, bound = f, []
     for _ in range(2 * f.bit_length() + 8):
         tile = (1, 1, tf)
         excess = over_limits(tile_registers(layer, tile, core), layer, core, tile)
         if not excess:
-            return tile, binding
+            return tile, _ratio_binding(layer, tile, core, bound)
         ratio = max(math.ceil(use / lim) for use, lim in excess.values())
         new = _balanced(f, math.ceil(tf / ratio))
         if new == tf:
             break
-        tf = new
-        binding = " + ".join(c if c != "Synapses" else "SynMem" for c in excess)
+        tf, bound = new, list(excess)
     return None
+
+
+def _ratio_binding(layer: LayerGeometry, tile, core, bound: list[str]) -> str:
+    """What split a dense layer, each with its fill of the final tile (``SynMem 83.3 %``), as
+    the search's binding reads; "whole layer" where nothing did."""
+    if not bound:
+        return "whole layer"
+    regs, limits = tile_registers(layer, tile, core), register_limits(layer, core)
+    use = {col: getattr(regs, attr) / limits[col] for attr, col in REGISTERS if col in limits}
+    use[ADDRESS] = padded_volume(tile) / core.tile_address_space
+    return " + ".join(f"{'SynMem' if c == 'Synapses' else c} {100 * use[c]:.1f} %" for c in bound)
 
 
 def choose_tile(layer: LayerGeometry, core) -> tuple[tuple[int, int, int], str]:
@@ -367,7 +378,8 @@ def partition(layers: list[LayerGeometry], target, input_layer: str | None = Non
         per_layer = ", ".join(f"{g.name} {c}" for g, c in zip(layers, counts, strict=True))
         raise UserError(
             f"the network needs {sum(counts)} neuro cores but target {target.name} has "
-            f"{target.board.chips} chips x {target.chip.usable_neuro_cores} usable cores = "
+            f"{plural(target.board.chips, 'chip')} x {target.chip.usable_neuro_cores} usable "
+            "cores = "
             f"{capacity}; cores per layer: {per_layer}"
         )
     placements: list[LayerPlacement] = []
@@ -431,15 +443,16 @@ def _bits_cell(p: LayerPlacement) -> str:
 
 
 def partition_netx(
-    net, target: str, input_shape=None, input_layer: str | None = None
-) -> tuple[CoreMap, list[str], Target]:
-    """``snn-deploy partition``: the layers of the netx file ``net`` placed on the cores of the
-    neuromorphic ``target`` (a name or YAML file). Returns the core map, the reader's notes and
-    the target."""
+    net, target: str, input_shape=None, input_layer: str | None = None,
+    num_layers: int | None = None,
+) -> tuple[CoreMap, list[str], Target]:  # fmt: skip
+    """``snn-deploy partition``: the layers of the netx file ``net`` (its first ``num_layers``
+    blocks, as netx reads them) placed on the cores of the neuromorphic ``target`` (a name or
+    YAML file). Returns the core map, the reader's notes and the target."""
     tgt = load_target(target)
     if tgt.kind != "neuromorphic":
         raise UserError(f"target {tgt.name} is a {tgt.kind} target, not a neuromorphic one")
-    layers, notes = read_netx_layers(net, input_shape, tgt.bits.weight)
+    layers, notes = read_netx_layers(net, input_shape, tgt.bits.weight, num_layers)
     return partition(layers, tgt, input_layer=input_layer), notes, tgt
 
 

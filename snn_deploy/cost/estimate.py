@@ -45,6 +45,7 @@ from snn_deploy.cost.counts import RunCounts
 from snn_deploy.errors import UserError
 from snn_deploy.targets import Target
 from snn_deploy.timeline import Pipeline, ScanTiming, full_scan_pipeline, streaming_pipeline
+from snn_deploy.wording import plural
 
 MODELLED = "modelled"
 MEASURED = "measured"
@@ -235,7 +236,8 @@ def estimate_neuromorphic(
         raise UserError(f"target {target.name} is {target.kind}, not neuromorphic")
     if counts.steps != schedule.num_steps:
         raise UserError(
-            f"the run has {counts.steps} steps per frame, the schedule {schedule.num_steps}"
+            f"the run has {plural(counts.steps, 'step')} per frame, the schedule "
+            f"{schedule.num_steps}"
         )
     cost = target.cost
     step_parts = neuromorphic_step_parts(counts, target)
@@ -334,10 +336,11 @@ def estimate_neuromorphic(
                 else "counts expected at an ASSUMED activity (no run)"
             )
             + f"; time and energy per operation from {target.path.name}",
-            f"{sum(lc.cores for lc in counts.layers)} cores on {chips} chip(s); step time = "
+            f"{plural(sum(lc.cores for lc in counts.layers), 'core')} on {plural(chips, 'chip')}; "
+            "step time = "
             f"slowest core + barrier (or the busiest chip link); steps bound by: {bound_note}",
             f"static energy {e_static * 1e3:.4g} mJ per frame ({target.power.static_w_per_chip} W "
-            f"per chip x {chips} chip(s) x {run_time_s * 1e3:.4g} ms), not in E_dyn",
+            f"per chip x {plural(chips, 'chip')} x {run_time_s * 1e3:.4g} ms), not in E_dyn",
         ],
         pipeline=pipes[0] if len(pipes) == 1 else _mean_pipeline(pipes),
         macs=float(sum(lc.macs for lc in counts.layers)) / f,
@@ -400,7 +403,7 @@ def estimate_host_streaming(
     pipe = streaming_pipeline([update] * schedule.num_scanlines, 0.0, schedule.scanline_period_s)
     notes = [f"{schedule.num_scanlines} dense single-step updates of {sum(dense_macs):.3g} MACs"]
     if measured:
-        notes.append(f"update time measured on this machine: {update * 1e3:.3f} ms (fastest run)")
+        notes.append(f"update time measured on this machine: {update * 1e3:.3f} ms")
     return TargetResult(
         target=target.name,
         kind=target.kind,
@@ -434,7 +437,7 @@ def estimate_host_full_scan(
     pipe = full_scan_pipeline(schedule.num_scanlines, fwd, schedule.scanline_period_s)
     notes = [f"one dense forward of {sum(dense_macs):.3g} MACs after the scan"]
     if measured:
-        notes.append(f"forward time measured on this machine: {fwd * 1e3:.3f} ms (fastest run)")
+        notes.append(f"forward time measured on this machine: {fwd * 1e3:.3f} ms")
     return TargetResult(
         target=target.name,
         kind=target.kind,

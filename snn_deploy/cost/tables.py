@@ -18,6 +18,7 @@ from dataclasses import asdict
 
 from snn_deploy.cost.estimate import LayerCost, TargetResult
 from snn_deploy.fsutil import save_figure
+from snn_deploy.wording import plural
 
 SCHEMA = "snn-deploy/energy/1"
 
@@ -109,6 +110,23 @@ def _b(fig: dict) -> str:
     return {"measured": "meas.", "assumed": "assumed"}.get(fig["basis"], "model")
 
 
+def _measured_lines(timed: dict) -> list[str]:
+    """The spread of each time measured on this CPU (the rows give the median), as `run`
+    gives its own, with the load it was taken at."""
+    if not timed:
+        return []
+    lines = ["", "Measured on this CPU (meas. rows give the median of the timed runs):", ""]
+    for fig in timed.values():
+        ms, load = fig["ms"], fig["load_average"]
+        busy = " (high: other processes shared the CPU)" if load.get("high") else ""
+        lines.append(
+            f"- {fig['what']}: median {ms['median']:.3f} ms, min {ms['min']:.3f} to max "
+            f"{ms['max']:.3f} ms over {fig['runs']} runs; load average {load['load_1min']:.1f} "
+            f"on {load['cores']} core(s){busy}"
+        )
+    return lines
+
+
 def render_markdown(report: dict) -> str:
     """Table VII, the per-layer breakdown and Table VI as Markdown."""
     net = report["network"]
@@ -131,7 +149,8 @@ def render_markdown(report: dict) -> str:
             "",
         ]
     lines += [
-        f"{net.get('frames', '?')} frame(s), {timeline}; per frame. "
+        f"{plural(net['frames'], 'frame') if 'frames' in net else '? frames'}, {timeline}; "
+        "per frame. "
         "meas. = measured in this run; model = modelled from counts / MACs and the target file. "
         f"SynOps: the backbone's synaptic ops {'expected' if assumed else 'counted in the run'}; "
         "MACs: what that hardware "
@@ -150,6 +169,7 @@ def render_markdown(report: dict) -> str:
             f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
             f"| {len(r['missed_slots'])} |"
         )
+    lines += _measured_lines(net.get("measured_times") or {})
     parts = [r for r in _all_rows(report) if r.get("step_parts_us")]
     if parts:
         lines += [
@@ -182,20 +202,23 @@ def render_markdown(report: dict) -> str:
             )
     vi = report.get("table_vi") or {}
     if vi:
+        # M_Sensor and M_Feat are a LiDAR deployment's (sensor packets, tap features); a netx
+        # file's rows carry neither, and its table has no such columns
+        memory = all("m_sensor_bytes" in row for row in vi.values())
         lines += [
             "",
-            "### Sparsity, operations and memory (Table VI style, per frame)",
+            f"### Sparsity{', operations and memory' if memory else ' and operations'} "
+            "(Table VI style, per frame)",
             "",
-            "| Backbone | Spars. | MACs | ACs | M_Sensor | M_Feat |",
-            "|---|---|---|---|---|---|",
+            "| Backbone | Spars. | MACs | ACs |" + (" M_Sensor | M_Feat |" if memory else ""),
+            "|---|---|---|---|" + ("---|---|" if memory else ""),
         ]
         for name, row in vi.items():
             spars = "-" if row.get("sparsity") is None else f"{row['sparsity']:.4f}"
             acs = "-" if not row.get("acs") else f"{row['acs']:.3g}"
-            lines.append(
-                f"| {name} | {spars} | {row['macs']:.3g} | {acs} "
-                f"| {row['m_sensor_bytes'] / 1e6:.4f} MB | {row['m_feat_bytes'] / 1e6:.4f} MB |"
-            )
+            mem = (f" {row['m_sensor_bytes'] / 1e6:.4f} MB | {row['m_feat_bytes'] / 1e6:.4f} MB |"
+                   if memory else "")  # fmt: skip
+            lines.append(f"| {name} | {spars} | {row['macs']:.3g} | {acs} |{mem}")
     lines += ["", "Sources of the modelled figures:", ""]
     seen = set()
     for r in _all_rows(report):

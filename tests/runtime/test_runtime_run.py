@@ -131,7 +131,7 @@ def test_notes_explain_a_streaming_t_tot_above_the_dense_reference():
     assert "does not fit" in late[1]
     busy = latency_notes(_doc(101.0, 102.0, 0.5, {"load_1min": 5.3, "cores": 2, "high": True}))
     assert busy == [
-        "The load average was 5.3 on 2 core(s) while timing: other processes shared the CPU, "
+        "The load average was 5.3 on 2 cores while timing: other processes shared the CPU, "
         "so the wall times include waiting for it."
     ]
 
@@ -155,13 +155,14 @@ def test_missed_slots_say_would_miss_unless_paced(tiny_deploy, sim_data, tmp_pat
     assert code == 0, err
     doc = json.loads((tmp_path / "o" / "run.json").read_text())
     if realtime:
-        assert "would miss" not in out and "missed their slot (scanlines paced" in out
-        assert doc["missed_slots_meaning"].startswith("missed their slot")
+        assert "would miss" not in out and "missed the sensor's slot (scanlines paced" in out
+        assert doc["missed_slots_meaning"].startswith("missed the sensor's slot")
     else:
-        assert "slots would miss at the sensor's rate (scanlines not paced" in out
+        assert "would miss at the sensor's rate (scanlines not paced" in out
+        assert "scanline slots" not in out  # an update misses a slot; a slot misses nothing
         assert "missed slot" not in out
         assert doc["missed_slots_meaning"].startswith("would miss at the sensor's rate")
-    assert "median (min-max) of 1 timed runs per frame" in out
+    assert "median (min-max) of 1 timed run per frame" in out
 
 
 def test_energy_json_has_table_vii_rows(tiny_deploy, sim_data, tmp_path, capsys):
@@ -278,5 +279,5 @@ def test_run_device_checked_at_the_cli(tiny_deploy, sim_data, tmp_path, capsys, 
     out = tmp_path / "o"
     code, _, err = cli(["run", tiny_deploy, "--data", sim_data, "-o", out, "--device", "cuda:1"],
                        capsys)  # fmt: skip
-    assert code == 1 and "--device cuda:1: this machine has 1 CUDA device(s)" in err
+    assert code == 1 and "--device cuda:1: this machine has 1 CUDA device" in err
     assert not out.exists()

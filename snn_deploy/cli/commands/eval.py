@@ -8,6 +8,7 @@ import click
 
 from snn_deploy.cli.options import FRAMES, SCORE, check_device, parallel_options
 from snn_deploy.errors import UserError
+from snn_deploy.wording import plural
 
 
 def _fmt(v) -> str:
@@ -134,7 +135,10 @@ def command(
 
     if results_dir is not None:
         evaluation, n, total = ev.evaluate_results(results_dir, data, split, **options)
-        source, scored = f"results {results_dir}", f"{n} of {total} frames have a result file"
+        source, scored = (
+            f"results {results_dir}",
+            f"result files for {n} of {plural(total, 'frame')}",
+        )
     elif _is_deployment(model):
         # why: imported when the command runs, so that `--help` imports no numpy or torch
         from snn_deploy.app.evaluate import evaluate_deployment
@@ -143,14 +147,14 @@ def command(
         source = f"deployment {model} (integer model, emulator backend)"
 
         def report_text(evaluation, n) -> str:  # OUT/eval.json: the --json report, same bytes
-            return json.dumps(report_doc(evaluation, source, f"{n} frames"), indent=2) + "\n"
+            return json.dumps(report_doc(evaluation, source, plural(n, "frame")), indent=2) + "\n"
 
         evaluation, n = evaluate_deployment(
             model, data, split, frames=frames, device=device, progress=not as_json,
             score_threshold=score_threshold, workers=check_workers(workers, cluster),
             out_dir=out_dir, resume=resume, force=force, report=report_text, **options,
         )  # fmt: skip
-        scored = f"{n} frames"
+        scored = plural(n, "frame")
     else:
         evaluation = ev.evaluate_checkpoint(
             model, data, split, device=device, score_threshold=score_threshold,
@@ -189,6 +193,7 @@ def _default_split_note(data: str, split: str) -> str:
 
     n, total = len(KittiDataset(data, split)), len(KittiDataset(data, "all"))
     return (
-        f"no --split given: scoring the {split} split ({n} of the {total} frames of {data}); "
+        f"no --split given: scoring the {split} split ({n} of the {plural(total, 'frame')} of "
+        f"{data}); "
         "--split all scores every frame"
     )
