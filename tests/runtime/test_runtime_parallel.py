@@ -252,9 +252,11 @@ def test_run_workers_2_writes_the_result_files_of_one_process(default_deploy, fr
 
 def _without_timings(report: dict) -> dict:
     """An energy report without what was timed on this machine: every row whose time basis is
-    measured (and the energy priced from that time), and the measured dense update."""
+    measured (and the energy priced from that time), the measured dense update and the record
+    of every measured time."""
     doc = json.loads(json.dumps(report))
     doc["network"].pop("dense_update_measured_ms")
+    assert set(doc["network"].pop("measured_times")) == {"dense_update", "dense_reference_backbone"}
     for part in ("targets", "dense_reference"):
         doc[part] = {k: r for k, r in doc[part].items() if r["T_Bb"]["basis"] != "measured"}
     return doc
@@ -271,3 +273,18 @@ def test_energy_workers_2_counts_what_one_process_counts(default_deploy, frames_
     assert one["network"]["frames"] == 2 and one["layers"][1]["synops"] > 0
     assert "cpu" in one["targets"] and "cpu" not in _without_timings(one)["targets"]
     assert _without_timings(two) == _without_timings(one)
+
+
+def test_workers_where_no_frames_run_in_parallel_are_refused(default_deploy, frames_data,
+                                                              tmp_path, capsys):  # fmt: skip
+    net = default_deploy / "backbone.net"
+    for args, named in (
+        (["eval", "default", "--data", frames_data, "--workers", "2"], "--workers"),
+        (["eval", "--results", tmp_path, "--data", frames_data, "--cluster", "auto"],
+         "--cluster"),
+        (["eval", default_deploy, "--data", frames_data, "--resume"], "-o OUT"),
+        (["energy", net, "--activity", "0.1", "--workers", "2"], "--workers"),
+        (["verify", net, "--input", net, "--workers", "2"], "--workers"),
+    ):  # fmt: skip
+        code, _, err = cli(args, capsys)
+        assert code == 1 and named in err and err.strip().count("\n") == 0, (args, err)
