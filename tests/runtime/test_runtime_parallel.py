@@ -45,16 +45,14 @@ def default_deploy(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def one_process(default_deploy, frames_data):
-    """``eval --json`` of one process: the bytes every other way must give."""
-    from snn_deploy.cli.main import main
-
+    """``eval --json`` of one process (a fresh one, this checkout's): the bytes every other
+    way must give."""
     result = subprocess.run(
         [sys.executable, "-c", "from snn_deploy.cli.main import main; main()", "eval",
          str(default_deploy), "--data", str(frames_data), "--split", "all", "--json"],
         capture_output=True, text=True, env=_env(), check=False,
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
-    assert main  # the CLI the subprocess ran is this checkout's
     return result.stdout
 
 
