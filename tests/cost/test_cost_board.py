@@ -82,7 +82,7 @@ def test_measured_rows_give_the_median_with_min_to_max_and_the_load(board_deploy
     assert doc["network"]["dense_update_measured_ms"] == pytest.approx(median)
     for row in (doc["targets"]["cpu"], doc["dense_reference"]["cpu"]):
         assert row["T_Bb"]["basis"] == "measured"
-        assert any("timed 4 time(s) on this CPU: median" in n and "load average" in n
+        assert any("timed 4 times on this CPU: median" in n and "load average" in n
                    for n in row["notes"])  # fmt: skip
     text = render_markdown(doc)
     for figure in timed.values():

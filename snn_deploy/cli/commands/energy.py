@@ -9,6 +9,7 @@ from snn_deploy.cli.options import (
     given,
     integer,
     netx_run_options,
+    parallel_options,
     refuse_options,
 )
 
@@ -83,15 +84,21 @@ DEFAULT_FRAMES = 2
     type=click.Path(dir_okay=False),
     help="Also write the table to this file.",
 )
+@parallel_options
 def command(network, data, frames, split, repeats, input_npy, steps, input_message_bits,
             reset_interval, reset_offset, num_layers, activity, input_layer, targets, baseline,
-            fmt, plot, out_file) -> None:  # fmt: skip
+            fmt, plot, out_file, workers, cluster) -> None:  # fmt: skip
     """Per-layer SynOps, neuron updates, spike messages and tile hops from a real run, and per
     target T_Bb, T_BbTot, E_dyn and EDP (paper Table VII) with Table VI's sparsity, MACs, ACs,
     M_Sensor and M_Feat. NETWORK is a DEPLOY directory (with --data) or any netx file (with
     --input, or --activity for a price at an assumed activity). Every figure says whether it
     was measured, modelled or assumed, and from what. Layers are named as partition, emulate
-    and verify name them (layerN = netx's Network.layers[N])."""
+    and verify name them (layerN = netx's Network.layers[N]).
+
+    A DEPLOY's emulated frames run in parallel with --workers N or --cluster ADDRESS (Ray); the
+    counts and everything priced from them are the same whatever the workers. The measured CPU
+    times (the dense update, the dense full-scan reference, --baseline) are timed in this
+    process after the frames, one at a time, and differ from run to run as timings do."""
     from pathlib import Path
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
@@ -127,14 +134,18 @@ def command(network, data, frames, split, repeats, input_npy, steps, input_messa
                        "and the schedule; --data gives the frames)")  # fmt: skip
         if not data:
             raise UserError(f"{path}: a DEPLOY directory needs --data (the frames to run)")
+        # why: imported when the command runs (`--cluster` checks that Ray is installed)
+        from snn_deploy.parallel import check_workers
+
         names = tuple(targets) or None  # None: the DEPLOY's own board and the hosts
         report = deployment_report(
             path, data, frames or DEFAULT_FRAMES, names, split, progress, baseline,
-            exact_frames=frames is not None, **timing,
+            exact_frames=frames is not None, workers=check_workers(workers, cluster), **timing,
         )  # fmt: skip
     else:
         refuse_options({"--data": data is not None, "--frames": frames is not None,
-                        "--split": given(ctx, "split"), "--baseline": baseline},
+                        "--split": given(ctx, "split"), "--baseline": baseline,
+                        "--workers": workers is not None, "--cluster": cluster is not None},
                        "for a DEPLOY directory; a netx file takes --input or "
                        "--activity")  # fmt: skip
         names = tuple(targets) or DEFAULT_TARGETS

@@ -4,7 +4,14 @@ from __future__ import annotations
 
 import click
 
-from snn_deploy.cli.options import FRAMES, check_device, given, netx_run_options, refuse_options
+from snn_deploy.cli.options import (
+    FRAMES,
+    check_device,
+    given,
+    netx_run_options,
+    parallel_options,
+    refuse_options,
+)
 from snn_deploy.errors import UserError
 from snn_deploy.wording import plural
 
@@ -31,15 +38,19 @@ from snn_deploy.wording import plural
 @click.option("--spikes-only", is_flag=True, help="Compare outputs only (skip neuron state).")
 @click.option("--json", "as_json", is_flag=True, help="Print only the JSON report to stdout.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
+@parallel_options
 def command(deploy, data, frames, split, input_npy, steps, input_message_bits, reset_interval,
-            reset_offset, num_layers, mode, device, spikes_only, as_json,
-            quiet) -> None:  # fmt: skip
+            reset_offset, num_layers, mode, device, spikes_only, as_json, quiet, workers,
+            cluster) -> None:  # fmt: skip
     """DEPLOY (with --data): stream FRAMES frames of DATA, encoded with DEPLOY's recipe, through
     Lava's CPU simulation of DEPLOY/backbone.net (Loihi2SimCfg, fixed_pt) and through the
     emulator; compare every layer's spikes (and u, v) at every step, the taps' spike sums and the
     boxes host.onnx makes from them. NET (a netx .net file, with --input): run it on Lava's
     fixed_pt models and on the emulator with the same input; compare every layer's output and
-    neuron state at every step. Exit 1 on any mismatch, naming the first divergence."""
+    neuron state at every step. Exit 1 on any mismatch, naming the first divergence.
+
+    A DEPLOY's frames can run in parallel (--workers N, --cluster ADDRESS): the report is the
+    same but for the measured lava_seconds and emulator_seconds of each frame."""
     from pathlib import Path
 
     path = Path(deploy)
@@ -50,7 +61,8 @@ def command(deploy, data, frames, split, input_npy, steps, input_message_bits, r
                 "--reset-offset": given(ctx, "reset_offset"),
                 "--num-layers": num_layers is not None}  # fmt: skip
     deploy_only = {"--data": data is not None, "--frames": given(ctx, "frames"),
-                   "--split": given(ctx, "split")}  # fmt: skip
+                   "--split": given(ctx, "split"), "--workers": workers is not None,
+                   "--cluster": cluster is not None}  # fmt: skip
     if path.is_file():
         if not input_npy:
             raise UserError(f"{path}: a netx file needs --input (the .npy to run it on)")
@@ -71,7 +83,12 @@ def command(deploy, data, frames, split, input_npy, steps, input_message_bits, r
         _verify_net(path, input_npy, steps, input_message_bits, netx_kw, mode, device,
                     spikes_only, as_json)  # fmt: skip
         return
-    _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet)
+    # why: imported when the command runs (`--cluster` checks that Ray is installed)
+    from snn_deploy.parallel import check_workers
+
+    parallel = check_workers(workers, cluster)
+    _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet,
+                   parallel)  # fmt: skip
 
 
 def _verify_net(path, input_npy, steps, bits, netx_kw, mode, device, spikes_only, as_json) -> None:
@@ -99,7 +116,8 @@ def _verify_net(path, input_npy, steps, bits, netx_kw, mode, device, spikes_only
         raise UserError(report.describe_failure())
 
 
-def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet):
+def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_json, quiet,
+                   workers):  # fmt: skip
     import json
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
@@ -108,7 +126,7 @@ def _verify_deploy(deploy, data, frames, split, mode, device, spikes_only, as_js
     variables = ("s",) if spikes_only else ("u", "v", "s")
     report = verify_deployment(
         deploy, data, frames=frames, split=split, device=device, mode=mode,
-        variables=variables, progress=not quiet,
+        variables=variables, progress=not quiet, workers=workers,
     )  # fmt: skip
     result = report.as_dict()
     if as_json:
