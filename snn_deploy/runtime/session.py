@@ -21,6 +21,7 @@ from snn_deploy.models.decode import DecodeConfig
 from snn_deploy.runtime.backends import Backbone, get_backend
 from snn_deploy.runtime.stream import HostNetwork
 from snn_deploy.timeline import KITTI_SCAN_PERIOD_S
+from snn_deploy.wording import plural
 
 
 def scanline_period_s(sensor: dict | None, num_scanlines: int) -> tuple[float, str]:
@@ -45,8 +46,9 @@ def select_frames(ds, frames: int | None, exact: bool = False) -> list[str]:
             raise UserError(f"--frames must be >= 1, got {frames}")
         if exact and frames > len(ids):
             raise UserError(
-                f"--frames {frames}: split '{ds.split}' of {ds.root} has {len(ids)} frame(s); "
-                f"give --frames {len(ids)} or fewer, or leave --frames out for all"
+                f"--frames {frames}: split '{ds.split}' of {ds.root} has "
+                f"{plural(len(ids), 'frame')}; give --frames {len(ids)} or fewer, or leave "
+                "--frames out for all"
             )
         ids = ids[:frames]
     return ids
