@@ -181,22 +181,64 @@ def with_costs(target, tmp: Path, **values):
     return load_target(path)
 
 
+def runs(target) -> list[dict]:
+    """Every public run of PilotNet-LIF's benchmark, from the chip file's anchors section."""
+    a = {k: f.value for k, f in target.figures["anchors"].items()}
+    keys = ("commits", "boards", "step_us", "static_w", "e_dyn_mj")
+    cols = [a[f"pilotnet_lif_run_{k}"] for k in keys]
+    return [dict(zip(keys, row, strict=True)) for row in zip(*cols, strict=True)]
+
+
+def time_runs(target) -> list[dict]:
+    """The runs the time figure is fitted on: the Oheo Gulch board's (the Kapoho Point build's
+    two are 20 % slower on the same one-chip workload, a different board and software build
+    whose extra time the chip's per-operation figures cannot carry)."""
+    return [r for r in runs(target) if r["boards"] == "oheo-gulch"]
+
+
+def spread(values) -> tuple[float, float, float]:
+    """(median, low, high): a ranged figure's value and range from its calibration runs."""
+    v = sorted(values)
+    return float(np.median(v)), v[0], v[-1]
+
+
+def fit_word_time(counts, target, tmp: Path, step_us: float) -> float | None:
+    """The read time per synaptic-memory word that makes the modelled step ``step_us``."""
+    lo, hi = 0.0, 100.0  # ns per word; the step time grows with it
+    if price(counts, with_costs(target, tmp, time_synmem_word_ns=lo))[0] > step_us:
+        return None
+    for _ in range(50):
+        mid = (lo + hi) / 2
+        step = price(counts, with_costs(target, tmp, time_synmem_word_ns=mid))[0]
+        lo, hi = (mid, hi) if step < step_us else (lo, mid)
+    return lo
+
+
 def calibrate(counts, target) -> None:
+    """Print the three calibrated figures, each as value (median) and range (low, high) over
+    its calibration runs: the word time on the Oheo Gulch runs' steps, the energy factor on
+    every run's dynamic energy (the same workload: its operations do not depend on the board),
+    the static power on the Oheo Gulch runs (a one-chip board: its static power is the chip's;
+    the Kapoho Point build's board carries more chips, whose share is not stated)."""
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
-        lo, hi = 0.0, 100.0  # ns per word; the step time grows with it
-        if price(counts, with_costs(target, tmp, time_synmem_word_ns=lo))[0] > MEASURED_STEP_US:
-            print("the step is slower than measured even without synaptic-memory reads")
-            return
-        for _ in range(60):
-            mid = (lo + hi) / 2
-            step = price(counts, with_costs(target, tmp, time_synmem_word_ns=mid))[0]
-            lo, hi = (mid, hi) if step < MEASURED_STEP_US else (lo, mid)
+        words = []
+        for r in time_runs(target):
+            w = fit_word_time(counts, target, tmp, r["step_us"])
+            if w is None:
+                print(f"run {r['commits']}: the step is slower than measured without reads")
+                return
+            words.append(w)
+            print(f"  run {r['commits']} ({r['boards']}): step {r['step_us']} us -> {w:.3f} ns")
         _, e_raw, _ = price(counts, with_costs(target, tmp, energy_calibration=1.0))
-    print(
-        f"cost.time_synmem_word_ns = {lo:.3f}  (modelled PilotNet-LIF step = {MEASURED_STEP_US} us)"
-    )
-    print(f"cost.energy_calibration = {MEASURED_E_DYN_MJ / e_raw:.4f}  (per-op sum {e_raw:.4f} mJ)")
+    ks = [r["e_dyn_mj"] / e_raw for r in runs(target)]
+    for name, (v, lo, hi) in (
+        ("cost.time_synmem_word_ns", spread(words)),
+        ("cost.energy_calibration", spread(ks)),
+        ("power.static_w_per_chip", spread([r["static_w"] for r in time_runs(target)])),
+    ):
+        print(f"{name} = {v:.4f}  range [{lo:.4f}, {hi:.4f}]")
+    print(f"(per-op sum of the PilotNet-LIF frame at a factor of 1: {e_raw:.4f} mJ)")
 
 
 def main(argv=None) -> int:

@@ -18,7 +18,7 @@ of its kind is a ``UserError`` naming the file and the field.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any
@@ -83,13 +83,40 @@ class ChipSpec(_View):
         return self
 
 
+ROUTING_RULES = ("dimension-order",)
+
+
 class BoardSpec(_View):
+    """A board: its chips, their arrangement as a box of (x, y, z) chip positions joined by
+    chip-to-chip links to their neighbours along each axis, and the rule a message takes between
+    two chips (``snn_deploy.cost.board``)."""
+
     chips: Count
     neuro_cores: Count | None = None  # a published total, when the board has one
+    arrangement: tuple[Count, Count, Count] | None = None  # None: the chips in a line
+    routing: str = "dimension-order"
+
+    @model_validator(mode="after")
+    def _holds_chips(self):
+        if self.arrangement is not None and math.prod(self.arrangement) != self.chips:
+            raise ValueError(
+                f"arrangement {list(self.arrangement)} holds {math.prod(self.arrangement)} "
+                f"chips, not {self.chips}"
+            )
+        if self.routing not in ROUTING_RULES:
+            raise ValueError(f"routing {self.routing!r} is not one of {list(ROUTING_RULES)}")
+        return self
+
+    @property
+    def box(self) -> tuple[int, int, int]:
+        """The (x, y, z) chip positions of the board."""
+        return self.arrangement or (self.chips, 1, 1)
 
 
 class CoreSpec(_View):
-    """The per-core registers' limits (the columns of Intel's compiler log)."""
+    """The per-core registers' limits (the columns of Intel's compiler log), and how the chip
+    counts a neuron update (Intel's profiler: every allocated compartment, per microcode pass,
+    every step, plus the updates a spike adds)."""
 
     max_neurons: Count
     tile_address_space: Count
@@ -103,6 +130,10 @@ class CoreSpec(_View):
     max_axon_map: Count
     max_axon_mem: Count
     tile_x_power_of_two: bool
+    neuron_passes_cuba: Count
+    neuron_passes_sigma_delta: Count
+    neuron_updates_per_spike_cuba: NonNegativeFloat
+    neuron_updates_per_spike_sigma_delta: NonNegativeFloat
 
 
 class BitWidths(_View):
@@ -144,13 +175,23 @@ class NeuroCost(_View):
     time_synmem_word_ns: NonNegativeFloat
     time_barrier_us: PositiveFloat
     time_tile_hop_ns: NonNegativeFloat
-    chip_link_graded_spikes_per_s: PositiveFloat
-    chip_link_binary_spikes_per_s: PositiveFloat
+    chip_link_bytes_per_s: PositiveFloat
+    graded_spike_bytes: PositiveFloat
+    binary_spike_bytes: PositiveFloat
     energy_synop_pj: NonNegativeFloat
     energy_neuron_update_pj: NonNegativeFloat
     energy_spike_in_tile_pj: NonNegativeFloat
     energy_tile_hop_pj: NonNegativeFloat
     energy_calibration: PositiveFloat
+
+    @property
+    def chip_link_graded_spikes_per_s(self) -> float:
+        """Graded spikes a chip-to-chip link carries per second (its bytes over a spike's)."""
+        return self.chip_link_bytes_per_s / self.graded_spike_bytes
+
+    @property
+    def chip_link_binary_spikes_per_s(self) -> float:
+        return self.chip_link_bytes_per_s / self.binary_spike_bytes
 
 
 class NeuroPower(_View):
@@ -207,6 +248,8 @@ class Figure:
     source: str | None = None
     estimate: bool = False
     note: str = ""
+    # [low, high]: the spread of the measurements a calibrated figure was fitted on
+    range: tuple[float, float] | None = None
 
 
 @dataclass(frozen=True)
@@ -218,6 +261,23 @@ class Target:
     sources: dict[str, str]
     figures: dict[str, dict[str, Figure]] = field(repr=False)
     views: dict[str, BaseModel] = field(default_factory=dict, repr=False)
+
+    def calibration_end(self, end: str) -> Target:
+        """This target with every figure that carries a ``range`` at its ``low`` or ``high``
+        end: the model at the ends of its calibration runs' spread."""
+        if end not in ("low", "high"):
+            raise ValueError(f"end must be low or high, not {end!r}")
+        k = 0 if end == "low" else 1
+        figures = {
+            s: {n: replace(f, value=f.range[k]) if f.range else f for n, f in body.items()}
+            for s, body in self.figures.items()
+        }
+        return replace(self, figures=figures, views=_views(self.path, self.kind, figures))
+
+    @property
+    def ranged_figures(self) -> list[str]:
+        """The dotted names of the figures that carry a calibration range."""
+        return [f"{s}.{n}" for s, body in self.figures.items() for n, f in body.items() if f.range]
 
     def figure(self, dotted: str) -> Figure:
         section, _, name = dotted.partition(".")
@@ -303,15 +363,32 @@ def _figure(path: Path, dotted: str, raw: Any, sources: dict[str, str]) -> Figur
     if isinstance(raw, dict):
         if "value" not in raw:
             raise UserError(f"target {path}: field '{dotted}' has no 'value'")
-        unknown = set(raw) - {"value", "source", "estimate", "note"}
+        unknown = set(raw) - {"value", "source", "estimate", "note", "range"}
         if unknown:
             raise UserError(f"target {path}: field '{dotted}' has unknown keys {sorted(unknown)}")
         src = raw.get("source")
         if src is not None and src not in sources:
             raise UserError(f"target {path}: field '{dotted}' cites unknown source '{src}'")
         value = _finite(path, dotted, raw["value"])
-        return Figure(value, src, bool(raw.get("estimate", False)), str(raw.get("note", "")))
+        rng = _range(path, dotted, raw.get("range"), value)
+        return Figure(value, src, bool(raw.get("estimate", False)), str(raw.get("note", "")), rng)
     return Figure(_finite(path, dotted, raw))
+
+
+def _range(path: Path, dotted: str, raw: Any, value: Any) -> tuple[float, float] | None:
+    """A figure's calibration range: two finite numbers, low <= value <= high."""
+    if raw is None:
+        return None
+    numbers = isinstance(raw, list) and all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) for v in [*raw, value]
+    )
+    ok = numbers and len(raw) == 2
+    if not ok or not all(math.isfinite(v) for v in raw) or not raw[0] <= value <= raw[1]:
+        raise UserError(
+            f"target {path}: field '{dotted}': range {raw} must be [low, high] numbers with "
+            f"low <= value ({value}) <= high"
+        )
+    return float(raw[0]), float(raw[1])
 
 
 _META = ("name", "kind", "description", "sources", "base")
@@ -364,6 +441,19 @@ def load_target(name_or_path: str | Path) -> Target:
             str(k): _figure(path, f"{section}.{k}", v, sources) for k, v in body.items()
         }
     kind = str(doc["kind"])
+    return Target(
+        name=str(doc["name"]),
+        kind=kind,
+        description=str(doc.get("description", "")),
+        path=path,
+        sources=sources,
+        figures=figures,
+        views=_views(path, kind, figures),
+    )
+
+
+def _views(path: Path, kind: str, figures: dict[str, dict[str, Figure]]) -> dict[str, BaseModel]:
+    """The typed views of a target's figures, checked (a ``UserError`` naming the field)."""
     views = {}
     for attr, sections, model in VIEWS.get(kind, ()):
         values = {}
@@ -380,12 +470,4 @@ def load_target(name_or_path: str | Path) -> Target:
                 raise UserError(f"target {path}: missing field '{section}.{name}'") from None
             msg = err["msg"].removeprefix("Value error, ")
             raise UserError(f"target {path}: field '{section}.{name}': {msg}") from None
-    return Target(
-        name=str(doc["name"]),
-        kind=kind,
-        description=str(doc.get("description", "")),
-        path=path,
-        sources=sources,
-        figures=figures,
-        views=views,
-    )
+    return views

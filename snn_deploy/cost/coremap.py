@@ -99,6 +99,12 @@ class CoreSlices:
                 missing = int((cover == 0).sum())
                 raise UserError(f"core map: layer {g.name}: {missing} neurons are on no core")
 
+    def allocated(self, layer: int) -> int:
+        """Compartments allocated on each core of a layer: its tile, the largest box (a core
+        at the layer's edge holds fewer real neurons but the same allocation; Intel's profiler
+        counts a neuron update for every allocated compartment, padding included)."""
+        return max((c.neurons for c in self.layers[layer]), default=0)
+
     @property
     def num_cores(self) -> int:
         return sum(len(c) for c in self.layers)

@@ -35,8 +35,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snn_deploy.cost.coremap import CoreSlices, hops_between
+from snn_deploy.cost.coremap import CoreSlices
 from snn_deploy.netx import LayerGeometry
+from snn_deploy.netx.geometry import box
 
 
 @dataclass
@@ -61,6 +62,13 @@ class LayerCounts:
     chip_crossings_chip_out: np.ndarray | None = None  # (frames, steps, chips): per dest. chip
     stored_bits: int | None = None  # bits a weight takes in synaptic memory (the core map's)
     synops_in_bounds: np.ndarray | None = None  # (frames, steps): taps that land on neurons
+    # the (source chip, destination chip) pairs, source != destination, that this layer's
+    # messages travel between, and the messages per pair: per destination core (the rule in
+    # use) and per destination chip (the other rule), (frames, steps, pairs)
+    chip_pairs: np.ndarray | None = None
+    pair_messages: np.ndarray | None = None
+    pair_messages_chip: np.ndarray | None = None
+    allocated_core: np.ndarray | None = None  # (cores,): compartments allocated on each core
 
     @property
     def cores(self) -> int:
@@ -99,6 +107,7 @@ class RunCounts:
     steps: int
     taps: tuple[int, ...] = ()
     basis: str = "measured"  # counted from spikes, or "assumed" (expected at assumed rates)
+    entry_chip: int = 0  # the chip the board's input enters by (an adapter's messages)
 
     @property
     def synops_per_frame(self) -> float:
@@ -121,13 +130,16 @@ class RunCounts:
 
 @dataclass
 class _Routing:
-    """Per source neuron of a layer: messages, hops and chip crossings one spike causes."""
+    """What a spike of a layer costs on its way to the next layer's cores, per source unit (a
+    position (x, y) and a run of channels held by one core: every spike of a unit goes to the
+    same destination cores)."""
 
-    messages: np.ndarray  # broadcastable to the layer's output shape
-    hops: np.ndarray
-    crossings: np.ndarray
-    src_chip: np.ndarray  # chip of each source neuron
-    crossings_chip: np.ndarray | None = None  # other chips a spike reaches (per-chip rule)
+    segments: np.ndarray  # the channel starts of the units
+    messages: np.ndarray  # (units,) messages a spike sends (one per destination core)
+    hops: np.ndarray  # (units,) their mesh hops
+    pairs: np.ndarray  # (P, 2) (source chip, destination chip) pairs, source != destination
+    pair_map: object  # scipy CSR (P, units): messages a spike sends over each pair
+    pair_map_chip: object  # the same, one message per destination chip (1 where any)
     adapter: bool = False  # the source layer runs in an input adapter (its messages enter a link)
 
 
@@ -140,12 +152,55 @@ class _Frame:
     host_spikes: list = field(default_factory=list)
     messages: list = field(default_factory=list)
     hops: list = field(default_factory=list)
-    crossings: list = field(default_factory=list)
-    crossings_out: list = field(default_factory=list)
     out_spikes_core: list = field(default_factory=list)
     adapter_messages: list = field(default_factory=list)
-    crossings_chip_out: list = field(default_factory=list)
     synops_in_bounds: list = field(default_factory=list)
+    pair_messages: list = field(default_factory=list)
+    pair_messages_chip: list = field(default_factory=list)
+
+
+def _axis_footprint(g: LayerGeometry, axis: int, rng: tuple[int, int], n_in: int) -> np.ndarray:
+    """(n_in,) bool: the input coordinates on ``axis`` that a conv layer's outputs
+    ``rng[0] <= i < rng[1]`` read (``x = x' * s - p + k * d`` inside the input)."""
+    out = np.zeros(n_in, bool)
+    i = np.arange(*rng)
+    k, s, p, d = g.kernel[axis], g.stride[axis], g.padding[axis], g.dilation[axis]
+    for tap in range(k):
+        pos = i * s - p + tap * d
+        out[pos[(pos >= 0) & (pos < n_in)]] = True
+    return out
+
+
+def _spans(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of a (rows, n) bool mask: its first and last True (n and -1 where none)."""
+    n = mask.shape[1]
+    anyv = mask.any(axis=1)
+    first = np.where(anyv, mask.argmax(axis=1), n)
+    last = np.where(anyv, n - 1 - mask[:, ::-1].argmax(axis=1), -1)
+    return first, last
+
+
+def _pair_maps(rows, keys, counts, units: int, chips: int):
+    """The sparse (pairs x units) maps: messages a spike of each unit sends between each chip
+    pair (per destination core), and 1 where it reaches the pair's chip (per destination
+    chip)."""
+    from scipy import sparse
+
+    cat = [np.concatenate(a) if a else np.zeros(0) for a in (rows, keys, counts)]
+    rows, keys, counts = cat[0].astype(np.int64), cat[1].astype(np.int64), cat[2]
+    uniq, col = np.unique(keys, return_inverse=True)
+    pairs = np.stack([uniq // chips, uniq % chips], axis=1).astype(np.int64)
+    shape = (len(uniq), units)
+    pair_map = sparse.csr_matrix((counts.astype(np.float64), (col, rows)), shape=shape)
+    reach = sparse.csr_matrix((np.ones(len(rows)), (col, rows)), shape=shape)
+    return pairs, pair_map, reach
+
+
+def _by_source_chip(pair_messages: np.ndarray, pairs: np.ndarray, chips: int) -> np.ndarray:
+    """(frames, steps, chips): the messages each chip sends to other chips."""
+    onehot = np.zeros((len(pairs), chips))
+    onehot[np.arange(len(pairs)), pairs[:, 0]] = 1.0
+    return (pair_messages @ onehot).astype(pair_messages.dtype)
 
 
 def _box_sums_3d(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
@@ -187,54 +242,65 @@ class ActivityCounter:
 
     # -- set-up --------------------------------------------------------------------------
     def _route(self, i: int) -> _Routing | None:
-        """What a spike of layer ``i`` costs on its way to layer ``i + 1``'s cores."""
+        """What a spike of layer ``i`` costs on its way to layer ``i + 1``'s cores: for each
+        source core, the destination cores its box of positions reaches (a conv layer's
+        footprint of a box is the product of one footprint per axis), then per source unit the
+        messages, hops and messages per chip pair. Each source core looks only at the
+        destination cores it can reach, so a layer of thousands of cores is set up in seconds."""
         if i + 1 >= len(self.layers):
             return None
         src_cores = self.core_map.layers[i]
         dst_cores = self.core_map.layers[i + 1]
         nxt = self.layers[i + 1]
-        out_shape = self.layers[i].out_shape
+        shape = box(self.layers[i].out_shape)
         adapter = self.core_map.adapter(i)
         if adapter:
-            # one virtual source at the board's input link: no mesh hops counted, a crossing
-            # for each destination core on another chip than the first
+            # one virtual source at the board's input link: no mesh hops counted, messages to
+            # cores on another chip than the first travel from it
             entry = self.core_map.first_chip
-            owner = np.zeros(out_shape, np.int32)
-            dist = np.zeros((1, len(dst_cores)), np.int64)
-            cross = np.array([[b.chip != entry for b in dst_cores]], np.int64)
-            src_chip = np.full(out_shape, entry, np.int64)
+            sources = [((0, shape[0]), (0, shape[1]), 0, entry, None)]
+            segments = np.array([0], np.int64)
         else:
-            owner = self.core_map.owner(i, out_shape).reshape(out_shape)
-            dist = np.array([[hops_between(a, b) for b in dst_cores] for a in src_cores], np.int64)
-            cross = np.array([[a.chip != b.chip for b in dst_cores] for a in src_cores], np.int64)
-            src_chip = np.array([c.chip for c in src_cores], np.int64)[owner]
-        dst_chips = sorted({b.chip for b in dst_cores})
-        if nxt.kind != "conv":
-            # dense (or 1:1 input) layers: every destination core takes every spike
-            return _Routing(
-                messages=np.full(out_shape, len(dst_cores), np.int64),
-                hops=dist.sum(axis=1)[owner],
-                crossings=cross.sum(axis=1)[owner],
-                src_chip=src_chip,
-                crossings_chip=sum((src_chip != c).astype(np.int64) for c in dst_chips),
-                adapter=adapter,
-            )
-        xo, yo, _ = nxt.out_shape
-        messages = np.zeros(out_shape[:2], np.int64)
-        hops = np.zeros(out_shape, np.int64)
-        crossings = np.zeros(out_shape, np.int64)
-        reaches = {c: np.zeros(out_shape[:2], bool) for c in dst_chips}  # per destination chip
-        for d, core in enumerate(dst_cores):
-            positions = np.zeros((xo, yo), bool)
-            positions[core.xy] = True
-            feeds = nxt.footprint(positions)  # (x, y) of layer i's output that reach core d
-            messages += feeds
-            hops += feeds[:, :, None] * dist[owner, d]
-            crossings += feeds[:, :, None] * cross[owner, d]
-            reaches[core.chip] |= feeds
-        by_chip = sum(r[:, :, None] & (src_chip != c) for c, r in reaches.items())
-        return _Routing(messages[:, :, None], hops, crossings, src_chip,
-                        by_chip.astype(np.int64), adapter)  # fmt: skip
+            segments = np.array(sorted({c.f[0] for c in src_cores}), np.int64)
+            seg_of = {int(f): k for k, f in enumerate(segments)}
+            sources = [(c.x, c.y, seg_of[c.f[0]], c.chip, c.position) for c in src_cores]
+        dst_chip = np.array([b.chip for b in dst_cores], np.int64)
+        dst_pos = np.array([b.position for b in dst_cores], np.int64).reshape(-1, 2)
+        if nxt.kind == "conv":
+            fx = np.array([_axis_footprint(nxt, 0, b.x, shape[0]) for b in dst_cores])
+            fy = np.array([_axis_footprint(nxt, 1, b.y, shape[1]) for b in dst_cores])
+        else:  # dense (or 1:1 input) layers: every destination core takes every spike
+            fx = np.ones((len(dst_cores), shape[0]), bool)
+            fy = np.ones((len(dst_cores), shape[1]), bool)
+        span = [_spans(fx), _spans(fy)]
+        units = (shape[0], shape[1], len(segments))
+        messages, hops = np.zeros(units), np.zeros(units)
+        rows, keys, counts = [], [], []
+        index = np.arange(int(np.prod(units))).reshape(units)
+        for (x0, x1), (y0, y1), seg, chip, pos in sources:
+            near = np.flatnonzero((span[0][0] < x1) & (span[0][1] >= x0)
+                                  & (span[1][0] < y1) & (span[1][1] >= y0))  # fmt: skip
+            if not near.size:
+                continue
+            gx = fx[near, x0:x1].astype(np.float64)  # (d, w)
+            gy = fy[near, y0:y1].astype(np.float64)  # (d, h)
+            messages[x0:x1, y0:y1, seg] = gx.T @ gy
+            if pos is not None:
+                dist = np.abs(dst_pos[near] - np.asarray(pos)).sum(axis=1)
+                hops[x0:x1, y0:y1, seg] = (gx * dist[:, None]).T @ gy
+            cells = index[x0:x1, y0:y1, seg].ravel()
+            for c in np.unique(dst_chip[near]):
+                if c == chip:
+                    continue
+                on = dst_chip[near] == c
+                m = (gx[on].T @ gy[on]).ravel()
+                hit = m > 0
+                rows.append(cells[hit])
+                keys.append(np.full(int(hit.sum()), chip * self.num_chips + c, np.int64))
+                counts.append(m[hit])
+        pairs, pair_map, pair_map_chip = _pair_maps(rows, keys, counts, index.size, self.num_chips)
+        return _Routing(segments, messages.ravel(), hops.ravel(), pairs, pair_map,
+                        pair_map_chip, adapter)  # fmt: skip
 
     # -- stepping ------------------------------------------------------------------------
     def begin_frame(self) -> None:
@@ -313,25 +379,21 @@ class ActivityCounter:
             fr.synops_in_bounds.append(synops)
         n_out = num(active_out.sum())
         route = self._routing[i]
-        out_by_chip = np.zeros(self.num_chips, np.float64 if self._expected else np.int64)
-        per_chip_rule = out_by_chip.copy()
         if route is None or n_out == 0:
-            messages = hops = crossings = 0
+            messages = hops = 0
+            n_pairs = 0 if route is None else len(route.pairs)
+            pair = pair_chip = np.zeros(n_pairs)
         else:
-            per_chip_rule = np.bincount(
-                route.src_chip.ravel(),
-                weights=(route.crossings_chip * active_out).ravel(),
-                minlength=self.num_chips,
-            ).astype(out_by_chip.dtype)
-            messages = num((active_out * route.messages).sum())
-            hops = num((route.hops * active_out).sum())
-            crossing = route.crossings * active_out
-            crossings = num(crossing.sum())
-            if crossings:
-                by_chip = np.bincount(
-                    route.src_chip.ravel(), weights=crossing.ravel(), minlength=self.num_chips
-                )
-                out_by_chip = by_chip.astype(out_by_chip.dtype)
+            # spikes per source unit (a position and a run of channels on one core): every
+            # count between cores and chips is a product with the unit's figures
+            units = np.add.reduceat(active_out.reshape(box(g.out_shape)), route.segments,
+                                    axis=2, dtype=np.float64).ravel()  # fmt: skip
+            messages = num(round(float(units @ route.messages), 9))
+            hops = num(round(float(units @ route.hops), 9))
+            pair = route.pair_map @ units
+            pair_chip = route.pair_map_chip @ units
+        fr.pair_messages.append(pair)
+        fr.pair_messages_chip.append(pair_chip)
         fr.in_events.append(n_events)
         fr.synops.append(synops)
         fr.synops_core.append(np.asarray(core, dtype=np.float64 if self._expected else np.int64))
@@ -340,10 +402,7 @@ class ActivityCounter:
         fr.host_spikes.append(n_out if i in self.taps else 0)
         fr.messages.append(messages)
         fr.hops.append(hops)
-        fr.crossings.append(crossings)
-        fr.crossings_out.append(out_by_chip)
         fr.adapter_messages.append(messages if route is not None and route.adapter else 0)
-        fr.crossings_chip_out.append(per_chip_rule)
 
     @staticmethod
     def _conv_core_synops(g, active_in, count_xy, boxes) -> np.ndarray:
@@ -386,6 +445,10 @@ class ActivityCounter:
             def stack_core(name: str, per=per) -> np.ndarray:
                 return np.array([np.stack(getattr(f, name)) for f in per], dtype)
 
+            route = self._routing[i]
+            pairs = route.pairs if route is not None else np.zeros((0, 2), np.int64)
+            pair_msgs = stack_core("pair_messages").astype(dtype)
+            pair_chip = stack_core("pair_messages_chip").astype(dtype)
             out.append(
                 LayerCounts(
                     geometry=g,
@@ -398,14 +461,21 @@ class ActivityCounter:
                     host_spikes=stack("host_spikes"),
                     messages=stack("messages"),
                     hops=stack("hops"),
-                    chip_crossings=stack("crossings"),
-                    chip_crossings_out=stack_core("crossings_out"),
+                    chip_crossings=pair_msgs.sum(axis=2),
+                    chip_crossings_out=_by_source_chip(pair_msgs, pairs, self.num_chips),
                     out_spikes_core=stack_core("out_spikes_core"),
                     adapter_messages=stack("adapter_messages"),
                     stored_bits=self.core_map.layer_stored_bits(i),
-                    chip_crossings_chip_out=stack_core("crossings_chip_out"),
+                    chip_crossings_chip_out=_by_source_chip(pair_chip, pairs, self.num_chips),
                     synops_in_bounds=stack("synops_in_bounds"),
+                    chip_pairs=pairs,
+                    pair_messages=pair_msgs,
+                    pair_messages_chip=pair_chip,
+                    allocated_core=np.array(
+                        [self.core_map.allocated(i)] * len(self.core_map.layers[i]), np.int64
+                    ),
                 )
             )
         basis = "assumed" if self._expected else "measured"
-        return RunCounts(out, len(self._frames), steps.pop(), self.taps, basis)
+        return RunCounts(out, len(self._frames), steps.pop(), self.taps, basis,
+                         self.core_map.first_chip)  # fmt: skip

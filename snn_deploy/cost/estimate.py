@@ -97,6 +97,12 @@ class TargetResult:
     # the step under the unpublished alternative rule (a message per destination chip), in us
     link_rule_alternative_us: dict[str, float] = field(default_factory=dict)
     counts_basis: str = MEASURED  # SynOps etc. counted in a run, or "assumed" activity
+    # [low, high] of T_Bb, T_BbTot (s), E_dyn, E_static (J), EDP (J s): the model at both ends
+    # of its calibration runs' spread; empty where the figures rest on no calibration
+    ranges: dict[str, tuple[float, float]] = field(default_factory=dict)
+    link_loads: list[dict] = field(default_factory=list)  # busiest first, mean per step
+    link_model: dict = field(default_factory=dict)
+    input_path: dict = field(default_factory=dict)
 
     @property
     def edp_js(self) -> float:
@@ -136,18 +142,35 @@ def neuron_units(g, target: Target) -> int:
     return target.core.input_encoder_units if is_encoder(g) else 1
 
 
+def chip_neuron_updates(lc, target: Target) -> np.ndarray:
+    """(frames, steps, cores) neuron updates as the chip counts them (Intel's profiler):
+    every allocated compartment of a core (its tile, padding included; a delta encoder's
+    ``input_encoder_units``) once per microcode pass of its neuron model, every step, plus the
+    updates each output spike adds (``core`` section: ``neuron_passes_*``,
+    ``neuron_updates_per_spike_*``). An input layer in an adapter has no cores: none."""
+    core = target.core
+    shape = lc.synops_core.shape
+    if not lc.cores:
+        return np.zeros(shape)
+    sd = lc.geometry.sigma_delta
+    passes = core.neuron_passes_sigma_delta if sd else core.neuron_passes_cuba
+    per_spike = (
+        core.neuron_updates_per_spike_sigma_delta if sd else core.neuron_updates_per_spike_cuba
+    )
+    allocated = lc.allocated_core if lc.allocated_core is not None else lc.neurons_core
+    out = np.broadcast_to(
+        (allocated * neuron_units(lc.geometry, target) * passes).astype(np.float64), shape
+    )
+    if per_spike and lc.out_spikes_core is not None:
+        out = out + per_spike * lc.out_spikes_core
+    return out
+
+
 def core_times(lc, target: Target) -> dict[str, np.ndarray]:
     """(frames, steps, cores) seconds of each kind of work on each core of one layer."""
     cost = target.cost
-    shape = lc.synops_core.shape
     out = {
-        "neuron updates": np.broadcast_to(
-            lc.neurons_core[None, None, :]
-            * neuron_units(lc.geometry, target)
-            * cost.time_neuron_update_ns
-            * 1e-9,
-            shape,
-        ),
+        "neuron updates": chip_neuron_updates(lc, target) * cost.time_neuron_update_ns * 1e-9,
         "synaptic ops": lc.synops_core * cost.time_synop_ns * 1e-9,
         "synaptic-memory reads": lc.synops_core
         * words_per_synop(lc, target)[None, None, :]
@@ -159,9 +182,93 @@ def core_times(lc, target: Target) -> dict[str, np.ndarray]:
     return out
 
 
+def _message_bytes(graded: bool, target: Target) -> float:
+    cost = target.cost
+    return cost.graded_spike_bytes if graded else cost.binary_spike_bytes
+
+
+def _layer_bytes(lc, target: Target) -> float:
+    """Bytes a message of this layer takes on a chip link (graded or binary payload)."""
+    return _message_bytes(lc.geometry.out_message_bits > 0, target)
+
+
+@dataclass(frozen=True)
+class LinkLoads:
+    """Every directed chip-to-chip link a run's messages cross, over their routes
+    (``snn_deploy.cost.board``): (frames, steps, links) messages and seconds, for the rule in
+    use (a message per destination core) and the other one (per destination chip)."""
+
+    links: list[tuple[int, int]]
+    positions: dict[int, tuple[int, int, int]]
+    messages: np.ndarray
+    seconds: np.ndarray
+    seconds_chip_rule: np.ndarray
+
+
+def link_loads(counts: RunCounts, target: Target) -> LinkLoads:
+    """Route every (source chip, destination chip) pair of every layer over the board's mesh
+    and load each link it crosses: one sparse product per layer (pairs x links)."""
+    from snn_deploy.cost.board import chip_position, link_incidence
+
+    box = target.board.box
+    layers = [lc for lc in counts.layers if lc.chip_pairs is not None and len(lc.chip_pairs)]
+    all_pairs = np.unique(np.concatenate([lc.chip_pairs for lc in layers]), axis=0) if layers \
+        else np.zeros((0, 2), np.int64)  # fmt: skip
+    if len(all_pairs) and all_pairs.max() >= target.board.chips:
+        raise UserError(
+            f"the core map uses chip {int(all_pairs.max())}, board {target.name} has "
+            f"{target.board.chips} chips"
+        )
+    incidence, links = link_incidence(all_pairs, box)
+    shape = (counts.frames, counts.steps, len(links))
+    messages, seconds, chip_rule = np.zeros(shape), np.zeros(shape), np.zeros(shape)
+    key = {tuple(p): i for i, p in enumerate(all_pairs.tolist())}
+    rate = target.cost.chip_link_bytes_per_s
+    for lc in layers:
+        rows = incidence[[key[tuple(p)] for p in lc.chip_pairs.tolist()]]
+        per_core = (lc.pair_messages.reshape(-1, rows.shape[0]) @ rows).reshape(shape)
+        per_chip = (lc.pair_messages_chip.reshape(-1, rows.shape[0]) @ rows).reshape(shape)
+        messages += per_core
+        seconds += per_core * _layer_bytes(lc, target) / rate
+        chip_rule += per_chip * _layer_bytes(lc, target) / rate
+    used = {c for link in links for c in link}
+    positions = {c: chip_position(c, box) for c in sorted(used)}
+    return LinkLoads(links, positions, messages, seconds, chip_rule)
+
+
+def _input_link_time(counts: RunCounts, target: Target) -> np.ndarray:
+    """(frames, steps): the messages that enter the board each step over its input link (the
+    host's link into the first chip): an input adapter's messages, or the input values a
+    first layer on cores receives from outside (``input_messages``)."""
+    rate = target.cost.chip_link_bytes_per_s
+    return input_messages(counts)[0] * _input_bytes(counts, target) / rate
+
+
+def input_messages(counts: RunCounts) -> tuple[np.ndarray, str]:
+    """(frames, steps) messages entering the board per step, and where they go: an adapter's
+    messages (one per destination core of the layer it feeds), or the nonzero input values
+    arriving at a first layer on cores (none for a bias-driven input)."""
+    lc = counts.layers[0]
+    if lc.adapter_messages is not None and not lc.cores:
+        return lc.adapter_messages.astype(np.float64), "adapter"
+    return lc.in_events.astype(np.float64), "cores"
+
+
+def _input_bytes(counts: RunCounts, target: Target) -> float:
+    lc = counts.layers[0]
+    if not lc.cores:
+        return _layer_bytes(lc, target)
+    return _message_bytes(lc.geometry.in_message_bits > 0 or lc.geometry.graded_input, target)
+
+
 def neuromorphic_step_parts(counts: RunCounts, target: Target) -> dict[str, np.ndarray]:
     """(frames, steps) per step in seconds: the busiest core's time for each kind of work, the
-    barrier and the busiest chip link; ``neuromorphic_step_times`` combines them."""
+    barrier, the busiest chip link and the input link; ``neuromorphic_step_times`` combines
+    them."""
+    return _step_parts(counts, target, link_loads(counts, target))
+
+
+def _step_parts(counts: RunCounts, target: Target, loads: LinkLoads) -> dict[str, np.ndarray]:
     parts: dict[str, np.ndarray] = {}
     for lc in counts.layers:
         for name, t in core_times(lc, target).items():
@@ -169,7 +276,7 @@ def neuromorphic_step_parts(counts: RunCounts, target: Target) -> dict[str, np.n
             parts[name] = np.maximum(parts.get(name, 0.0), worst)
     shape = (counts.frames, counts.steps)
     parts["barrier"] = np.full(shape, target.cost.time_barrier_us * 1e-6)
-    parts["chip links"] = _chip_link_time(counts, target)
+    parts["chip links"] = loads.seconds.max(axis=2) if loads.links else np.zeros(shape)
     parts["input link"] = _input_link_time(counts, target)
     return parts
 
@@ -186,88 +293,66 @@ def _slowest_core(counts: RunCounts, target: Target) -> np.ndarray:
 
 def neuromorphic_step_times(counts: RunCounts, target: Target) -> np.ndarray:
     """(frames, steps) step times in seconds: the slowest core plus the barrier, or the busiest
-    chip link when that is slower."""
-    barrier = target.cost.time_barrier_us * 1e-6
-    links = np.maximum(_chip_link_time(counts, target), _input_link_time(counts, target))
-    return np.maximum(_slowest_core(counts, target) + barrier, links)
+    chip link or the input link when slower."""
+    parts = neuromorphic_step_parts(counts, target)
+    return _combine(counts, target, parts)
 
 
-def _link_rate(lc, target: Target) -> float:
-    """Messages per second a link carries for this layer's payload (graded or binary)."""
-    graded = lc.geometry.out_message_bits > 0
-    return (target.cost.chip_link_graded_spikes_per_s if graded
-            else target.cost.chip_link_binary_spikes_per_s)  # fmt: skip
+def _combine(counts: RunCounts, target: Target, parts: dict[str, np.ndarray]) -> np.ndarray:
+    links = np.maximum(parts["chip links"], parts["input link"])
+    return np.maximum(_slowest_core(counts, target) + parts["barrier"], links)
 
 
-def _input_link_time(counts: RunCounts, target: Target) -> np.ndarray:
-    """(frames, steps): an input adapter's messages over the link they enter the board by."""
-    out = np.zeros((counts.frames, counts.steps))
-    for lc in counts.layers:
-        if lc.adapter_messages is not None and lc.adapter_messages.any():
-            out = out + lc.adapter_messages / _link_rate(lc, target)
-    return out
+def _link_name(link: tuple[int, int]) -> str:
+    return f"chip link {link[0]}->{link[1]}"
 
 
-def _chip_link_time(
-    counts: RunCounts, target: Target, crossings: str = "chip_crossings_out"
-) -> np.ndarray:
-    """(frames, steps): the busiest chip's outgoing chip-to-chip messages over the link rate
-    (each chip sends over its own links; graded or binary spike rate by the layer's output).
-    ``crossings``: the counts of the rule in use (one message per destination core), or
-    ``chip_crossings_chip_out`` (one per destination chip) for the comparison."""
-    total = None
-    for lc in counts.layers:
-        sent = getattr(lc, crossings)
-        if sent is None or not sent.any():
-            continue
-        t = sent / _link_rate(lc, target)
-        total = t if total is None else total + t
-    if total is None:
-        return np.zeros((counts.frames, counts.steps))
-    return total.max(axis=2)
+@dataclass
+class _Priced:
+    """One pricing of a run's counts on a target (at the value, or at a calibration end)."""
+
+    steps: np.ndarray
+    parts: dict[str, np.ndarray]
+    pipes: list
+    energy_parts: dict[str, float]
+    layers: list
+    e_static: float
+    run_time_s: float
+
+    @property
+    def t_bb_s(self) -> float:
+        return float(np.mean([p.t_bb_s for p in self.pipes]))
+
+    @property
+    def t_bbtot_s(self) -> float:
+        return float(np.mean([p.t_bbtot_s for p in self.pipes]))
+
+    @property
+    def e_dyn_j(self) -> float:
+        return float(sum(self.energy_parts.values()))
 
 
-def estimate_neuromorphic(
-    counts: RunCounts, target: Target, schedule: ScanTiming, backbone: str = "SCNet (streaming)"
-) -> TargetResult:
-    """Price a run's counts on a neuromorphic target (see the module docstring)."""
-    if target.kind != "neuromorphic":
-        raise UserError(f"target {target.name} is {target.kind}, not neuromorphic")
-    if counts.steps != schedule.num_steps:
-        raise UserError(
-            f"the run has {counts.steps} steps per frame, the schedule {schedule.num_steps}"
-        )
+def _price(counts: RunCounts, target: Target, schedule: ScanTiming, loads: LinkLoads) -> _Priced:
     cost = target.cost
-    step_parts = neuromorphic_step_parts(counts, target)
-    steps = neuromorphic_step_times(counts, target)
-    links = ("chip links", "input link")
-    work = {k: v for k, v in step_parts.items() if k not in ("barrier", *links)}
-    names = list(work) + list(links)
-    # a link bounds the step when it outlasts the slowest core's work plus the barrier
-    barrier = step_parts["barrier"]
-    stacked = np.stack([*work.values(), *(step_parts[k] - barrier for k in links)])
-    bound = np.bincount(stacked.argmax(axis=0).ravel(), minlength=len(names))
-    bound_note = ", ".join(
-        f"{name} {n}" for name, n in zip(names, bound.tolist(), strict=True) if n
-    )
+    parts = _step_parts(counts, target, loads)
+    steps = _combine(counts, target, parts)
     pipes = [streaming_pipeline(*schedule.update_times(row), schedule.scanline_period_s)
              for row in steps]  # fmt: skip
     f = counts.frames
     k_cal = cost.energy_calibration
-    layers, parts = [], {"synops": 0.0, "neuron_updates": 0.0, "spike_messages": 0.0, "hops": 0.0}
+    layers, energy = [], {"synops": 0.0, "neuron_updates": 0.0, "spike_messages": 0.0, "hops": 0.0}
     for lc in counts.layers:
         g = lc.geometry
+        updates = float(chip_neuron_updates(lc, target).sum())
         e = {
             "synops": lc.synops.sum() * cost.energy_synop_pj,
-            "neuron_updates": lc.neuron_updates.sum()
-            * neuron_units(g, target)
-            * cost.energy_neuron_update_pj,
+            "neuron_updates": updates * cost.energy_neuron_update_pj,
             "spike_messages": lc.messages.sum() * cost.energy_spike_in_tile_pj,
             "hops": lc.hops.sum() * cost.energy_tile_hop_pj,
         }
         e = {k: float(v) * k_cal * 1e-12 / f for k, v in e.items()}
         for k, v in e.items():
-            parts[k] += v
+            energy[k] += v
         t = core_times(lc, target)
         core = np.maximum.reduce(list(t.values()))
         layers.append(
@@ -278,7 +363,7 @@ def estimate_neuromorphic(
                 neurons=g.neurons,
                 cores=lc.cores,
                 synops=float(lc.synops.sum()) / f,
-                neuron_updates=float(lc.neuron_updates.sum()) / f,
+                neuron_updates=updates / f,
                 out_spikes=float(lc.out_spikes.sum()) / f,
                 messages=float(lc.messages.sum()) / f,
                 hops=float(lc.hops.sum()) / f,
@@ -290,43 +375,203 @@ def estimate_neuromorphic(
                 energy_j=float(sum(e.values())),
             )
         )
-    chips = max((lc.chip_crossings_out.shape[-1] for lc in counts.layers), default=1)
     run_time_s = float(steps.sum()) / f
-    e_static = target.power.static_w_per_chip * chips * run_time_s
-    figures = [
-        "cost.time_synop_ns",
-        "cost.time_neuron_update_ns",
-        "cost.time_synmem_word_ns",
-        "cost.time_spike_ns",
-        "cost.time_barrier_us",
-        "cost.chip_link_graded_spikes_per_s",
-        "cost.chip_link_binary_spikes_per_s",
-        "cost.energy_synop_pj",
-        "cost.energy_neuron_update_pj",
-        "cost.energy_spike_in_tile_pj",
-        "cost.energy_tile_hop_pj",
-        "cost.energy_calibration",
-        "power.static_w_per_chip",
-    ]
+    e_static = target.power.static_w_per_chip * _chips(counts) * run_time_s
+    return _Priced(steps, parts, pipes, energy, layers, e_static, run_time_s)
+
+
+def _chips(counts: RunCounts) -> int:
+    return max((lc.chip_crossings_out.shape[-1] for lc in counts.layers), default=1)
+
+
+def _ranges(value: _Priced, low: _Priced, high: _Priced) -> dict[str, tuple[float, float]]:
+    """[low, high] of each modelled figure (T_Bb, T_BbTot s; E_dyn, E_static J; EDP J s) from
+    the model at the two ends of its calibration runs' spread; each end holds the value."""
+    out = {}
+    for name, get in (("T_Bb", lambda p: p.t_bb_s), ("T_BbTot", lambda p: p.t_bbtot_s),
+                      ("E_dyn", lambda p: p.e_dyn_j), ("E_static", lambda p: p.e_static),
+                      ("EDP", lambda p: p.e_dyn_j * p.t_bbtot_s)):  # fmt: skip
+        ends = (get(low), get(value), get(high))
+        out[name] = (min(ends), max(ends))
+    return out
+
+
+def _bound_by(parts: dict[str, np.ndarray], loads: LinkLoads) -> tuple[list[str], np.ndarray]:
+    """Per step, the part that bounds it (a link bounds when it outlasts the slowest core's
+    work plus the barrier); a chip link is named by its chips."""
+    barrier = parts["barrier"]
+    work = {k: v for k, v in parts.items() if k not in ("barrier", "chip links", "input link")}
+    names = list(work) + ["chip links", "input link"]
+    stacked = np.stack([*work.values(), parts["chip links"] - barrier,
+                        parts["input link"] - barrier])  # fmt: skip
+    which = stacked.argmax(axis=0)
+    labels = []
+    busiest = loads.seconds.argmax(axis=2) if loads.links else None
+    for idx in np.ndindex(which.shape):
+        name = names[which[idx]]
+        if name == "chip links":
+            name = _link_name(loads.links[int(busiest[idx])])
+        labels.append(name)
+    return labels, which
+
+
+def _link_table(loads: LinkLoads) -> list[dict]:
+    """Every loaded link, busiest first (mean per step): ``{from, to, messages_per_step,
+    us_per_step}`` and the chips' board positions."""
+    if not loads.links:
+        return []
+    msgs = loads.messages.reshape(-1, len(loads.links)).mean(axis=0)
+    us = loads.seconds.reshape(-1, len(loads.links)).mean(axis=0) * 1e6
+    order = np.lexsort((np.arange(len(us)), -us))
+    out = []
+    for i in order:
+        if msgs[i] <= 0:
+            continue
+        a, b = loads.links[int(i)]
+        out.append({"from": a, "to": b, "messages_per_step": float(msgs[i]),
+                    "us_per_step": float(us[i]), "from_xyz": list(loads.positions[a]),
+                    "to_xyz": list(loads.positions[b])})  # fmt: skip
+    return out
+
+
+def link_model(target: Target) -> dict:
+    """What the chip links' pricing assumes, from the target file."""
+    cost, board = target.cost, target.board
+    return {
+        "board_chips": board.chips,
+        "arrangement_xyz": list(board.box),
+        "arrangement_note": target.figure("board.arrangement").note
+        if "arrangement" in target.figures.get("board", {})
+        else "not given: the chips in a line",
+        "links": "each chip to its neighbour along x, y and z, one directed link each way",
+        "routing": board.routing + " (x, then y, then z)",
+        "placement": "chips filled in layer order (the partitioner), chip k at the k-th "
+        "position of a snake path through the board, so chips k and k + 1 are neighbours",
+        "link_bytes_per_s": cost.chip_link_bytes_per_s,
+        "graded_spike_bytes": cost.graded_spike_bytes,
+        "binary_spike_bytes": cost.binary_spike_bytes,
+        "graded_spikes_per_s": cost.chip_link_graded_spikes_per_s,
+        "binary_spikes_per_s": cost.chip_link_binary_spikes_per_s,
+        "message_rule": "one message per (spike, destination core on another chip), each "
+        "over its own route; Loihi 2's rule is not published, the per-destination-chip rule is "
+        "given beside it (if_one_message_per_destination_chip_us)",
+        "source": target.sources.get(target.figure("cost.chip_link_bytes_per_s").source or "", ""),
+    }
+
+
+def input_path(counts: RunCounts, target: Target, parts: dict[str, np.ndarray]) -> dict:
+    """What enters the board each step, over which link, at which rate (see the docs)."""
+    msgs, where = input_messages(counts)
+    cost = target.cost
+    nbytes = _input_bytes(counts, target)
+    entry = counts.entry_chip
+    per_step = float(msgs.mean())
+    common = {
+        "messages_per_step": per_step,
+        "message_bytes": nbytes,
+        "rate_messages_per_s": cost.chip_link_bytes_per_s / nbytes,
+        "us_per_step": float(parts["input link"].mean()) * 1e6,
+    }
+    if where == "adapter":
+        path = {
+            "placement": "adapter",
+            "what": "the input layer's messages from an adapter off the board, one per "
+            "destination core, into the first chip over the host link, then over the chip "
+            "links to cores on other chips (in link_loads)",
+        }
+    else:
+        path = {
+            "placement": "cores",
+            "what": "the input values a first layer on cores receives each step (none for an "
+            "input driven by its bias), into the first chip over the host link; the layer's "
+            "own spikes travel the mesh like any layer's",
+        }
+    return {
+        **path,
+        "link": f"host -> chip {entry}",
+        **common,
+        "rate_basis": "estimate: the host link's rate is not published; taken as a PIO chip "
+        "link's (8 bits x 800 MHz, Intel's profiling script), at the message's bytes",
+        "on_board_buffer": {
+            "what": "Intel's benchmarks feed the input from a CyclicBuffer on the embedded CPUs "
+            "(skip_layers=1: the input layer's encoding done ahead on the host): the same "
+            "messages would be injected on the first chip, crossing no host link per step",
+            "us_per_step": common["us_per_step"],
+            "rate_basis": "estimate: the embedded CPUs' injection rate is not published; "
+            "taken as the PIO link's",
+        },
+    }
+
+
+FIGURES = [
+    "cost.time_synop_ns",
+    "cost.time_neuron_update_ns",
+    "cost.time_synmem_word_ns",
+    "cost.time_spike_ns",
+    "cost.time_barrier_us",
+    "cost.chip_link_bytes_per_s",
+    "cost.graded_spike_bytes",
+    "cost.binary_spike_bytes",
+    "core.neuron_passes_cuba",
+    "core.neuron_passes_sigma_delta",
+    "core.neuron_updates_per_spike_cuba",
+    "core.neuron_updates_per_spike_sigma_delta",
+    "cost.energy_synop_pj",
+    "cost.energy_neuron_update_pj",
+    "cost.energy_spike_in_tile_pj",
+    "cost.energy_tile_hop_pj",
+    "cost.energy_calibration",
+    "power.static_w_per_chip",
+]
+
+
+def estimate_neuromorphic(
+    counts: RunCounts, target: Target, schedule: ScanTiming, backbone: str = "SCNet (streaming)"
+) -> TargetResult:
+    """Price a run's counts on a neuromorphic target (see the module docstring), at the target's
+    figures and at both ends of its calibration ranges."""
+    if target.kind != "neuromorphic":
+        raise UserError(f"target {target.name} is {target.kind}, not neuromorphic")
+    if counts.steps != schedule.num_steps:
+        raise UserError(
+            f"the run has {counts.steps} steps per frame, the schedule {schedule.num_steps}"
+        )
+    loads = link_loads(counts, target)
+    priced = _price(counts, target, schedule, loads)
+    ends = [_price(counts, target.calibration_end(e), schedule, loads) for e in ("low", "high")]
+    step_parts, steps = priced.parts, priced.steps
+    labels, _ = _bound_by(step_parts, loads)
+    bound: dict[str, int] = {}
+    for name in labels:
+        bound[name] = bound.get(name, 0) + 1
+    bound_note = ", ".join(f"{name} {n}" for name, n in bound.items())
+    f = counts.frames
+    chips = _chips(counts)
     mean_us = {k: round(float(v.mean()) * 1e6, 3) for k, v in step_parts.items()}
-    per_chip = _chip_link_time(counts, target, "chip_crossings_chip_out")
+    table = _link_table(loads)
+    if table:
+        mean_us[f"busiest {_link_name((table[0]['from'], table[0]['to']))}"] = table[0][
+            "us_per_step"
+        ]
+    per_chip = loads.seconds_chip_rule.max(axis=2) if loads.links else np.zeros(steps.shape)
     alt_links = np.maximum(per_chip, step_parts["input link"])
-    alt_steps = np.maximum(_slowest_core(counts, target) + barrier, alt_links)
+    alt_steps = np.maximum(_slowest_core(counts, target) + step_parts["barrier"], alt_links)
     alternative = {
         "chip links": round(float(per_chip.mean()) * 1e6, 3),
         "step": round(float(alt_steps.mean()) * 1e6, 3),
     }
+    ranged = ", ".join(target.ranged_figures) or "none"
     return TargetResult(
         target=target.name,
         kind=target.kind,
         backbone=backbone,
-        t_bb_s=float(np.mean([p.t_bb_s for p in pipes])),
-        t_bbtot_s=float(np.mean([p.t_bbtot_s for p in pipes])),
-        e_dyn_j=float(sum(parts.values())),
+        t_bb_s=priced.t_bb_s,
+        t_bbtot_s=priced.t_bbtot_s,
+        e_dyn_j=priced.e_dyn_j,
         synops=counts.synops_per_frame,
         time_basis=MODELLED,
         energy_basis=MODELLED,
-        sources=figure_sources(target, figures),
+        sources=figure_sources(target, FIGURES),
         notes=[
             (
                 "counts from the run's own spikes"
@@ -335,19 +580,26 @@ def estimate_neuromorphic(
             )
             + f"; time and energy per operation from {target.path.name}",
             f"{sum(lc.cores for lc in counts.layers)} cores on {chips} chip(s); step time = "
-            f"slowest core + barrier (or the busiest chip link); steps bound by: {bound_note}",
-            f"static energy {e_static * 1e3:.4g} mJ per frame ({target.power.static_w_per_chip} W "
-            f"per chip x {chips} chip(s) x {run_time_s * 1e3:.4g} ms), not in E_dyn",
+            f"slowest core + barrier (or the busiest chip link, or the input link); steps "
+            f"bound by: {bound_note}",
+            f"static energy {priced.e_static * 1e3:.4g} mJ per frame "
+            f"({target.power.static_w_per_chip} W per chip x {chips} chip(s) x "
+            f"{priced.run_time_s * 1e3:.4g} ms), not in E_dyn",
+            f"ranges: the model at both ends of its calibration runs' spread ({ranged})",
         ],
-        pipeline=pipes[0] if len(pipes) == 1 else _mean_pipeline(pipes),
+        pipeline=priced.pipes[0] if len(priced.pipes) == 1 else _mean_pipeline(priced.pipes),
         macs=float(sum(lc.macs for lc in counts.layers)) / f,
-        layers=layers,
-        energy_parts_j=parts,
-        e_static_j=e_static,
+        layers=priced.layers,
+        energy_parts_j=priced.energy_parts,
+        e_static_j=priced.e_static,
         step_parts_us=mean_us,
         counts_basis=counts.basis,
         link_rule_alternative_us=alternative,
-        step_bound_by={n: int(b) for n, b in zip(names, bound.tolist(), strict=True) if b},
+        step_bound_by=bound,
+        ranges=_ranges(priced, *ends),
+        link_loads=table,
+        link_model=link_model(target),
+        input_path=input_path(counts, target, step_parts),
     )
 
 

@@ -22,20 +22,33 @@ from snn_deploy.fsutil import save_figure
 SCHEMA = "snn-deploy/energy/1"
 
 
-def _fig(value: float, unit: str, basis: str) -> dict:
-    return {"value": float(value), "unit": unit, "basis": basis}
+def _fig(value: float, unit: str, basis: str, rng=None, scale: float = 1.0) -> dict:
+    """A figure ``{value, unit, basis}``, with ``range`` [low, high] where it is modelled on
+    calibrated figures (the model at both ends of its calibration runs' spread)."""
+    out = {"value": float(value), "unit": unit, "basis": basis}
+    if rng is not None and basis != "measured":
+        out["range"] = [float(rng[0]) * scale, float(rng[1]) * scale]
+    return out
+
+
+def ranged(fig: dict, digits: int = 3) -> str:
+    """A figure as Markdown prints it: ``4.34 (2.2-5.5)``, the range where it has one."""
+    v = f"{fig['value']:.{digits}g}"
+    rng = fig.get("range")
+    return f"{v} ({rng[0]:.2g}-{rng[1]:.2g})" if rng else v
 
 
 def row_json(r: TargetResult) -> dict:
     """One Table VII row: T_Bb, T_BbTot (ms), E_dyn (mJ), EDP (mJ s), SynOps per frame."""
+    rg = r.ranges
     out = {
         "target": r.target,
         "kind": r.kind,
         "backbone": r.backbone,
-        "T_Bb": _fig(r.t_bb_s * 1e3, "ms", r.time_basis),
-        "T_BbTot": _fig(r.t_bbtot_s * 1e3, "ms", r.time_basis),
-        "E_dyn": _fig(r.e_dyn_j * 1e3, "mJ", r.energy_basis),
-        "EDP": _fig(r.edp_js * 1e3, "mJs", r.energy_basis),
+        "T_Bb": _fig(r.t_bb_s * 1e3, "ms", r.time_basis, rg.get("T_Bb"), 1e3),
+        "T_BbTot": _fig(r.t_bbtot_s * 1e3, "ms", r.time_basis, rg.get("T_BbTot"), 1e3),
+        "E_dyn": _fig(r.e_dyn_j * 1e3, "mJ", r.energy_basis, rg.get("E_dyn"), 1e3),
+        "EDP": _fig(r.edp_js * 1e3, "mJs", r.energy_basis, rg.get("EDP"), 1e3),
         # SynOps: the backbone's synaptic ops in this run (what a neuromorphic chip executes);
         # MACs: what the row's hardware multiplies (graded inputs on Loihi, everything densely
         # on a GPU/CPU).
@@ -46,7 +59,7 @@ def row_json(r: TargetResult) -> dict:
         "notes": list(r.notes),
     }
     if r.e_static_j is not None:
-        out["E_static"] = _fig(r.e_static_j * 1e3, "mJ", r.energy_basis)
+        out["E_static"] = _fig(r.e_static_j * 1e3, "mJ", r.energy_basis, rg.get("E_static"), 1e3)
     if r.step_parts_us:
         # the mean per step of each part (busiest core per kind of work, barrier, links) and
         # how many steps each part bounded
@@ -55,6 +68,11 @@ def row_json(r: TargetResult) -> dict:
         # the same step if a message crossed a chip link once per destination chip instead of
         # once per destination core (Loihi 2's rule is not published; docs/cost-model.md)
         out["if_one_message_per_destination_chip_us"] = dict(r.link_rule_alternative_us)
+        # every loaded chip-to-chip link over the board's mesh, busiest first, and what the
+        # links' pricing assumes; what enters the board each step
+        out["link_loads"] = list(r.link_loads)
+        out["link_model"] = dict(r.link_model)
+        out["input_path"] = dict(r.input_path)
     if r.energy_parts_j:
         out["E_dyn_parts_mJ"] = {k: v * 1e3 for k, v in r.energy_parts_j.items()}
     if r.pipeline is not None:
@@ -132,7 +150,9 @@ def render_markdown(report: dict) -> str:
         ]
     lines += [
         f"{net.get('frames', '?')} frame(s), {timeline}; per frame. "
-        "meas. = measured in this run; model = modelled from counts / MACs and the target file. "
+        "meas. = measured in this run; model = modelled from counts / MACs and the target file; "
+        "a modelled figure's range (low-high) is the model at both ends of its calibration "
+        "runs' spread (none where no figure of the row was calibrated on a measurement). "
         f"SynOps: the backbone's synaptic ops {'expected' if assumed else 'counted in the run'}; "
         "MACs: what that hardware "
         "multiplies (graded input on Loihi 2, every layer densely on a GPU/CPU).",
@@ -144,10 +164,10 @@ def render_markdown(report: dict) -> str:
     for r in _all_rows(report):
         syn = f"{r['SynOps']['value']:.3g}" if r["SynOps"]["value"] else "-"
         lines.append(
-            f"| {r['backbone']} | {r['target']} | {r['T_Bb']['value']:.3f} ({_b(r['T_Bb'])}) "
-            f"| {r['T_BbTot']['value']:.2f} ({_b(r['T_BbTot'])}) "
-            f"| {r['E_dyn']['value']:.4g} ({_b(r['E_dyn'])}) "
-            f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
+            f"| {r['backbone']} | {r['target']} | {ranged(r['T_Bb'], 4)} ({_b(r['T_Bb'])}) "
+            f"| {ranged(r['T_BbTot'], 5)} ({_b(r['T_BbTot'])}) "
+            f"| {ranged(r['E_dyn'], 3)} ({_b(r['E_dyn'])}) "
+            f"| {ranged(r['EDP'], 3)} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
             f"| {len(r['missed_slots'])} |"
         )
     parts = [r for r in _all_rows(report) if r.get("step_parts_us")]
@@ -162,6 +182,16 @@ def render_markdown(report: dict) -> str:
             what = ", ".join(f"{k} {v:.4g}" for k, v in r["step_parts_us"].items())
             bound = ", ".join(f"{k} {n}" for k, n in r.get("step_bound_by", {}).items())
             lines.append(f"- {r['target']}: {what}; steps bound by: {bound or '-'}")
+            links = r.get("link_loads") or []
+            if links:
+                top = ", ".join(
+                    f"{ln['from']}->{ln['to']} {ln['us_per_step']:.4g} us "
+                    f"({ln['messages_per_step']:.4g} msgs)"
+                    for ln in links[:5]
+                )
+                lines.append(f"  busiest chip links (of {len(links)} loaded, per step): {top}")
+            if "E_static" in r:
+                lines.append(f"  E_static {ranged(r['E_static'])} mJ per frame (not in E_dyn)")
     if report["layers"]:
         lines += [
             "",

@@ -158,7 +158,9 @@ def test_activity_report_counts_rate_times_the_synapses_that_exist(tmp_path, net
     in_bounds = doc["network"]["activity"]["SynOps_in_bounds"]
     assert in_bounds["value"] == pytest.approx(0.25 * 4 * sum(synapses))
     for key in ("T_Bb", "E_dyn", "T_BbTot", "EDP"):
-        assert set(row[key]) == {"value", "unit", "basis"} and row[key]["value"] > 0
+        assert set(row[key]) == {"value", "unit", "basis", "range"} and row[key]["value"] > 0
+        lo, hi = row[key]["range"]
+        assert lo <= row[key]["value"] <= hi
     assert doc["targets"]["rtx2080"]["SynOps"]["basis"] == "assumed"
     assert doc["network"]["activity"]["assumed"] is True
     assert doc["network"]["steps_per_frame"] == 4
@@ -214,13 +216,14 @@ def test_sigma_delta_input_through_an_adapter_or_on_cores(tmp_path):
     assert adapter["network"]["input_layer"] == "adapter" and a0["cores"] == 0
     assert a0["neuron_updates"] == 0 and a0["messages"] > 0
     assert cores["network"]["input_layer"] == "cores" and c0["cores"] >= 1
-    assert c0["neuron_updates"] == 2 * 8 * 8 * 3
-    # a delta encoder is updated as the neuron units it takes (YOLO-KP's input row)
+    # a delta encoder is updated as the neuron units it takes (YOLO-KP's input row), once
+    # per microcode pass of a sigma-delta neuron (Intel's profiler counts them so)
     t = load_target("loihi2")
-    units = t.core.input_encoder_units
-    assert units > 1
+    units, passes = t.core.input_encoder_units, t.core.neuron_passes_sigma_delta
+    assert units > 1 and passes == 2
+    assert c0["neuron_updates"] == 2 * 8 * 8 * 3 * units * passes
     assert c0["time_s"] == pytest.approx(
-        2 * 8 * 8 * 3 * units * t.cost.time_neuron_update_ns * 1e-9
+        2 * 8 * 8 * 3 * units * passes * t.cost.time_neuron_update_ns * 1e-9
     )
     # the messages are the same; the link carries them only from the adapter
     assert a0["messages"] == pytest.approx(c0["messages"])
@@ -255,10 +258,9 @@ def test_the_input_link_bounds_the_step_when_slowest(tmp_path):
 
 
 def _slow_link(tmp_path):
+    """loihi2 with links of 8000 bytes/s: 1000 binary spikes (8 bytes) per second."""
     path = tmp_path / "slow.yaml"
-    path.write_text(
-        "name: slow\nbase: loihi2\ncost:\n  chip_link_binary_spikes_per_s: {value: 1000}\n"
-    )
+    path.write_text("name: slow\nbase: loihi2\ncost:\n  chip_link_bytes_per_s: {value: 8000}\n")
     return load_target(path)
 
 

@@ -58,8 +58,12 @@ def toy_costs(tmp_path, name="toy", **extra):
                   energy_neuron_update_pj=2.0, energy_calibration=1.0)  # fmt: skip
     values.update(extra)
     body = "".join(f"  {k}: {{value: {v}}}\n" for k, v in values.items())
+    # one neuron update per neuron and step, none per spike, for sums by hand
+    core = "".join(f"  {k}: {{value: {v}}}\n" for k, v in dict(
+        neuron_passes_cuba=1, neuron_passes_sigma_delta=1, neuron_updates_per_spike_cuba=0,
+        neuron_updates_per_spike_sigma_delta=0).items())  # fmt: skip
     path = tmp_path / f"{name}.yaml"
-    path.write_text(f"name: {name}\nbase: {load_target('loihi2').path}\ncost:\n{body}")
+    path.write_text(f"name: {name}\nbase: {load_target('loihi2').path}\ncost:\n{body}core:\n{core}")
     return load_target(path)
 
 
@@ -84,7 +88,7 @@ def test_neuromorphic_estimate_by_hand(toy_neuro_target):
     assert r.t_bb_s == pytest.approx((18 + 5 + 8 + 5 + 0.32 + 5) * 1e-6)
     assert r.t_bbtot_s == pytest.approx(0.002 + (8 + 5 + 0.32 + 5) * 1e-6)
     # static power of the one chip over the frame's run time, apart from E_dyn
-    assert r.e_static_j == pytest.approx(0.232 * r.t_bb_s)
+    assert r.e_static_j == pytest.approx(toy_neuro_target.power.static_w_per_chip * r.t_bb_s)
     # 26 synops x 1 pJ + 32 neurons x 3 steps x 2 pJ; no messages leave a single layer
     assert r.e_dyn_j == pytest.approx(26e-12 + 192e-12)
     assert r.edp_js == pytest.approx(r.e_dyn_j * r.t_bbtot_s)
@@ -177,8 +181,10 @@ def test_shipped_host_targets_load_with_sources():
                 assert key == "time_basis" or fig.source in t.sources, f"{name}.{key}"
 
 
-def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target, tmp_path):
-    target = toy_costs(tmp_path, "slowlink", chip_link_binary_spikes_per_s=100000)
+def test_the_busiest_link_on_the_route_bounds_the_step(toy_neuro_target, tmp_path):
+    """Chips 0, 1, 2 sit in a row of the board (its snake); a message from chip 0 to chip 2
+    crosses the links 0->1 and 1->2, so 1->2 carries chip 1's messages and chip 0's."""
+    target = toy_costs(tmp_path, "slowlink", chip_link_bytes_per_s=800000)  # 100 k binary/s
     a = LayerGeometry(0, "in", "input", (4, 4, 1), (4, 4, 1))
     b = LayerGeometry(1, "fc", "dense", (16,), (2,))
     cmap = CoreSlices(
@@ -196,9 +202,13 @@ def test_chip_link_bounds_the_step_by_the_busiest_sending_chip(toy_neuro_target,
     counts = counter.result()
     assert counts.layers[0].chip_crossings_out[0, 0].tolist() == [8, 1, 0]
     r = estimate_neuromorphic(counts, target, ScanTiming(1, 1, 0, 0.001))
-    # chip 0 sends 8 messages over a 100 k/s link: 80 us, more than the dense layer's core
-    # (18 synops x 1 us) plus the 5 us barrier
-    assert r.t_bb_s == pytest.approx(80e-6)
+    # link 1->2 carries 8 + 1 messages at 100 k/s: 90 us, more than the dense layer's core
+    # (18 synops x 1 us) plus the 5 us barrier; the per-sending-chip rule would say 80 us
+    assert r.t_bb_s == pytest.approx(90e-6)
+    assert [(ln["from"], ln["to"]) for ln in r.link_loads] == [(1, 2), (0, 1)]
+    assert [ln["messages_per_step"] for ln in r.link_loads] == [9, 8]
+    assert r.step_bound_by == {"chip link 1->2": 1}
+    assert r.step_parts_us["busiest chip link 1->2"] == pytest.approx(90)
 
 
 def test_no_sensor_means_no_slots_to_miss():

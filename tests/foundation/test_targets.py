@@ -90,7 +90,7 @@ def test_unknown_target_and_source(tmp_path):
         ("cost: {energy_tile_hop_pj: .nan}", "cost.energy_tile_hop_pj"),
         ("cost: {time_barrier_us: 0}", "cost.time_barrier_us"),
         ("cost: {time_synop_ns: -1}", "cost.time_synop_ns"),
-        ("cost: {chip_link_graded_spikes_per_s: 0}", "cost.chip_link_graded_spikes_per_s"),
+        ("cost: {chip_link_bytes_per_s: 0}", "cost.chip_link_bytes_per_s"),
         ("core: {max_neurons: true}", "core.max_neurons"),
         ("board: {chips: true}", "board.chips"),
         ("chip: {mesh: [0, 0]}", "chip.mesh"),

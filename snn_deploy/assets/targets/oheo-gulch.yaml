@@ -8,3 +8,4 @@ sources:
 
 board:
   chips: {value: 1, source: boards}
+  routing: {value: dimension-order, source: davies2018, note: "a message between two chips goes along x, then y, then z over the links of the chips between them: the rule of Loihi's on-chip mesh (davies2018), deterministic and deadlock-free on a mesh; Loihi 2's inter-chip rule is not published (estimate)", estimate: true}

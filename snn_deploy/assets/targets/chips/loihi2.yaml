@@ -16,6 +16,9 @@ sources:
   lava_fixed_pt: "lava-nc 0.10.0 source, lava/proc/lif/models.py and lava/proc/conv/models.py (fixed_pt precisions)"
   timcheck2026: "J. Timcheck, A. Pierro, S. B. Shrestha, 'Loihi 2 runtime model', arXiv 2601.10035 (2026): runtime per step = max(dendrite ops, synaptic ops, synaptic-memory reads, link bits / bandwidth, barrier)"
   intel_yolo_kp_tables: "lava-dl tutorials/lava/lib/dl/netx/yolo_kp/run.ipynb (commit d825ac5): Intel's compiler utilisation per register in percent of capacity for YOLO-KP (574 cores, input through an adapter), and a profiling run of the same network with the input layer on cores, absolute register counts per core (1022 cores); as quoted in ../shared/anchors/loihi2-measured.md"
+  intel_pilotnet_runs: "lava-dl tutorials/lava/lib/dl/netx/pilotnet_snn/benchmark.ipynb as committed six times (b9e3691, baa23ad, b5200e2, 76c8fbb on an Oheo Gulch board; d24200a, f49e18b on a Kapoho Point build): the same network and input, 16 steps per frame, 10000 steps; frames/s, dynamic and static power per run (as quoted in ../shared/anchors/loihi2-measured.md, 'every public run')"
+  intel_profiler: "lava-dl's Loihi 2 profiling (lava.utils.loihi2_profiler) counters and plots in the PilotNet-LIF, PilotNet-SDNN and YOLO-KP notebooks: neuron updates (dendrite_updates) counted for every allocated compartment of a core at every step, padding included; ucode_passes = 2 for sdn_relu in the YOLO-KP script; PilotNet-SDNN's counters = 2 x allocated x steps, PilotNet-LIF's about 2 x allocated x steps + one per output spike (as quoted in ../shared/anchors/loihi2-measured.md, 'What Intel's profiler counts')"
+  loihi2_ports: "Intel Labs, Loihi 2 technology brief (2021) and its chip diagram: six parallel-IO (PIO) chip-to-chip ports around the core mesh, for 3D multi-chip scaling"
   validate_loihi2: "scripts/validate_loihi2.py of this project: prices lava-dl's PilotNet-LIF file (image.npy as the input layer's bias, 16 steps) with every other figure of this file and prints the ratio to the measurement"
 
 chip:
@@ -41,6 +44,12 @@ core:
   max_axon_in: {value: 4096, estimate: true, source: intel_pilotnet_log, note: "input-axon entries per core; the log shows 2560 in use (dense 2560 inputs), the limit is not printed: taken as 4096"}
   max_axon_map: {value: 4096, estimate: true, source: intel_pilotnet_log, note: "output-axon map entries per core; the logs show up to 2688 in use; limit not printed, taken as 4096"}
   max_axon_mem: {value: 4096, estimate: true, source: intel_pilotnet_log, note: "output-axon memory words per core; the logs show up to 731 in use; limit not printed, taken as 4096"}
+  # How the chip counts neuron updates (intel_profiler): allocated compartments (a core's tile,
+  # padding included) x microcode passes x steps, plus the updates an output spike adds.
+  neuron_passes_sigma_delta: {value: 2, source: intel_profiler, note: "ucode_passes = 2 for sdn_relu (Intel's YOLO-KP script); PilotNet-SDNN's counters are 2 x allocated x steps on every core within about 1 %"}
+  neuron_passes_cuba: {value: 2, source: intel_profiler, note: "PilotNet-LIF's counters: about 2 x allocated compartments x steps (plus one per output spike); no script states it for CUBA neurons"}
+  neuron_updates_per_spike_cuba: {value: 1, source: intel_profiler, note: "PilotNet-LIF's counters: one more update per output spike (the reset)"}
+  neuron_updates_per_spike_sigma_delta: {value: 0, source: intel_profiler, note: "PilotNet-SDNN's counters show none beyond 2 x allocated x steps"}
   tile_x_power_of_two: {value: true, source: intel_pilotnet_log, note: "calibration: every conv and input tile of both anchors is cut along x in a power of two no wider than the layer (PilotNet 16, 4, 4, 8, 8, 16; YOLO-KP 8, 8, 4, 4, 4, 8, 8, 2, 8, 4, 16 columns)"}
 
 bits:
@@ -67,28 +76,31 @@ cost:
   time_synop_ns: {value: 0.66, source: lava_dl_yolo_kp}
   time_neuron_update_ns: {value: 4.0, source: lava_dl_yolo_kp}
   time_spike_ns: {value: 0.21, estimate: true, source: davies2018, note: "Loihi 1's 2.1 ns per spike sent within a tile, over the brief's ~10x faster spike generation"}
-  time_synmem_word_ns: {value: 15.91, source: validate_loihi2, note: "calibration, the one fitted time figure: the read time per synaptic-memory word that makes the modelled PilotNet-LIF step equal the measured 152.9 us (intel_pilotnet_run; scripts/validate_loihi2.py --calibrate); it carries whatever per-event work the other rates miss. Refitted (was 8.21) when conv rows came to be stored at each layer's own weight precision (core section: PilotNet-LIF's conv weights need fewer than 8 bits, so its cores read fewer words per synaptic op)"}
+  time_synmem_word_ns: {value: 15.69, range: [15.63, 15.91], source: validate_loihi2, note: "calibration, the one fitted time figure: the read time per synaptic-memory word that makes the modelled PilotNet-LIF step equal each measured one (the four Oheo Gulch runs of intel_pilotnet_runs, 150.4-152.9 us; scripts/validate_loihi2.py --calibrate): value their median, range their spread. The Kapoho Point build's two runs (182 us) do not enter: a different board and software build, 20 % slower on the same one-chip workload, a cost no per-operation figure of the chip carries. It carries whatever per-event work the other rates miss"}
   time_barrier_us: {value: 10.0, source: lava_dl_yolo_kp, note: "barrier synchronisation per time step"}
   time_tile_hop_ns: {value: 4.1, estimate: true, source: davies2018, note: "Loihi 1 per-hop latency; pipelined behind the cores' work, not in the step time (mesh time: hops are counted and priced in energy, the mesh links' own bandwidth is not modelled: Timcheck et al.'s mesh-link term needs a message size in bits, which is not published)"}
   # Messages that cross chips: one per (spike, destination core on another chip), graded or
-  # binary by the sending layer's neurons (sigma-delta neurons send graded spikes), each chip
-  # over its own link. Per destination core rather than per destination chip: Loihi's mesh
-  # routes a spike as one message per destination core (davies2018: a neuron's fan-out to k
-  # cores is k spike messages; no multicast is published for Loihi 2), and of the two rules it
-  # is the one nearer the only multi-chip measurement at hand (the SpikeClouds paper's edge
-  # T_Bb, which the model already undershoots; per destination chip would send fewer).
-  chip_link_graded_spikes_per_s: {value: 67000000, source: lava_dl_yolo_kp, note: "PIO link, 12-byte graded spikes; also the rate of an input adapter's graded messages into the board"}
-  chip_link_binary_spikes_per_s: {value: 100000000, source: lava_dl_yolo_kp, note: "PIO link, binary spikes; also the rate of an input adapter's binary messages into the board"}
+  # binary by the sending layer's neurons (sigma-delta neurons send graded spikes), each over the
+  # route between the two chips (board.routing), every directed link they cross loaded with it.
+  # Per destination core rather than per destination chip: Loihi's mesh routes a spike as one
+  # message per destination core (davies2018: a neuron's fan-out to k cores is k spike
+  # messages; no multicast is published for Loihi 2); the JSON gives the per-chip rule beside it.
+  # The link's rate is Intel's derivation in its YOLO-KP profiling script: a PIO link of 8 bits
+  # x 800 MHz carries 800 MB/s; a remote graded spike is 3 x 4 bytes (remote header, spike
+  # header, payload), 67 M/s; a binary one 100 M/s (8 bytes: the two headers).
+  chip_link_bytes_per_s: {value: 800000000, source: lava_dl_yolo_kp, note: "PIO link, 8 bits x 800 MHz; every directed chip-to-chip link, and the link an input adapter's messages enter the board by (estimate: the host link's own rate is not published)"}
+  graded_spike_bytes: {value: 12, source: lava_dl_yolo_kp, note: "remote header, spike header and payload, 4 bytes each: 67 M graded spikes/s"}
+  binary_spike_bytes: {value: 8, source: lava_dl_yolo_kp, note: "derived: 800 MB/s over the script's 100 M binary spikes/s (the two headers, no payload)"}
   # Energy per operation: Loihi 1 figures (Davies 2018, Table 2); none is published for Loihi 2.
   # Their sum over a run's counted operations is scaled by energy_calibration.
   energy_synop_pj: {value: 23.6, estimate: true, source: davies2018, note: "Loihi 1 synaptic spike op"}
   energy_neuron_update_pj: {value: 52.0, estimate: true, source: davies2018, note: "Loihi 1 neuron update (inactive 52 pJ; active 81 pJ), for every update"}
   energy_spike_in_tile_pj: {value: 1.7, estimate: true, source: davies2018, note: "Loihi 1 within-tile spike energy"}
   energy_tile_hop_pj: {value: 3.5, estimate: true, source: davies2018, note: "Loihi 1 3-4 pJ per tile hop (mid value)"}
-  energy_calibration: {value: 0.839, source: validate_loihi2, note: "calibration, the one fitted energy factor: measured 1.094 mJ dynamic per PilotNet-LIF frame (intel_pilotnet_run) over the Loihi 1 per-op sum of that run"}
+  energy_calibration: {value: 0.7292, range: [0.3786, 0.9337], source: validate_loihi2, note: "calibration, the one fitted energy factor: each public run's measured dynamic energy per PilotNet-LIF frame (all six of intel_pilotnet_runs, 0.562-1.386 mJ: the same workload, so the Kapoho Point build's runs enter too) over the Loihi 1 per-op sum of that frame, on the chip's own counts (neuron updates as the profiler counts them); value the median, range the spread"}
 
 power:
-  static_w_per_chip: {value: 0.232, source: intel_pilotnet_run, note: "static (leakage) power of one chip measured under PilotNet-LIF; earlier runs of the notebook split static/dynamic up to 1.8x differently"}
+  static_w_per_chip: {value: 0.2707, range: [0.1781, 0.3817], source: intel_pilotnet_runs, note: "static power of the one chip of the Oheo Gulch board under PilotNet-LIF, its four runs (0.178-0.382 W): value the median, range the spread. The Kapoho Point build's runs do not enter: their board holds more chips, whose share of the static power is not stated"}
 
 anchors:
   # The measurements the calibration figures above were derived from (and are checked against by
@@ -96,6 +108,15 @@ anchors:
   pilotnet_lif_cores: {value: 74, source: intel_pilotnet_log}
   pilotnet_lif_step_us: {value: 152.9, source: intel_pilotnet_run}
   pilotnet_lif_e_dyn_mj: {value: 1.094, source: intel_pilotnet_run}
+  # every public run of PilotNet-LIF's benchmark (intel_pilotnet_runs), in one order: the
+  # calibration runs of the ranged figures above (scripts/validate_loihi2.py --calibrate)
+  pilotnet_lif_run_commits: {value: [b9e3691, baa23ad, b5200e2, 76c8fbb, d24200a, f49e18b], source: intel_pilotnet_runs}
+  pilotnet_lif_run_boards: {value: [oheo-gulch, oheo-gulch, oheo-gulch, oheo-gulch, kapoho-point, kapoho-point], source: intel_pilotnet_runs, note: "the last two on a Kapoho Point build"}
+  pilotnet_lif_run_frames_per_s: {value: [408.91, 413.76, 414.72, 415.51, 342.29, 343.34], source: intel_pilotnet_runs}
+  pilotnet_lif_run_step_us: {value: [152.9, 151.1, 150.7, 150.4, 182.6, 182.0], source: intel_pilotnet_runs}
+  pilotnet_lif_run_dynamic_w: {value: [0.4472, 0.4430, 0.4069, 0.2336, 0.4743, 0.4116], source: intel_pilotnet_runs}
+  pilotnet_lif_run_static_w: {value: [0.2321, 0.3094, 0.3817, 0.1781, 0.3521, 0.3586], source: intel_pilotnet_runs}
+  pilotnet_lif_run_e_dyn_mj: {value: [1.094, 1.071, 0.981, 0.562, 1.386, 1.199], source: intel_pilotnet_runs}
   pilotnet_sdnn_cores: {value: 61, source: intel_pilotnet_log, note: "PilotNet-SDNN notebook (the same stack, input through an adapter)"}
   yolo_kp_conv_cores: {value: 574, source: intel_yolo_kp_tables, note: "the ten conv layers, input through an adapter: 224, 112, 56, 28, 56, 16, 32, 14, 32, 4"}
   yolo_kp_input_cores: {value: 448, source: intel_yolo_kp_tables, note: "the 448x448x3 input layer's delta encoders on cores"}
