@@ -50,10 +50,15 @@ def compare(report: dict, lambda_reg: float, tables=None) -> dict:
     for p in tables.table_vii:
         mine = report["targets"].get(p.target) if p.backbone == "SCNet" else None
         ours = {k: mine[OURS[k]]["value"] for k in TABLE_VII_FIGURES} if mine else None
+        # a modelled figure's range: the model at both ends of its calibration runs' spread
+        spread = {k: mine[OURS[k]].get("range") for k in TABLE_VII_FIGURES} if mine else None
         paper = {k: getattr(p, k) for k in TABLE_VII_FIGURES}
         rows.append({
             "backbone": p.backbone, "hardware": p.hardware, "target": p.target, "paper": paper,
-            "ours": ours,
+            "ours": ours, "ours_range": spread,
+            "paper_in_range": {k: bool(spread[k] and spread[k][0] <= paper[k] <= spread[k][1])
+                               for k in TABLE_VII_FIGURES if paper[k] is not None}
+            if mine else None,
             "ratio": {k: _ratio(ours[k], paper[k]) for k in TABLE_VII_FIGURES} if ours else None,
         })  # fmt: skip
     dense = report["dense_reference"].get("agx-orin-15w")
@@ -93,6 +98,11 @@ def _num(v: float | None, fmt: str = ".3g") -> str:
     return "-" if v is None else format(v, fmt)
 
 
+def _ranged(v: float | None, rng) -> str:
+    """``4.34 (2.2-5.5)``: our figure and its calibration range, where it has one."""
+    return _num(v) + (f" ({rng[0]:.2g}-{rng[1]:.2g})" if rng else "")
+
+
 def render(result: dict) -> str:
     run = result["run"]
     out = [
@@ -100,24 +110,33 @@ def render(result: dict) -> str:
         f"{run['cores']} Loihi 2 cores on {run['chips']} chip(s), {run['steps_per_frame']} "
         "steps per frame",
         "",
+        "ours: value (range: the model at both ends of its calibration runs' spread); "
+        "paper in range: whether the paper's figure lies in it",
+        "",
         "| backbone | hardware | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | "
-        "ours / paper (T_Bb / T_BbTot / E_dyn / EDP) |",
-        "|---|---|---|---|---|---|---|",
+        "ours / paper (T_Bb / T_BbTot / E_dyn / EDP) | paper in range |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for r in result["table_vii"]:
         p = r["paper"]
         out.append(
             f"| {r['backbone']} (paper) | {r['hardware']} | "
             + " | ".join(_num(p[k], "g") for k in TABLE_VII_FIGURES)
-            + " | |"
+            + " | | |"
         )
         if r["ours"]:
-            o, q = r["ours"], r["ratio"]
+            o, q, rg = r["ours"], r["ratio"], r["ours_range"]
+            inside = r["paper_in_range"]
             out.append(
                 f"| {r['backbone']} (ours) | {r['hardware']} | "
-                + " | ".join(_num(o[k]) for k in TABLE_VII_FIGURES)
+                + " | ".join(_ranged(o[k], rg[k]) for k in TABLE_VII_FIGURES)
                 + " | "
                 + " / ".join(_num(q[k], ".2f") for k in TABLE_VII_FIGURES)
+                + " | "
+                + " / ".join(
+                    ("yes" if inside[k] else "no") if rg[k] and k in inside else "-"
+                    for k in TABLE_VII_FIGURES
+                )
                 + " |"
             )
     dense = result["dense_reference_agx_orin"]
@@ -125,7 +144,7 @@ def render(result: dict) -> str:
         out.append(
             "| dense full-scan reference (ours; not PillarNet) | AGX Orin | "
             + " | ".join(_num(dense[k]) for k in TABLE_VII_FIGURES)
-            + " | |"
+            + " | | |"
         )
     b = result["loihi2_breakdown"]
     out += ["", "Loihi 2 row, what makes it:"]

@@ -10,16 +10,22 @@
    with the weight precision Intel's table implies, or ``--yolo FILE``, a netx file such as
    ``make_yolo_kp_like.py`` writes).
 2. Runs PilotNet-LIF in the bit-exact emulator (``image.npy`` as the input layer's bias,
-   ``reset_interval`` = 16 steps), prices the counts and prints the step time and the dynamic
-   energy per frame against the measured 152.9 us and 1.094 mJ.
+   ``reset_interval`` = 16 steps), prices the counts and prints our neuron updates and SynOps
+   per frame beside Intel's profiler's (and PilotNet-SDNN's neuron updates), then every public
+   run of the benchmark (step, dynamic and static energy) beside our value and range.
+3. Prints the paper's Table VII beside ours (``scripts/reproduce_table_vii.py``; skip with
+   ``--no-table-vii``): published measurements the model is never fitted to, with our value,
+   range and ratio.
 
 The paper's Table VII is ``scripts/reproduce_table_vii.py``'s (the trained ``edge`` network's
 own spikes).
 
-Every comparison is printed as a ratio ours / measured. ``--calibrate`` prints the two figures
-of the chip file fitted on PilotNet-LIF (``cost.time_synmem_word_ns``, the read time per
-synaptic-memory word that makes the modelled step 152.9 us, and ``cost.energy_calibration``,
-1.094 mJ over the per-op sum) from the other figures, instead of checking them.
+Every comparison is printed as a ratio measured / ours. ``--calibrate`` prints the three
+calibrated figures of the chip file, each as a value (the median over its calibration runs) and
+a range (their spread), from the other figures: ``cost.time_synmem_word_ns`` (the read time
+per synaptic-memory word that makes the modelled step each Oheo Gulch run's),
+``cost.energy_calibration`` (each run's dynamic energy over the per-op sum) and
+``power.static_w_per_chip`` (the Oheo Gulch runs' static power).
 """
 
 from __future__ import annotations
@@ -237,8 +243,84 @@ def calibrate(counts, target) -> None:
         ("cost.energy_calibration", spread(ks)),
         ("power.static_w_per_chip", spread([r["static_w"] for r in time_runs(target)])),
     ):
-        print(f"{name} = {v:.4f}  range [{lo:.4f}, {hi:.4f}]")
+        # the file rounds a range outward, so that it holds every run
+        print(f"{name} = {v:.4f}  range [{lo:.5f}, {hi:.5f}]")
     print(f"(per-op sum of the PilotNet-LIF frame at a factor of 1: {e_raw:.4f} mJ)")
+
+
+# Intel's profiler, per frame (read off the notebooks' activity plots, about +-4e6 per core):
+# neuron updates and SynOps of PilotNet-LIF (16 steps) and PilotNet-SDNN (one step)
+PROFILER = {"PilotNet-LIF": (5.9e6, 3.65e7), "PilotNet-SDNN": (2.49e5, 5.95e5)}
+
+
+def sdnn_updates(path: Path, target) -> float | None:
+    """PilotNet-SDNN's neuron updates per frame (one step) as the chip counts them: every
+    allocated compartment of its cores x the sigma-delta passes (no spike adds any). Its
+    SynOps need its input frame, which is not public."""
+    if not path.is_file():
+        return None
+    cmap = partition_file(path, target)
+    passes = target.core.neuron_passes_sigma_delta
+    return float(sum(p.registers.neurons * p.num_cores * passes for p in cmap.layers))
+
+
+def counts_table(r, sdnn: float | None) -> None:
+    nu = sum(lc.neuron_updates for lc in r.layers)
+    print("\nCounts per frame, ours / Intel's profiler (read off its activity plots)\n")
+    print("| network | neuron updates | ratio | SynOps | ratio |")
+    print("|---|---|---|---|---|")
+    pn, ps = PROFILER["PilotNet-LIF"]
+    print(f"| PilotNet-LIF (16 steps) | {nu:.3g} / {pn:.3g} | {nu / pn:.2f} "
+          f"| {r.synops:.3g} / {ps:.3g} | {r.synops / ps:.2f} |")  # fmt: skip
+    sn, ss = PROFILER["PilotNet-SDNN"]
+    if sdnn is not None:
+        print(f"| PilotNet-SDNN (1 step) | {sdnn:.3g} / {sn:.3g} | {sdnn / sn:.2f} "
+              f"| - / {ss:.3g} (its input frame is not public) | - |")  # fmt: skip
+    print(
+        "\nSynOps: ours count every synapse an event reaches (activity x fan-out, the taps that "
+        "land); Intel's plot shows about 0 on conv1's cores, which take the input layer's "
+        "spikes, so its counter does not count those as SynOps (how it counts them is not "
+        "published)."
+    )
+
+
+def _in(v: float, rng) -> str:
+    return "yes" if rng[0] <= v <= rng[1] else "no"
+
+
+def measurements_table(r, target) -> None:
+    """Each public PilotNet-LIF run beside our value and range (the runs calibrate the
+    ranges, so this shows how each run sits in them, nothing more)."""
+    f = STEPS
+    step = r.t_bb_s / f * 1e6
+    step_rng = [v / f * 1e3 for v in (x * 1e3 for x in r.ranges["T_Bb"])]
+    e, e_rng = r.e_dyn_j * 1e3, [v * 1e3 for v in r.ranges["E_dyn"]]
+    st, st_rng = r.e_static_j * 1e3, [v * 1e3 for v in r.ranges["E_static"]]
+    print("\nPilotNet-LIF, every public run (ours: value (range); the runs are the calibration)\n")
+    print("| run | board | step us: measured / ours | in range | E_dyn mJ: measured / ours "
+          "| in range | E_static mJ: measured / ours | in range |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
+    for run in runs(target):
+        s_m = run["step_us"]
+        static_m = run["static_w"] * s_m * f * 1e-3  # W x frame time (ms) = mJ
+        print(
+            f"| {run['commits']} | {run['boards']} | {s_m} / {step:.1f} "
+            f"({step_rng[0]:.1f}-{step_rng[1]:.1f}) = {s_m / step:.2f} | {_in(s_m, step_rng)} "
+            f"| {run['e_dyn_mj']} / {e:.3f} ({e_rng[0]:.3f}-{e_rng[1]:.3f}) = "
+            f"{run['e_dyn_mj'] / e:.2f} | {_in(run['e_dyn_mj'], e_rng)} "
+            f"| {static_m:.3f} / {st:.3f} ({st_rng[0]:.3f}-{st_rng[1]:.3f}) = "
+            f"{static_m / st:.2f} | {_in(static_m, st_rng)} |"
+        )
+
+
+def table_vii_rows() -> None:
+    """The paper's Table VII (a published measurement the model is never fitted to) beside
+    ours: the edge network's own spikes, as scripts/reproduce_table_vii.py prices them."""
+    sys.path.insert(0, str(ROOT / "scripts"))
+    import reproduce_table_vii
+
+    print("\nThe paper's Table VII (scripts/reproduce_table_vii.py, 3 simulated frames):\n")
+    reproduce_table_vii.main([])
 
 
 def main(argv=None) -> int:
@@ -248,6 +330,12 @@ def main(argv=None) -> int:
     ap.add_argument("--calibrate", action="store_true")
     ap.add_argument("--sdnn", type=Path, default=SDNN, help="PilotNet-SDNN 200x66 netx file")
     ap.add_argument("--yolo", type=Path, help="a YOLO-KP netx file (default: its geometry)")
+    ap.add_argument(
+        "--no-table-vii",
+        dest="table_vii",
+        action="store_false",
+        help="skip the paper's Table VII (it compiles and runs the edge network)",
+    )
     args = ap.parse_args(argv)
     target = load_target("loihi2")
     if args.calibrate:
@@ -275,15 +363,14 @@ def main(argv=None) -> int:
         )
     yolo_conv, yolo_in = yolo_table(args.yolo)
 
-    step_us, e_mj, r = price(pilotnet_counts(target), target)
-    print(f"\nPilotNet-LIF, {STEPS} steps per frame (calibrated on this run: see --calibrate)")
-    print(f"step time  {step_us:8.1f} us / {MEASURED_STEP_US} us measured = "
-          f"{step_us / MEASURED_STEP_US:.2f}")  # fmt: skip
-    print(f"E_dyn      {e_mj:8.3f} mJ / {MEASURED_E_DYN_MJ} mJ measured = "
-          f"{e_mj / MEASURED_E_DYN_MJ:.2f}")  # fmt: skip
-    print(f"E_static   {r.e_static_j * 1e3:8.3f} mJ per frame (0.567 mJ measured: 1.661 - 1.094)")
+    counts = pilotnet_counts(target)
+    step_us, e_mj, r = price(counts, target)
+    counts_table(r, sdnn_updates(args.sdnn, target))
+    measurements_table(r, target)
     parts = ", ".join(f"{k} {v:.1f}" for k, v in r.step_parts_us.items())
     print(f"busiest core per step, us: {parts}")
+    if args.table_vii:
+        table_vii_rows()
 
     print(
         f"\ncores {total}/{INTEL_LIF_CORES} (SDNN {sdnn}/{INTEL_SDNN_CORES}, YOLO-KP "

@@ -203,16 +203,18 @@ def _by_source_chip(pair_messages: np.ndarray, pairs: np.ndarray, chips: int) ->
     return (pair_messages @ onehot).astype(pair_messages.dtype)
 
 
-def _box_sums_3d(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """Nonzeros of ``active`` (x, y, c) inside each (x0, x1, y0, y1, f0, f1) box."""
-    a = active.reshape(active.shape[0], active.shape[1], -1) if active.ndim == 3 else (
-        active.reshape(1, 1, -1))  # fmt: skip
-    dtype = np.float64 if a.dtype.kind == "f" else np.int64
-    cs = np.zeros(tuple(n + 1 for n in a.shape), dtype)
-    cs[1:, 1:, 1:] = a.astype(dtype).cumsum(0).cumsum(1).cumsum(2)
-    x0, x1, y0, y1, f0, f1 = boxes.T
-    return (cs[x1, y1, f1] - cs[x0, y1, f1] - cs[x1, y0, f1] - cs[x1, y1, f0]
-            + cs[x0, y0, f1] + cs[x0, y1, f0] + cs[x1, y0, f0] - cs[x0, y0, f0])  # fmt: skip
+def _unit_box_sums(units: np.ndarray, boxes: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Per core: the sum of ``units`` (x, y, segment) over its (x, y) box and its run of
+    segments ``segments[k] = (first, end)``, from one integral image."""
+    if not len(boxes):
+        return np.zeros(0)
+    integral = np.zeros(tuple(n + 1 for n in units.shape))
+    integral[1:, 1:, 1:] = units.cumsum(0).cumsum(1).cumsum(2)
+    x0, x1, y0, y1 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
+    s0, s1 = segments[:, 0], segments[:, 1]
+    return (integral[x1, y1, s1] - integral[x0, y1, s1] - integral[x1, y0, s1]
+            - integral[x1, y1, s0] + integral[x0, y0, s1] + integral[x0, y1, s0]
+            + integral[x1, y0, s0] - integral[x0, y0, s0])  # fmt: skip
 
 
 class ActivityCounter:
@@ -234,6 +236,16 @@ class ActivityCounter:
             for cores in core_map.layers
         ]
         self._fanout = [g.fanout_map() for g in self.layers]
+        # per layer, the channel starts of its units (a run of channels held by one core) and
+        # each core's unit: a core's box is its (x, y) range in one segment
+        self._segments = [
+            np.array(sorted({f for c in cores for f in c.f} - {box(g.out_shape)[2]} or {0}))
+            for g, cores in zip(self.layers, core_map.layers, strict=True)
+        ]
+        self._core_segments = [
+            np.searchsorted(seg, [c.f for c in cores]).reshape(-1, 2).astype(np.int64)
+            for seg, cores in zip(self._segments, core_map.layers, strict=True)
+        ]
         self.num_chips = 1 + max(c.chip for cores in core_map.layers for c in cores)
         self._routing = [self._route(i) for i in range(len(self.layers))]
         self._frames: list[list[_Frame]] = []
@@ -258,12 +270,12 @@ class ActivityCounter:
             # one virtual source at the board's input link: no mesh hops counted, messages to
             # cores on another chip than the first travel from it
             entry = self.core_map.first_chip
-            sources = [((0, shape[0]), (0, shape[1]), 0, entry, None)]
-            segments = np.array([0], np.int64)
+            sources = [((0, shape[0]), (0, shape[1]), (0, 1), entry, None)]
         else:
-            segments = np.array(sorted({c.f[0] for c in src_cores}), np.int64)
-            seg_of = {int(f): k for k, f in enumerate(segments)}
-            sources = [(c.x, c.y, seg_of[c.f[0]], c.chip, c.position) for c in src_cores]
+            runs = self._core_segments[i]
+            sources = [(c.x, c.y, tuple(r), c.chip, c.position)
+                       for c, r in zip(src_cores, runs.tolist(), strict=True)]  # fmt: skip
+        segments = self._segments[i]
         dst_chip = np.array([b.chip for b in dst_cores], np.int64)
         dst_pos = np.array([b.position for b in dst_cores], np.int64).reshape(-1, 2)
         if nxt.kind == "conv":
@@ -284,18 +296,19 @@ class ActivityCounter:
                 continue
             gx = fx[near, x0:x1].astype(np.float64)  # (d, w)
             gy = fy[near, y0:y1].astype(np.float64)  # (d, h)
-            messages[x0:x1, y0:y1, seg] = gx.T @ gy
+            s0, s1 = seg
+            messages[x0:x1, y0:y1, s0:s1] = (gx.T @ gy)[:, :, None]
             if pos is not None:
                 dist = np.abs(dst_pos[near] - np.asarray(pos)).sum(axis=1)
-                hops[x0:x1, y0:y1, seg] = (gx * dist[:, None]).T @ gy
-            cells = index[x0:x1, y0:y1, seg].ravel()
+                hops[x0:x1, y0:y1, s0:s1] = ((gx * dist[:, None]).T @ gy)[:, :, None]
+            cells = index[x0:x1, y0:y1, s0:s1].reshape(-1, s1 - s0)
             for c in np.unique(dst_chip[near]):
                 if c == chip:
                     continue
                 on = dst_chip[near] == c
-                m = (gx[on].T @ gy[on]).ravel()
+                m = np.repeat((gx[on].T @ gy[on]).reshape(-1, 1), s1 - s0, axis=1).ravel()
                 hit = m > 0
-                rows.append(cells[hit])
+                rows.append(cells.ravel()[hit])
                 keys.append(np.full(int(hit.sum()), chip * self.num_chips + c, np.int64))
                 counts.append(m[hit])
         pairs, pair_map, pair_map_chip = _pair_maps(rows, keys, counts, index.size, self.num_chips)
@@ -377,17 +390,23 @@ class ActivityCounter:
             synops = n_events if len(boxes) else 0
             core = [num(active_in[b[0] : b[1], b[2] : b[3], b[4] : b[5]].sum()) for b in boxes]
             fr.synops_in_bounds.append(synops)
-        n_out = num(active_out.sum())
         route = self._routing[i]
+        # spikes per unit (a position and a run of channels held by one core): each core's
+        # spikes are box sums of them, and every count between cores and chips a product
+        unit_spikes = np.add.reduceat(
+            active_out.reshape(box(g.out_shape)),
+            self._segments[i],
+            axis=2,
+            dtype=np.float64 if self._expected else np.int32,
+        )
+        unit_spikes = unit_spikes.astype(np.float64)  # fmt: skip
+        n_out = num(round(float(unit_spikes.sum()), 9))
         if route is None or n_out == 0:
             messages = hops = 0
             n_pairs = 0 if route is None else len(route.pairs)
             pair = pair_chip = np.zeros(n_pairs)
         else:
-            # spikes per source unit (a position and a run of channels on one core): every
-            # count between cores and chips is a product with the unit's figures
-            units = np.add.reduceat(active_out.reshape(box(g.out_shape)), route.segments,
-                                    axis=2, dtype=np.float64).ravel()  # fmt: skip
+            units = unit_spikes.ravel()
             messages = num(round(float(units @ route.messages), 9))
             hops = num(round(float(units @ route.hops), 9))
             pair = route.pair_map @ units
@@ -398,7 +417,8 @@ class ActivityCounter:
         fr.synops.append(synops)
         fr.synops_core.append(np.asarray(core, dtype=np.float64 if self._expected else np.int64))
         fr.out_spikes.append(n_out)
-        fr.out_spikes_core.append(_box_sums_3d(active_out, boxes))
+        core_spikes = _unit_box_sums(unit_spikes, boxes, self._core_segments[i])
+        fr.out_spikes_core.append(core_spikes if self._expected else core_spikes.astype(np.int64))
         fr.host_spikes.append(n_out if i in self.taps else 0)
         fr.messages.append(messages)
         fr.hops.append(hops)

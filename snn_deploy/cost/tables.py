@@ -35,7 +35,7 @@ def ranged(fig: dict, digits: int = 3) -> str:
     """A figure as Markdown prints it: ``4.34 (2.2-5.5)``, the range where it has one."""
     v = f"{fig['value']:.{digits}g}"
     rng = fig.get("range")
-    return f"{v} ({rng[0]:.2g}-{rng[1]:.2g})" if rng else v
+    return f"{v} ({rng[0]:.{digits}g}-{rng[1]:.{digits}g})" if rng else v
 
 
 def row_json(r: TargetResult) -> dict:
@@ -261,19 +261,44 @@ def render_csv(report: dict) -> str:
     return buf.getvalue()
 
 
+def _yerr(rows: list[dict], key: str, offset: Sequence[float] | None = None):
+    """Asymmetric error bars (2, rows) from each figure's range (0 where it has none)."""
+    lo, hi = [], []
+    for i, r in enumerate(rows):
+        fig, off = r[key], (offset[i] if offset is not None else 0.0)
+        rng = fig.get("range")
+        v = fig["value"] - off
+        lo.append(max(v - (rng[0] - off), 0.0) if rng else 0.0)
+        hi.append(max((rng[1] - off) - v, 0.0) if rng else 0.0)
+    return [lo, hi]
+
+
+def _log_limits(ax, values: Sequence[float], yerr) -> None:
+    """A log axis from a decade below the lowest bar (or error bar) to above the highest, so
+    that bars start from a common floor and their heights compare."""
+    ax.set_yscale("log")
+    lows = [max(v - lo, 0.0) for v, lo in zip(values, yerr[0], strict=True)]
+    highs = [v + hi for v, hi in zip(values, yerr[1], strict=True)]
+    positive = [v for v in [*values, *lows] if v > 0] or [1e-3]
+    ax.set_ylim(min(positive) / 10, max([*highs, *positive]) * 3)
+
+
 def plot_report(report: dict, path) -> None:
-    """Bar charts per row, hatched where modelled: E_dyn (log scale: the rows span decades) and
-    T_BbTot on a linear axis from 0, stacked as the scan plus what follows it (labelled in ms),
-    so that rows a few per cent apart look a few per cent apart."""
+    """Bar charts per row, hatched where modelled, solid where measured (legend), with error
+    bars from each modelled figure's calibration range: E_dyn and what the backbone takes
+    beyond the scan (T_BbTot - T_scan; T_BbTot itself where there is no sensor), both on log
+    axes, as the rows span decades and a Loihi row ends a fraction of a millisecond after a
+    100 ms scan. The title says so where the activity was assumed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     rows = _all_rows(report)
     labels = [f"{r['backbone']}\n{r['target']}" for r in rows]
     x = range(len(rows))
-    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(max(8, 1.7 * len(rows)), 4.8))
+    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(max(8, 1.7 * len(rows)), 5.2))
 
     def style(bars, key):
         for bar, r in zip(bars, rows, strict=True):
@@ -281,31 +306,52 @@ def plot_report(report: dict, path) -> None:
                 bar.set_hatch("//")
                 bar.set_facecolor("tab:orange")
 
+    err = {"ecolor": "black", "capsize": 3, "elinewidth": 1}
     energy = [r["E_dyn"]["value"] for r in rows]
-    style(ax_e.bar(x, [max(v, 1e-9) for v in energy], color="tab:blue"), "E_dyn")
-    ax_e.set_yscale("log")
+    style(ax_e.bar(x, [max(v, 1e-9) for v in energy], color="tab:blue",
+                   yerr=_yerr(rows, "E_dyn"), error_kw=err), "E_dyn")  # fmt: skip
+    _log_limits(ax_e, energy, _yerr(rows, "E_dyn"))
     for i, v in enumerate(energy):
-        ax_e.annotate(f"{v:.3g}", (i, max(v, 1e-9)), ha="center", va="bottom", fontsize=7)
+        ax_e.annotate(f"{v:.3g}", (i, max(v, 1e-9)), ha="center", va="bottom", fontsize=7,
+                      xytext=(8, 0), textcoords="offset points")  # fmt: skip
     ax_e.set_ylabel("E_dyn [mJ] per frame (log scale)")
-    ax_e.set_title("E_dyn (hatched: modelled, solid: measured)", fontsize=9)
+    ax_e.set_title("E_dyn (error bars: calibration range)", fontsize=9)
 
     total = [r["T_BbTot"]["value"] for r in rows]
     scan = [
         min((r.get("pipeline") or {}).get("scan_ms", 0.0), t)
         for r, t in zip(rows, total, strict=True)
     ]
-    after = [t - s for t, s in zip(total, scan, strict=True)]
-    ax_t.bar(x, scan, color="0.85", edgecolor="0.6")
-    style(ax_t.bar(x, after, bottom=scan, color="tab:blue"), "T_BbTot")
+    after = [max(t - s, 1e-6) for t, s in zip(total, scan, strict=True)]
+    style(ax_t.bar(x, after, color="tab:blue", yerr=_yerr(rows, "T_BbTot", scan),
+                   error_kw=err), "T_BbTot")  # fmt: skip
+    _log_limits(ax_t, after, _yerr(rows, "T_BbTot", scan))
     for i, (s, a) in enumerate(zip(scan, after, strict=True)):
-        text = f"{s:.0f} + {a:.2f}" if s else f"{a:.2f}"
-        ax_t.annotate(text, (i, s + a), ha="center", va="bottom", fontsize=7)
-    ax_t.set_ylim(0, max(total) * 1.12 if total and max(total) > 0 else 1)
-    ax_t.set_ylabel("T_BbTot [ms] per frame = scan + backbone after it")
-    ax_t.set_title("T_BbTot: scan (grey) + what follows it (labelled, ms)", fontsize=9)
+        text = f"{s:.0f} + {a:.3g}" if s else f"{a:.3g}"
+        ax_t.annotate(text, (i, a), ha="center", va="bottom", fontsize=7,
+                      xytext=(8, 0), textcoords="offset points")  # fmt: skip
+    if any(scan):
+        ax_t.set_ylabel("T_BbTot - T_scan [ms] (log scale)")
+        ax_t.set_title(
+            f"T_BbTot = scan ({max(scan):.4g} ms) + the backbone after it (bars; labels: "
+            "scan + after, ms)",
+            fontsize=9,
+        )
+    else:
+        ax_t.set_ylabel("T_BbTot [ms] per frame (log scale)")
+        ax_t.set_title("T_BbTot (steps back to back, no sensor)", fontsize=9)
     for ax in (ax_e, ax_t):
         ax.set_xticks(list(x))
         ax.set_xticklabels(labels, fontsize=7, rotation=30, ha="right")
+    fig.legend(
+        handles=[Patch(facecolor="tab:blue", label="measured"),
+                 Patch(facecolor="tab:orange", hatch="//", label="modelled")],
+        loc="upper left", fontsize=8,
+    )  # fmt: skip
+    assumed = (report.get("network") or {}).get("activity")
+    if assumed:
+        fig.suptitle(f"Activity ASSUMED, not measured: {assumed['description']}", fontsize=9,
+                     color="darkred")  # fmt: skip
     fig.tight_layout()
     try:
         save_figure(fig, path, dpi=110)

@@ -230,3 +230,75 @@ def test_place_a_bare_network_with_the_partitioner():
     cmap.validate([g0, g1])
     assert all(c.neurons <= 8192 for cores in cmap.layers for c in cores)
     assert len(cmap.layers[0]) >= 64 * 64 * 16 // 8192
+
+
+def brute_force_routes(g1: LayerGeometry, spikes: np.ndarray, src, dst):
+    """Loop over every spike of layer 0 and every core of layer 1: the messages (one per
+    destination core its window reaches), their hops, and the messages per (source chip,
+    destination chip) pair under both rules."""
+    messages = hops = 0
+    per_core, per_chip = {}, {}
+    for x, y, c in zip(*np.nonzero(spikes), strict=True):
+        a = next(s for s in src if s.x[0] <= x < s.x[1] and s.y[0] <= y < s.y[1]
+                 and s.f[0] <= c < s.f[1])  # fmt: skip
+        reached = set()
+        for b in dst:
+            feeds = any(
+                b.x[0] <= i < b.x[1] and b.y[0] <= j < b.y[1]
+                for i in range(g1.out_shape[0]) for j in range(g1.out_shape[1])
+                for kx in range(g1.kernel[0]) for ky in range(g1.kernel[1])
+                if i * g1.stride[0] - g1.padding[0] + kx == x
+                and j * g1.stride[1] - g1.padding[1] + ky == y
+            )  # fmt: skip
+            if not feeds:
+                continue
+            messages += 1
+            hops += abs(a.position[0] - b.position[0]) + abs(a.position[1] - b.position[1])
+            if b.chip != a.chip:
+                per_core[(a.chip, b.chip)] = per_core.get((a.chip, b.chip), 0) + 1
+                reached.add(b.chip)
+        for chip in reached:
+            per_chip[(a.chip, chip)] = per_chip.get((a.chip, chip), 0) + 1
+    return messages, hops, per_core, per_chip
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    x=st.integers(2, 6),
+    c0=st.integers(1, 3),
+    cout=st.integers(1, 4),
+    k=st.sampled_from([1, 3]),
+    s=st.integers(1, 2),
+    cuts=st.lists(st.floats(0.01, 0.99), min_size=4, max_size=4),
+    seed=st.integers(0, 1000),
+)
+def test_routes_between_chips_match_brute_force(x, c0, cout, k, s, cuts, seed):
+    """Messages, hops, each core's spikes and the messages between every chip pair (both
+    rules) against a loop over every spike and destination core, on cores cut unevenly along
+    x, y and f and spread over three chips (the source cores' channel cuts differ by column)."""
+    g0 = LayerGeometry(0, "in", "input", (x, x, c0), (x, x, c0))
+    g1 = conv(1, (x, x, c0), cout, k=k, s=s, p=k // 2)
+    rng = np.random.default_rng(seed)
+    xs = _cuts(x, cuts[:1])
+    src = []
+    for n, bx in enumerate(xs):  # every column of cores has its own channel cuts
+        fcuts = _cuts(c0, [cuts[1] if n % 2 else cuts[2]])
+        src += [(bx, (0, x), bf) for bf in fcuts]
+    src = tuple(CoreSlice(n, int(rng.integers(3)), (n % 4, n // 4), *b)
+                for n, b in enumerate(src))  # fmt: skip
+    xo, yo, _ = g1.out_shape
+    boxes = [(bx, by, (0, cout)) for bx in _cuts(xo, cuts[3:]) for by in _cuts(yo, cuts[2:3])]
+    dst = tuple(CoreSlice(len(src) + n, int(rng.integers(3)), (n % 3, n // 3), *b)
+                for n, b in enumerate(boxes))  # fmt: skip
+    spikes = rng.random((x, x, c0)) < 0.4
+    counter = ActivityCounter([g0, g1], CoreSlices((src, dst)))
+    counter.observe(spikes.astype(float), [spikes.astype(float), np.zeros(g1.out_shape)])
+    lc = counter.result().layers[0]
+    messages, hops, per_core, per_chip = brute_force_routes(g1, spikes, src, dst)
+    assert lc.messages[0, 0] == messages and lc.hops[0, 0] == hops
+    pairs = [tuple(p) for p in lc.chip_pairs.tolist()]
+    got = {p: int(m) for p, m in zip(pairs, lc.pair_messages[0, 0], strict=True) if m}
+    got_chip = {p: int(m) for p, m in zip(pairs, lc.pair_messages_chip[0, 0], strict=True) if m}
+    assert got == per_core and got_chip == per_chip
+    want = [int(spikes[c.x[0] : c.x[1], c.y[0] : c.y[1], c.f[0] : c.f[1]].sum()) for c in src]
+    assert lc.out_spikes_core[0, 0].tolist() == want
