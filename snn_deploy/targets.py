@@ -463,11 +463,12 @@ def _views(path: Path, kind: str, figures: dict[str, dict[str, Figure]]) -> dict
             views[attr] = model.model_validate(values)
         except ValidationError as exc:
             err = exc.errors()[0]
-            name = str(err["loc"][0]) if err["loc"] else "?"
+            name = str(err["loc"][0]) if err["loc"] else ""
             section = next((s for s in sections if name in figures.get(s, {})), None)
             section = section or _SECTION_OF.get(name, sections[0])
             if err["type"] == "missing":
                 raise UserError(f"target {path}: missing field '{section}.{name}'") from None
             msg = err["msg"].removeprefix("Value error, ")
-            raise UserError(f"target {path}: field '{section}.{name}': {msg}") from None
+            where = f"{section}.{name}" if name else section  # a check across the section
+            raise UserError(f"target {path}: field '{where}': {msg}") from None
     return views

@@ -82,14 +82,15 @@ class LayerCounts:
         return np.full(self.synops.shape, on_chip, dtype=np.int64)
 
     @property
-    def macs(self) -> int:
-        """Synaptic ops that multiply (graded input payloads), over the whole run."""
-        return int(self.synops.sum()) if self.geometry.graded_input else 0
+    def macs(self) -> float:
+        """Synaptic ops that multiply (graded input payloads), over the whole run (not floored:
+        expected counts at an assumed activity are fractional, as SynOps are)."""
+        return float(self.synops.sum()) if self.geometry.graded_input else 0.0
 
     @property
-    def acs(self) -> int:
+    def acs(self) -> float:
         """Synaptic ops that only accumulate (binary input spikes), over the whole run."""
-        return 0 if self.geometry.graded_input else int(self.synops.sum())
+        return 0.0 if self.geometry.graded_input else float(self.synops.sum())
 
     @property
     def sparsity(self) -> float:

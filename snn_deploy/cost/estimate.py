@@ -369,7 +369,9 @@ def _price(counts: RunCounts, target: Target, schedule: ScanTiming, loads: LinkL
                 hops=float(lc.hops.sum()) / f,
                 macs=lc.macs / f,
                 acs=lc.acs / f,
-                dense_macs=float(g.dense_macs) * schedule.num_steps,
+                # what a GPU computes: one dense update per scanline (no flush steps), the
+                # same updates the GPU rows count
+                dense_macs=float(g.dense_macs) * schedule.num_scanlines,
                 sparsity=lc.sparsity,
                 time_s=float(core.max(axis=2).sum()) / f if core.shape[2] else 0.0,
                 energy_j=float(sum(e.values())),

@@ -127,6 +127,19 @@ def _b(fig: dict) -> str:
     return {"measured": "meas.", "assumed": "assumed"}.get(fig["basis"], "model")
 
 
+def _steps_rule(net: dict) -> str:
+    """Over which steps each count of a frame runs (one rule for every table)."""
+    steps, lines = net.get("steps_per_frame", "?"), net.get("num_scanlines", "?")
+    flush = net.get("flush_steps") or 0
+    over = f"{steps} steps ({lines} scanline steps + {flush} flush steps)" if flush else (
+        f"{steps} steps")  # fmt: skip
+    return (
+        f"Counted over a frame's steps: SynOps, MACs and ACs on Loihi 2, neuron updates, "
+        f"spikes, messages and hops over all {over}; dense MACs and a GPU/CPU row's MACs over "
+        f"its {lines} dense updates (one per scanline, no flush steps)"
+    )
+
+
 def render_markdown(report: dict) -> str:
     """Table VII, the per-layer breakdown and Table VI as Markdown."""
     net = report["network"]
@@ -156,6 +169,8 @@ def render_markdown(report: dict) -> str:
         f"SynOps: the backbone's synaptic ops {'expected' if assumed else 'counted in the run'}; "
         "MACs: what that hardware "
         "multiplies (graded input on Loihi 2, every layer densely on a GPU/CPU).",
+        "",
+        f"{_steps_rule(net)}.",
         "",
         "| Backbone | Hardware | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | SynOps | MACs "
         "| missed slots |",
@@ -198,6 +213,9 @@ def render_markdown(report: dict) -> str:
             f"### Per layer on {report['layers_target']} (per frame, modelled from "
             f"{'ops expected at the assumed activity' if assumed else 'counted ops'})",
             "",
+            f"{_steps_rule(net)}; neuron upd.: as the chip counts them (every allocated "
+            "compartment per microcode pass, plus per spike).",
+            "",
             "| layer | kind | shape | cores | SynOps | MACs | ACs | dense MACs | neuron upd. "
             "| spikes | msgs | hops | sparsity | busy ms | E mJ |",
             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
@@ -215,6 +233,8 @@ def render_markdown(report: dict) -> str:
         lines += [
             "",
             "### Sparsity, operations and memory (Table VI style, per frame)",
+            "",
+            f"{_steps_rule(net)}.",
             "",
             "| Backbone | Spars. | MACs | ACs | M_Sensor | M_Feat |",
             "|---|---|---|---|---|---|",

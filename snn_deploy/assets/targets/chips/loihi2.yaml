@@ -97,7 +97,7 @@ cost:
   energy_neuron_update_pj: {value: 52.0, estimate: true, source: davies2018, note: "Loihi 1 neuron update (inactive 52 pJ; active 81 pJ), for every update"}
   energy_spike_in_tile_pj: {value: 1.7, estimate: true, source: davies2018, note: "Loihi 1 within-tile spike energy"}
   energy_tile_hop_pj: {value: 3.5, estimate: true, source: davies2018, note: "Loihi 1 3-4 pJ per tile hop (mid value)"}
-  energy_calibration: {value: 0.7292, range: [0.3786, 0.9338], source: validate_loihi2, note: "calibration, the one fitted energy factor: each public run's measured dynamic energy per PilotNet-LIF frame (all six of intel_pilotnet_runs, 0.562-1.386 mJ: the same workload, so the Kapoho Point build's runs enter too) over the Loihi 1 per-op sum of that frame, on the chip's own counts (neuron updates as the profiler counts them); value the median, range the spread"}
+  energy_calibration: {value: 0.7292, range: [0.3785, 0.9338], source: validate_loihi2, note: "calibration, the one fitted energy factor: each public run's measured dynamic energy per PilotNet-LIF frame (all six of intel_pilotnet_runs, 0.562-1.386 mJ: the same workload, so the Kapoho Point build's runs enter too) over the Loihi 1 per-op sum of that frame, on the chip's own counts (neuron updates as the profiler counts them); value the median, range the spread"}
 
 power:
   static_w_per_chip: {value: 0.2707, range: [0.1781, 0.3817], source: intel_pilotnet_runs, note: "static power of the one chip of the Oheo Gulch board under PilotNet-LIF, its four runs (0.178-0.382 W): value the median, range the spread. The Kapoho Point build's runs do not enter: their board holds more chips, whose share of the static power is not stated"}
