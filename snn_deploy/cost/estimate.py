@@ -430,8 +430,9 @@ def _link_table(loads: LinkLoads) -> list[dict]:
         if msgs[i] <= 0:
             continue
         a, b = loads.links[int(i)]
-        out.append({"from": a, "to": b, "messages_per_step": float(msgs[i]),
-                    "us_per_step": float(us[i]), "from_xyz": list(loads.positions[a]),
+        # rounded off the float noise of the sparse sums (counts are whole in a run)
+        out.append({"from": a, "to": b, "messages_per_step": round(float(msgs[i]), 6),
+                    "us_per_step": round(float(us[i]), 6), "from_xyz": list(loads.positions[a]),
                     "to_xyz": list(loads.positions[b])})  # fmt: skip
     return out
 
@@ -552,9 +553,8 @@ def estimate_neuromorphic(
     mean_us = {k: round(float(v.mean()) * 1e6, 3) for k, v in step_parts.items()}
     table = _link_table(loads)
     if table:
-        mean_us[f"busiest {_link_name((table[0]['from'], table[0]['to']))}"] = table[0][
-            "us_per_step"
-        ]
+        busiest = table[0]
+        mean_us[f"busiest {_link_name((busiest['from'], busiest['to']))}"] = busiest["us_per_step"]
     per_chip = loads.seconds_chip_rule.max(axis=2) if loads.links else np.zeros(steps.shape)
     alt_links = np.maximum(per_chip, step_parts["input link"])
     alt_steps = np.maximum(_slowest_core(counts, target) + step_parts["barrier"], alt_links)

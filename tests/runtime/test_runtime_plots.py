@@ -70,24 +70,36 @@ def _report(rows):
     return {"targets": out, "dense_reference": {}, "baselines": {}}
 
 
-def test_energy_png_t_bbtot_is_linear_from_zero_as_scan_plus_what_follows(tmp_path, monkeypatch):
+def test_energy_png_shows_what_follows_the_scan_and_says_what_is_measured(tmp_path, monkeypatch):
+    """The Loihi rows end a fraction of a millisecond after a 100 ms scan, a CPU row seconds
+    later: the T_BbTot panel draws what follows the scan on a log axis (the scan in its
+    labels and title); bars are hatched where modelled, with a legend and error bars from a
+    figure's range; a netx file (no scan) and an assumed activity say so."""
     from snn_deploy.cost.tables import plot_report
 
     saved = _saved(monkeypatch)
     report = _report([("a", 0.2, 100.14, 100.0, "modelled"), ("b", 280.0, 101.55, 100.0,
                       "measured")])  # fmt: skip
+    report["targets"]["a"]["E_dyn"]["range"] = [0.1, 0.3]
     plot_report(report, tmp_path / "e.png")
-    ax_e, ax_t = saved[-1].axes
-    assert ax_t.get_yscale() == "linear" and ax_t.get_ylim()[0] == 0
-    assert ax_e.get_yscale() == "log"  # energies span decades; the axis says so
-    assert "log scale" in ax_e.get_ylabel()
+    fig = saved[-1]
+    ax_e, ax_t = fig.axes
+    assert ax_t.get_yscale() == "log" and ax_e.get_yscale() == "log"
+    assert "log scale" in ax_e.get_ylabel() and "T_scan" in ax_t.get_ylabel()
     bars = ax_t.patches
-    scan, after = bars[:2], bars[2:]
-    assert [b.get_height() for b in scan] == [100.0, 100.0]
-    assert [round(b.get_y() + b.get_height(), 6) for b in after] == [100.14, 101.55]
-    assert after[0].get_hatch() == "//" and not after[1].get_hatch()  # modelled vs measured
-    labels = [t.get_text() for t in ax_t.texts]
-    assert labels == ["100 + 0.14", "100 + 1.55"]
+    assert [round(b.get_height(), 6) for b in bars] == [0.14, 1.55]
+    assert bars[0].get_hatch() == "//" and not bars[1].get_hatch()  # modelled vs measured
+    assert [t.get_text() for t in ax_t.texts] == ["100 + 0.14", "100 + 1.55"]
+    assert "scan (100 ms)" in ax_t.get_title()
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert legend == ["measured", "modelled"]
+    caps = [line for line in ax_e.lines if len(line.get_ydata())]  # error bar caps
+    assert sorted(round(float(y), 6) for c in caps for y in c.get_ydata()) == [0.1, 0.3, 280, 280]
+    netx = _report([("n", 0.2, 2.4, 0.0, "modelled")])
+    netx["network"] = {"activity": {"description": "0.1 of every layer's neurons"}}
+    plot_report(netx, tmp_path / "n.png")
+    fig = saved[-1]
+    assert "scan" not in fig.axes[1].get_title() and "ASSUMED" in fig.texts[0].get_text()
 
 
 def test_count_peaks_is_what_the_decoder_ranks_its_top_k_from():
