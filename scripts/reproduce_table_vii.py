@@ -100,7 +100,9 @@ def _num(v: float | None, fmt: str = ".3g") -> str:
 
 def _ranged(v: float | None, rng) -> str:
     """``4.34 (2.2-5.5)``: our figure and its calibration range, where it has one."""
-    return _num(v) + (f" ({rng[0]:.2g}-{rng[1]:.2g})" if rng else "")
+    if not rng:
+        return _num(v)
+    return f"{_num(v, '.4g')} ({rng[0]:.4g}-{rng[1]:.4g})"
 
 
 def render(result: dict) -> str:
