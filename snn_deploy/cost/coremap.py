@@ -52,12 +52,6 @@ class CoreSlice:
         return slice(*self.x), slice(*self.y)
 
 
-def hops_between(a: CoreSlice, b: CoreSlice) -> int:
-    """Mesh hops of a spike from core ``a`` to core ``b``: the Manhattan distance of their mesh
-    positions (dimension-order routing). Crossing to another chip is counted apart."""
-    return abs(a.position[0] - b.position[0]) + abs(a.position[1] - b.position[1])
-
-
 @dataclass(frozen=True)
 class CoreSlices:
     """Per layer (netx layer index), the cores holding its neurons: the partitioner's

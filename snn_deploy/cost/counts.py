@@ -10,11 +10,13 @@ emulator, Lava or any other source), ``ActivityCounter`` counts, per frame and s
 - ``out_spikes`` (also per core, ``out_spikes_core``); ``host_spikes`` for tap layers (their
   spikes leave the chip for the host);
 - ``messages``: one spike message per (spike, destination core that holds a neuron it feeds);
-- ``hops``: mesh hops of those messages (``coremap.hops_between``); ``chip_crossings``: messages
-  whose destination is on another chip, also split by the chip that sends them
-  (``chip_crossings_out``, for the chip-to-chip link time); ``chip_crossings_chip_out``: the
-  same under the other rule, one message per (spike, destination chip other than its own),
-  reported beside the chosen rule (Loihi 2's is not published);
+- ``hops``: mesh hops of those messages (the Manhattan distance of the cores' mesh positions);
+  ``pair_messages``: messages whose destination is on another chip, per (source chip,
+  destination chip) pair of ``chip_pairs`` (for the chip links over the board's mesh), and
+  ``pair_messages_chip`` the same under the other rule, one message per (spike, destination
+  chip other than its own), reported beside the chosen rule (Loihi 2's is not published);
+  ``chip_crossings`` / ``chip_crossings_out`` / ``chip_crossings_chip_out`` are their sums (all,
+  by sending chip);
 - ``adapter_messages``: messages of an input layer that runs in an input adapter off the chip
   (no cores): they enter the board at its first chip's link (and count as crossings from that
   chip when their destination core is on another one).

@@ -2,29 +2,34 @@
 
 Neuromorphic (Loihi 2), per time step, in the structure of Timcheck et al. (2026): every core
 works through its neuron updates, synaptic ops, synaptic-memory reads and spikes; the slowest
-core and the barrier make the step, unless a chip-to-chip link is slower::
+core and the barrier make the step, unless a chip-to-chip link or the input link is slower::
 
-    t_core = max(neurons * t_update, synops * t_synop, words read * t_word, spikes sent * t_spike)
-    t_link = max over chips of (messages the chip sends to other chips) / link rate
-    t_in   = messages of an input adapter (an input layer off the cores) / link rate
+    t_core = max(neuron updates * t_update, synops * t_synop, words read * t_word,
+                 spikes sent * t_spike)
+    t_link = max over every directed chip-to-chip link of its bytes / link bytes per second
+    t_in   = the messages entering the board (``input_path``) at the link's rate
     t_step = max(max over all cores of t_core + t_barrier, t_link, t_in)
 
-A message crosses a chip link once per destination core on another chip (the rule of
-``coremap``/``counts``; see ``docs/cost-model.md`` for why), at the link's graded or binary
-rate by the sending layer's payload; an adapter's messages enter over the same kind of link.
+Neuron updates are the chip's own count (``chip_neuron_updates``: every allocated compartment
+of a core per microcode pass, plus what a spike adds: Intel's profiler). A message crosses chip
+links once per destination core on another chip, over the dimension-order route between the
+two chips of the board's mesh (``snn_deploy.cost.board``), each link it crosses loaded with it
+(``link_loads``); 12 bytes a graded spike, 8 a binary one. Beside the step, the row reports the
+links and the step under the other rule (a message per destination chip).
 
 Words read: each synaptic op belongs to a synaptic-memory row the core reads whole, so a core
 reads ``synops * words_per_row / weights_per_row`` words (the rows of
 ``snn_deploy.compiler.resources``: a conv row holds the tile's output channels of one kernel tap
 and input channel at the bits the core map stores per weight, a dense row one input's synapses
-for the tile's neurons). A delta encoder of an input layer on cores works (and is priced) as
-``core.input_encoder_units`` neurons. Beside the step, the row reports the chip links and the
-step had a message crossed once per destination chip (the other, unpublished, rule).
+for the tile's neurons).
 
 Energy per frame: ``E_dyn = k * (SynOps*E_synop + neuron_updates*E_update +
 messages*E_spike_in_tile + hops*E_hop)`` with ``k = cost.energy_calibration``, and, reported apart,
 ``E_static = power.static_w_per_chip * chips * frame run time``. Hop latency is pipelined behind
 the per-core work and left out of ``t_step``.
+
+Every modelled figure is priced three times: at the target's values and at both ends of its
+calibration ranges (``Target.calibration_end``); ``TargetResult.ranges`` holds [low, high].
 
 Host (GPU / CPU), dense: every scanline update computes every layer in full (a GPU cannot skip
 silent neurons; paper III-F1), ``t_layer = max(2*MACs / (peak*efficiency), kernel overhead)`` or a

@@ -66,12 +66,13 @@ bits:
 
 cost:
   # Time per step and core = max(neuron updates, synaptic ops, synaptic-memory words read, spikes
-  # sent) x their times; step = slowest core + barrier, or the busiest link if slower: a chip's
-  # messages to other chips over its chip-to-chip link, or an input adapter's messages over the
-  # link they enter the board by (energy --input-layer adapter). What is calibrated on what:
-  # time_synmem_word_ns and energy_calibration on PilotNet-LIF only (its measured step and
-  # dynamic energy); nothing here on YOLO-KP (no time or energy of it is published), whose
-  # tables calibrate the core section's registers. A delta encoder on cores is updated as
+  # sent) x their times; step = slowest core + barrier, or the busiest link if slower: every
+  # directed chip-to-chip link with every message routed over it (board.routing), or the
+  # messages entering the board over its input link (an adapter's, or a first layer's inputs). What is calibrated on what:
+  # time_synmem_word_ns and energy_calibration (and power.static_w_per_chip) on every public run
+  # of PilotNet-LIF's benchmark, each with the range of those runs (anchors.pilotnet_lif_run_*);
+  # nothing here on YOLO-KP (no time or energy of it is published), whose tables calibrate the
+  # core section's registers. A delta encoder on cores is updated as
   # core.input_encoder_units neurons (time and energy).
   time_synop_ns: {value: 0.66, source: lava_dl_yolo_kp}
   time_neuron_update_ns: {value: 4.0, source: lava_dl_yolo_kp}
