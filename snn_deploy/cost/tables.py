@@ -259,7 +259,18 @@ def render_markdown(report: dict) -> str:
 CSV_FIELDS = (
     "section", "backbone", "target", "T_Bb_ms", "T_Bb_basis", "T_BbTot_ms", "E_dyn_mJ",
     "E_dyn_basis", "EDP_mJs", "SynOps", "MACs", "missed_slots",
+    "T_Bb_low_ms", "T_Bb_high_ms", "T_BbTot_low_ms", "T_BbTot_high_ms", "E_dyn_low_mJ",
+    "E_dyn_high_mJ", "EDP_low_mJs", "EDP_high_mJs",
 )  # fmt: skip
+
+
+def _range_cells(r: dict) -> list[str]:
+    """The low and high ends of T_Bb, T_BbTot, E_dyn and EDP (empty where a figure has none)."""
+    cells = []
+    for key in ("T_Bb", "T_BbTot", "E_dyn", "EDP"):
+        rng = r[key].get("range")
+        cells += [f"{rng[0]:.6g}", f"{rng[1]:.6g}"] if rng else ["", ""]
+    return cells
 
 
 def render_csv(report: dict) -> str:
@@ -275,7 +286,7 @@ def render_csv(report: dict) -> str:
                     r["T_Bb"]["basis"], f"{r['T_BbTot']['value']:.6g}",
                     f"{r['E_dyn']['value']:.6g}", r["E_dyn"]["basis"],
                     f"{r['EDP']['value']:.6g}", f"{r['SynOps']['value']:.6g}",
-                    f"{r['MACs']['value']:.6g}", len(r["missed_slots"]),
+                    f"{r['MACs']['value']:.6g}", len(r["missed_slots"]), *_range_cells(r),
                 ]
             )  # fmt: skip
     return buf.getvalue()

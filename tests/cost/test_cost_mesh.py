@@ -129,3 +129,24 @@ def test_one_rule_for_macs_over_a_frame():
     gpu = estimate_host_streaming([g.dense_macs], load_target("rtx2080"), sched)
     assert loihi.layers[0].dense_macs == gpu.macs == 2 * g.dense_macs
     assert loihi.macs == pytest.approx(lc.macs)
+
+
+def test_markdown_and_csv_print_each_range_beside_its_value():
+    from snn_deploy.cost.tables import build_report, ranged, render_csv, render_markdown
+
+    assert ranged({"value": 4.3412, "range": [2.2, 5.5]}) == "4.34 (2.2-5.5)"
+    assert ranged({"value": 4.3412}) == "4.34"
+    g = LayerGeometry(0, "c", "conv", (4, 4, 1), (4, 4, 2), (3, 3), (1, 1), (1, 1))
+    counter = ActivityCounter(
+        [g], CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 4), (0, 4), (0, 2)),),))
+    )
+    counter.observe(np.ones((4, 4, 1)), [np.zeros(g.out_shape)])
+    r = estimate_neuromorphic(counter.result(), load_target("loihi2"), ScanTiming(1, 1, 0, 0.0))
+    report = build_report({"name": "n", "steps_per_frame": 1, "num_scanlines": 1}, [r])
+    row = report["targets"]["loihi2"]
+    lo, hi = row["E_dyn"]["range"]
+    assert f"{row['E_dyn']['value']:.3g} ({lo:.3g}-{hi:.3g}) (model)" in render_markdown(report)
+    header, line = render_csv(report).splitlines()[:2]
+    cells = dict(zip(header.split(","), line.split(","), strict=True))
+    assert float(cells["E_dyn_low_mJ"]) == pytest.approx(lo, rel=1e-5)
+    assert float(cells["E_dyn_high_mJ"]) == pytest.approx(hi, rel=1e-5)
