@@ -133,10 +133,11 @@ def _steps_rule(net: dict) -> str:
     flush = net.get("flush_steps") or 0
     over = f"{steps} steps ({lines} scanline steps + {flush} flush steps)" if flush else (
         f"{steps} steps")  # fmt: skip
+    per = "scanline, no flush steps" if net.get("scanline_period_ms") else "input step"
     return (
         f"Counted over a frame's steps: SynOps, MACs and ACs on Loihi 2, neuron updates, "
         f"spikes, messages and hops over all {over}; dense MACs and a GPU/CPU row's MACs over "
-        f"its {lines} dense updates (one per scanline, no flush steps)"
+        f"its {lines} dense updates (one per {per})"
     )
 
 
