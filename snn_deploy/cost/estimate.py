@@ -546,7 +546,10 @@ def estimate_neuromorphic(
         )
     loads = link_loads(counts, target)
     priced = _price(counts, target, schedule, loads)
-    ends = [_price(counts, target.calibration_end(e), schedule, loads) for e in ("low", "high")]
+    # a target without calibration ranges gives its figures none (not a range of zero width)
+    ranged = target.ranged_figures
+    ends = [_price(counts, target.calibration_end(e), schedule, loads) for e in ("low", "high")
+            ] if ranged else []  # fmt: skip
     step_parts, steps = priced.parts, priced.steps
     labels, _ = _bound_by(step_parts, loads)
     bound: dict[str, int] = {}
@@ -567,7 +570,7 @@ def estimate_neuromorphic(
         "chip links": round(float(per_chip.mean()) * 1e6, 3),
         "step": round(float(alt_steps.mean()) * 1e6, 3),
     }
-    ranged = ", ".join(target.ranged_figures) or "none"
+    ranged_note = ", ".join(ranged) or "none: the target file has no calibration range"
     return TargetResult(
         target=target.name,
         kind=target.kind,
@@ -592,7 +595,7 @@ def estimate_neuromorphic(
             f"static energy {priced.e_static * 1e3:.4g} mJ per frame "
             f"({target.power.static_w_per_chip} W per chip x {chips} chip(s) x "
             f"{priced.run_time_s * 1e3:.4g} ms), not in E_dyn",
-            f"ranges: the model at both ends of its calibration runs' spread ({ranged})",
+            f"ranges: the model at both ends of its calibration runs' spread ({ranged_note})",
         ],
         pipeline=priced.pipes[0] if len(priced.pipes) == 1 else _mean_pipeline(priced.pipes),
         macs=float(sum(lc.macs for lc in counts.layers)) / f,
@@ -603,7 +606,7 @@ def estimate_neuromorphic(
         counts_basis=counts.basis,
         link_rule_alternative_us=alternative,
         step_bound_by=bound,
-        ranges=_ranges(priced, *ends),
+        ranges=_ranges(priced, *ends) if ends else {},
         link_loads=table,
         link_model=link_model(target),
         input_path=input_path(counts, target, step_parts),

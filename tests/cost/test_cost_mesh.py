@@ -150,3 +150,21 @@ def test_markdown_and_csv_print_each_range_beside_its_value():
     cells = dict(zip(header.split(","), line.split(","), strict=True))
     assert float(cells["E_dyn_low_mJ"]) == pytest.approx(lo, rel=1e-5)
     assert float(cells["E_dyn_high_mJ"]) == pytest.approx(hi, rel=1e-5)
+
+
+def test_a_target_without_calibration_ranges_prints_none(tmp_path):
+    """A board whose file carries no range (every ranged figure given as a plain value)."""
+    path = tmp_path / "flat.yaml"
+    path.write_text(
+        "name: flat\nbase: loihi2\ncost: {time_synmem_word_ns: {value: 15.0},"
+        " energy_calibration: {value: 0.7}}\npower: {static_w_per_chip: {value: 0.3}}\n"
+    )
+    target = load_target(path)
+    assert target.ranged_figures == []
+    g = LayerGeometry(0, "in", "input", (2, 2, 1), (2, 2, 1))
+    counter = ActivityCounter(
+        [g], CoreSlices(((CoreSlice(0, 0, (0, 0), (0, 2), (0, 2), (0, 1)),),))
+    )
+    counter.observe(np.zeros((2, 2, 1)), [np.ones((2, 2, 1))])
+    r = estimate_neuromorphic(counter.result(), target, ScanTiming(1, 1, 0, 0.0))
+    assert r.ranges == {} and r.e_dyn_j > 0
