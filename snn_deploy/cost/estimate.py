@@ -403,7 +403,7 @@ def _ranges(value: _Priced, low: _Priced, high: _Priced) -> dict[str, tuple[floa
     return out
 
 
-def _bound_by(parts: dict[str, np.ndarray], loads: LinkLoads) -> tuple[list[str], np.ndarray]:
+def _bound_by(parts: dict[str, np.ndarray], loads: LinkLoads) -> list[str]:
     """Per step, the part that bounds it (a link bounds when it outlasts the slowest core's
     work plus the barrier); a chip link is named by its chips."""
     barrier = parts["barrier"]
@@ -419,7 +419,7 @@ def _bound_by(parts: dict[str, np.ndarray], loads: LinkLoads) -> tuple[list[str]
         if name == "chip links":
             name = _link_name(loads.links[int(busiest[idx])])
         labels.append(name)
-    return labels, which
+    return labels
 
 
 def _link_table(loads: LinkLoads) -> list[dict]:
@@ -551,7 +551,7 @@ def estimate_neuromorphic(
     ends = [_price(counts, target.calibration_end(e), schedule, loads) for e in ("low", "high")
             ] if ranged else []  # fmt: skip
     step_parts, steps = priced.parts, priced.steps
-    labels, _ = _bound_by(step_parts, loads)
+    labels = _bound_by(step_parts, loads)
     bound: dict[str, int] = {}
     for name in labels:
         bound[name] = bound.get(name, 0) + 1
