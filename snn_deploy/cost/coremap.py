@@ -52,12 +52,6 @@ class CoreSlice:
         return slice(*self.x), slice(*self.y)
 
 
-def hops_between(a: CoreSlice, b: CoreSlice) -> int:
-    """Mesh hops of a spike from core ``a`` to core ``b``: the Manhattan distance of their mesh
-    positions (dimension-order routing). Crossing to another chip is counted apart."""
-    return abs(a.position[0] - b.position[0]) + abs(a.position[1] - b.position[1])
-
-
 @dataclass(frozen=True)
 class CoreSlices:
     """Per layer (netx layer index), the cores holding its neurons: the partitioner's
@@ -98,6 +92,12 @@ class CoreSlices:
             if cover.min() == 0:
                 missing = int((cover == 0).sum())
                 raise UserError(f"core map: layer {g.name}: {missing} neurons are on no core")
+
+    def allocated(self, layer: int) -> int:
+        """Compartments allocated on each core of a layer: its tile, the largest box (a core
+        at the layer's edge holds fewer real neurons but the same allocation; Intel's profiler
+        counts a neuron update for every allocated compartment, padding included)."""
+        return max((c.neurons for c in self.layers[layer]), default=0)
 
     @property
     def num_cores(self) -> int:

@@ -10,11 +10,13 @@ emulator, Lava or any other source), ``ActivityCounter`` counts, per frame and s
 - ``out_spikes`` (also per core, ``out_spikes_core``); ``host_spikes`` for tap layers (their
   spikes leave the chip for the host);
 - ``messages``: one spike message per (spike, destination core that holds a neuron it feeds);
-- ``hops``: mesh hops of those messages (``coremap.hops_between``); ``chip_crossings``: messages
-  whose destination is on another chip, also split by the chip that sends them
-  (``chip_crossings_out``, for the chip-to-chip link time); ``chip_crossings_chip_out``: the
-  same under the other rule, one message per (spike, destination chip other than its own),
-  reported beside the chosen rule (Loihi 2's is not published);
+- ``hops``: mesh hops of those messages (the Manhattan distance of the cores' mesh positions);
+  ``pair_messages``: messages whose destination is on another chip, per (source chip,
+  destination chip) pair of ``chip_pairs`` (for the chip links over the board's mesh), and
+  ``pair_messages_chip`` the same under the other rule, one message per (spike, destination
+  chip other than its own), reported beside the chosen rule (Loihi 2's is not published);
+  ``chip_crossings`` / ``chip_crossings_out`` / ``chip_crossings_chip_out`` are their sums (all,
+  by sending chip);
 - ``adapter_messages``: messages of an input layer that runs in an input adapter off the chip
   (no cores): they enter the board at its first chip's link (and count as crossings from that
   chip when their destination core is on another one).
@@ -35,8 +37,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snn_deploy.cost.coremap import CoreSlices, hops_between
+from snn_deploy.cost.coremap import CoreSlices
 from snn_deploy.netx import LayerGeometry
+from snn_deploy.netx.geometry import box
 
 
 @dataclass
@@ -61,6 +64,13 @@ class LayerCounts:
     chip_crossings_chip_out: np.ndarray | None = None  # (frames, steps, chips): per dest. chip
     stored_bits: int | None = None  # bits a weight takes in synaptic memory (the core map's)
     synops_in_bounds: np.ndarray | None = None  # (frames, steps): taps that land on neurons
+    # the (source chip, destination chip) pairs, source != destination, that this layer's
+    # messages travel between, and the messages per pair: per destination core (the rule in
+    # use) and per destination chip (the other rule), (frames, steps, pairs)
+    chip_pairs: np.ndarray | None = None
+    pair_messages: np.ndarray | None = None
+    pair_messages_chip: np.ndarray | None = None
+    allocated_core: np.ndarray | None = None  # (cores,): compartments allocated on each core
 
     @property
     def cores(self) -> int:
@@ -74,14 +84,15 @@ class LayerCounts:
         return np.full(self.synops.shape, on_chip, dtype=np.int64)
 
     @property
-    def macs(self) -> int:
-        """Synaptic ops that multiply (graded input payloads), over the whole run."""
-        return int(self.synops.sum()) if self.geometry.graded_input else 0
+    def macs(self) -> float:
+        """Synaptic ops that multiply (graded input payloads), over the whole run (not floored:
+        expected counts at an assumed activity are fractional, as SynOps are)."""
+        return float(self.synops.sum()) if self.geometry.graded_input else 0.0
 
     @property
-    def acs(self) -> int:
+    def acs(self) -> float:
         """Synaptic ops that only accumulate (binary input spikes), over the whole run."""
-        return 0 if self.geometry.graded_input else int(self.synops.sum())
+        return 0.0 if self.geometry.graded_input else float(self.synops.sum())
 
     @property
     def sparsity(self) -> float:
@@ -99,6 +110,7 @@ class RunCounts:
     steps: int
     taps: tuple[int, ...] = ()
     basis: str = "measured"  # counted from spikes, or "assumed" (expected at assumed rates)
+    entry_chip: int = 0  # the chip the board's input enters by (an adapter's messages)
 
     @property
     def synops_per_frame(self) -> float:
@@ -121,13 +133,16 @@ class RunCounts:
 
 @dataclass
 class _Routing:
-    """Per source neuron of a layer: messages, hops and chip crossings one spike causes."""
+    """What a spike of a layer costs on its way to the next layer's cores, per source unit (a
+    position (x, y) and a run of channels held by one core: every spike of a unit goes to the
+    same destination cores)."""
 
-    messages: np.ndarray  # broadcastable to the layer's output shape
-    hops: np.ndarray
-    crossings: np.ndarray
-    src_chip: np.ndarray  # chip of each source neuron
-    crossings_chip: np.ndarray | None = None  # other chips a spike reaches (per-chip rule)
+    segments: np.ndarray  # the channel starts of the units
+    messages: np.ndarray  # (units,) messages a spike sends (one per destination core)
+    hops: np.ndarray  # (units,) their mesh hops
+    pairs: np.ndarray  # (P, 2) (source chip, destination chip) pairs, source != destination
+    pair_map: object  # scipy CSR (P, units): messages a spike sends over each pair
+    pair_map_chip: object  # the same, one message per destination chip (1 where any)
     adapter: bool = False  # the source layer runs in an input adapter (its messages enter a link)
 
 
@@ -140,24 +155,69 @@ class _Frame:
     host_spikes: list = field(default_factory=list)
     messages: list = field(default_factory=list)
     hops: list = field(default_factory=list)
-    crossings: list = field(default_factory=list)
-    crossings_out: list = field(default_factory=list)
     out_spikes_core: list = field(default_factory=list)
     adapter_messages: list = field(default_factory=list)
-    crossings_chip_out: list = field(default_factory=list)
     synops_in_bounds: list = field(default_factory=list)
+    pair_messages: list = field(default_factory=list)
+    pair_messages_chip: list = field(default_factory=list)
 
 
-def _box_sums_3d(active: np.ndarray, boxes: np.ndarray) -> np.ndarray:
-    """Nonzeros of ``active`` (x, y, c) inside each (x0, x1, y0, y1, f0, f1) box."""
-    a = active.reshape(active.shape[0], active.shape[1], -1) if active.ndim == 3 else (
-        active.reshape(1, 1, -1))  # fmt: skip
-    dtype = np.float64 if a.dtype.kind == "f" else np.int64
-    cs = np.zeros(tuple(n + 1 for n in a.shape), dtype)
-    cs[1:, 1:, 1:] = a.astype(dtype).cumsum(0).cumsum(1).cumsum(2)
-    x0, x1, y0, y1, f0, f1 = boxes.T
-    return (cs[x1, y1, f1] - cs[x0, y1, f1] - cs[x1, y0, f1] - cs[x1, y1, f0]
-            + cs[x0, y0, f1] + cs[x0, y1, f0] + cs[x1, y0, f0] - cs[x0, y0, f0])  # fmt: skip
+def _axis_footprint(g: LayerGeometry, axis: int, rng: tuple[int, int], n_in: int) -> np.ndarray:
+    """(n_in,) bool: the input coordinates on ``axis`` that a conv layer's outputs
+    ``rng[0] <= i < rng[1]`` read (``x = x' * s - p + k * d`` inside the input)."""
+    out = np.zeros(n_in, bool)
+    i = np.arange(*rng)
+    k, s, p, d = g.kernel[axis], g.stride[axis], g.padding[axis], g.dilation[axis]
+    for tap in range(k):
+        pos = i * s - p + tap * d
+        out[pos[(pos >= 0) & (pos < n_in)]] = True
+    return out
+
+
+def _spans(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per row of a (rows, n) bool mask: its first and last True (n and -1 where none)."""
+    n = mask.shape[1]
+    anyv = mask.any(axis=1)
+    first = np.where(anyv, mask.argmax(axis=1), n)
+    last = np.where(anyv, n - 1 - mask[:, ::-1].argmax(axis=1), -1)
+    return first, last
+
+
+def _pair_maps(rows, keys, counts, units: int, chips: int):
+    """The sparse (pairs x units) maps: messages a spike of each unit sends between each chip
+    pair (per destination core), and 1 where it reaches the pair's chip (per destination
+    chip)."""
+    from scipy import sparse
+
+    cat = [np.concatenate(a) if a else np.zeros(0) for a in (rows, keys, counts)]
+    rows, keys, counts = cat[0].astype(np.int64), cat[1].astype(np.int64), cat[2]
+    uniq, col = np.unique(keys, return_inverse=True)
+    pairs = np.stack([uniq // chips, uniq % chips], axis=1).astype(np.int64)
+    shape = (len(uniq), units)
+    pair_map = sparse.csr_matrix((counts.astype(np.float64), (col, rows)), shape=shape)
+    reach = sparse.csr_matrix((np.ones(len(rows)), (col, rows)), shape=shape)
+    return pairs, pair_map, reach
+
+
+def _by_source_chip(pair_messages: np.ndarray, pairs: np.ndarray, chips: int) -> np.ndarray:
+    """(frames, steps, chips): the messages each chip sends to other chips."""
+    onehot = np.zeros((len(pairs), chips))
+    onehot[np.arange(len(pairs)), pairs[:, 0]] = 1.0
+    return (pair_messages @ onehot).astype(pair_messages.dtype)
+
+
+def _unit_box_sums(units: np.ndarray, boxes: np.ndarray, segments: np.ndarray) -> np.ndarray:
+    """Per core: the sum of ``units`` (x, y, segment) over its (x, y) box and its run of
+    segments ``segments[k] = (first, end)``, from one integral image."""
+    if not len(boxes):
+        return np.zeros(0)
+    integral = np.zeros(tuple(n + 1 for n in units.shape))
+    integral[1:, 1:, 1:] = units.cumsum(0).cumsum(1).cumsum(2)
+    x0, x1, y0, y1 = boxes[:, 0], boxes[:, 1], boxes[:, 2], boxes[:, 3]
+    s0, s1 = segments[:, 0], segments[:, 1]
+    return (integral[x1, y1, s1] - integral[x0, y1, s1] - integral[x1, y0, s1]
+            - integral[x1, y1, s0] + integral[x0, y0, s1] + integral[x0, y1, s0]
+            + integral[x1, y0, s0] - integral[x0, y0, s0])  # fmt: skip
 
 
 class ActivityCounter:
@@ -179,6 +239,16 @@ class ActivityCounter:
             for cores in core_map.layers
         ]
         self._fanout = [g.fanout_map() for g in self.layers]
+        # per layer, the channel starts of its units (a run of channels held by one core) and
+        # each core's unit: a core's box is its (x, y) range in one segment
+        self._segments = [
+            np.array(sorted({f for c in cores for f in c.f} - {box(g.out_shape)[2]} or {0}))
+            for g, cores in zip(self.layers, core_map.layers, strict=True)
+        ]
+        self._core_segments = [
+            np.searchsorted(seg, [c.f for c in cores]).reshape(-1, 2).astype(np.int64)
+            for seg, cores in zip(self._segments, core_map.layers, strict=True)
+        ]
         self.num_chips = 1 + max(c.chip for cores in core_map.layers for c in cores)
         self._routing = [self._route(i) for i in range(len(self.layers))]
         self._frames: list[list[_Frame]] = []
@@ -187,54 +257,66 @@ class ActivityCounter:
 
     # -- set-up --------------------------------------------------------------------------
     def _route(self, i: int) -> _Routing | None:
-        """What a spike of layer ``i`` costs on its way to layer ``i + 1``'s cores."""
+        """What a spike of layer ``i`` costs on its way to layer ``i + 1``'s cores: for each
+        source core, the destination cores its box of positions reaches (a conv layer's
+        footprint of a box is the product of one footprint per axis), then per source unit the
+        messages, hops and messages per chip pair. Each source core looks only at the
+        destination cores it can reach, so a layer of thousands of cores is set up in seconds."""
         if i + 1 >= len(self.layers):
             return None
         src_cores = self.core_map.layers[i]
         dst_cores = self.core_map.layers[i + 1]
         nxt = self.layers[i + 1]
-        out_shape = self.layers[i].out_shape
+        shape = box(self.layers[i].out_shape)
         adapter = self.core_map.adapter(i)
         if adapter:
-            # one virtual source at the board's input link: no mesh hops counted, a crossing
-            # for each destination core on another chip than the first
+            # one virtual source at the board's input link: no mesh hops counted, messages to
+            # cores on another chip than the first travel from it
             entry = self.core_map.first_chip
-            owner = np.zeros(out_shape, np.int32)
-            dist = np.zeros((1, len(dst_cores)), np.int64)
-            cross = np.array([[b.chip != entry for b in dst_cores]], np.int64)
-            src_chip = np.full(out_shape, entry, np.int64)
+            sources = [((0, shape[0]), (0, shape[1]), (0, 1), entry, None)]
         else:
-            owner = self.core_map.owner(i, out_shape).reshape(out_shape)
-            dist = np.array([[hops_between(a, b) for b in dst_cores] for a in src_cores], np.int64)
-            cross = np.array([[a.chip != b.chip for b in dst_cores] for a in src_cores], np.int64)
-            src_chip = np.array([c.chip for c in src_cores], np.int64)[owner]
-        dst_chips = sorted({b.chip for b in dst_cores})
-        if nxt.kind != "conv":
-            # dense (or 1:1 input) layers: every destination core takes every spike
-            return _Routing(
-                messages=np.full(out_shape, len(dst_cores), np.int64),
-                hops=dist.sum(axis=1)[owner],
-                crossings=cross.sum(axis=1)[owner],
-                src_chip=src_chip,
-                crossings_chip=sum((src_chip != c).astype(np.int64) for c in dst_chips),
-                adapter=adapter,
-            )
-        xo, yo, _ = nxt.out_shape
-        messages = np.zeros(out_shape[:2], np.int64)
-        hops = np.zeros(out_shape, np.int64)
-        crossings = np.zeros(out_shape, np.int64)
-        reaches = {c: np.zeros(out_shape[:2], bool) for c in dst_chips}  # per destination chip
-        for d, core in enumerate(dst_cores):
-            positions = np.zeros((xo, yo), bool)
-            positions[core.xy] = True
-            feeds = nxt.footprint(positions)  # (x, y) of layer i's output that reach core d
-            messages += feeds
-            hops += feeds[:, :, None] * dist[owner, d]
-            crossings += feeds[:, :, None] * cross[owner, d]
-            reaches[core.chip] |= feeds
-        by_chip = sum(r[:, :, None] & (src_chip != c) for c, r in reaches.items())
-        return _Routing(messages[:, :, None], hops, crossings, src_chip,
-                        by_chip.astype(np.int64), adapter)  # fmt: skip
+            runs = self._core_segments[i]
+            sources = [(c.x, c.y, tuple(r), c.chip, c.position)
+                       for c, r in zip(src_cores, runs.tolist(), strict=True)]  # fmt: skip
+        segments = self._segments[i]
+        dst_chip = np.array([b.chip for b in dst_cores], np.int64)
+        dst_pos = np.array([b.position for b in dst_cores], np.int64).reshape(-1, 2)
+        if nxt.kind == "conv":
+            fx = np.array([_axis_footprint(nxt, 0, b.x, shape[0]) for b in dst_cores])
+            fy = np.array([_axis_footprint(nxt, 1, b.y, shape[1]) for b in dst_cores])
+        else:  # dense (or 1:1 input) layers: every destination core takes every spike
+            fx = np.ones((len(dst_cores), shape[0]), bool)
+            fy = np.ones((len(dst_cores), shape[1]), bool)
+        span = [_spans(fx), _spans(fy)]
+        units = (shape[0], shape[1], len(segments))
+        messages, hops = np.zeros(units), np.zeros(units)
+        rows, keys, counts = [], [], []
+        index = np.arange(int(np.prod(units))).reshape(units)
+        for (x0, x1), (y0, y1), seg, chip, pos in sources:
+            near = np.flatnonzero((span[0][0] < x1) & (span[0][1] >= x0)
+                                  & (span[1][0] < y1) & (span[1][1] >= y0))  # fmt: skip
+            if not near.size:
+                continue
+            gx = fx[near, x0:x1].astype(np.float64)  # (d, w)
+            gy = fy[near, y0:y1].astype(np.float64)  # (d, h)
+            s0, s1 = seg
+            messages[x0:x1, y0:y1, s0:s1] = (gx.T @ gy)[:, :, None]
+            if pos is not None:
+                dist = np.abs(dst_pos[near] - np.asarray(pos)).sum(axis=1)
+                hops[x0:x1, y0:y1, s0:s1] = ((gx * dist[:, None]).T @ gy)[:, :, None]
+            cells = index[x0:x1, y0:y1, s0:s1].reshape(-1, s1 - s0)
+            for c in np.unique(dst_chip[near]):
+                if c == chip:
+                    continue
+                on = dst_chip[near] == c
+                m = np.repeat((gx[on].T @ gy[on]).reshape(-1, 1), s1 - s0, axis=1).ravel()
+                hit = m > 0
+                rows.append(cells.ravel()[hit])
+                keys.append(np.full(int(hit.sum()), chip * self.num_chips + c, np.int64))
+                counts.append(m[hit])
+        pairs, pair_map, pair_map_chip = _pair_maps(rows, keys, counts, index.size, self.num_chips)
+        return _Routing(segments, messages.ravel(), hops.ravel(), pairs, pair_map,
+                        pair_map_chip, adapter)  # fmt: skip
 
     # -- stepping ------------------------------------------------------------------------
     def begin_frame(self) -> None:
@@ -326,39 +408,39 @@ class ActivityCounter:
             synops = n_events if len(boxes) else 0
             core = [num(active_in[b[0] : b[1], b[2] : b[3], b[4] : b[5]].sum()) for b in boxes]
             fr.synops_in_bounds.append(synops)
-        n_out = num(active_out.sum())
         route = self._routing[i]
-        out_by_chip = np.zeros(self.num_chips, np.float64 if self._expected else np.int64)
-        per_chip_rule = out_by_chip.copy()
+        # spikes per unit (a position and a run of channels held by one core): each core's
+        # spikes are box sums of them, and every count between cores and chips a product
+        unit_spikes = np.add.reduceat(
+            active_out.reshape(box(g.out_shape)),
+            self._segments[i],
+            axis=2,
+            dtype=np.float64 if self._expected else np.int32,
+        )
+        unit_spikes = unit_spikes.astype(np.float64)  # fmt: skip
+        n_out = num(round(float(unit_spikes.sum()), 9))
         if route is None or n_out == 0:
-            messages = hops = crossings = 0
+            messages = hops = 0
+            n_pairs = 0 if route is None else len(route.pairs)
+            pair = pair_chip = np.zeros(n_pairs)
         else:
-            per_chip_rule = np.bincount(
-                route.src_chip.ravel(),
-                weights=(route.crossings_chip * active_out).ravel(),
-                minlength=self.num_chips,
-            ).astype(out_by_chip.dtype)
-            messages = num((active_out * route.messages).sum())
-            hops = num((route.hops * active_out).sum())
-            crossing = route.crossings * active_out
-            crossings = num(crossing.sum())
-            if crossings:
-                by_chip = np.bincount(
-                    route.src_chip.ravel(), weights=crossing.ravel(), minlength=self.num_chips
-                )
-                out_by_chip = by_chip.astype(out_by_chip.dtype)
+            units = unit_spikes.ravel()
+            messages = num(round(float(units @ route.messages), 9))
+            hops = num(round(float(units @ route.hops), 9))
+            pair = route.pair_map @ units
+            pair_chip = route.pair_map_chip @ units
+        fr.pair_messages.append(pair)
+        fr.pair_messages_chip.append(pair_chip)
         fr.in_events.append(n_events)
         fr.synops.append(synops)
         fr.synops_core.append(np.asarray(core, dtype=np.float64 if self._expected else np.int64))
         fr.out_spikes.append(n_out)
-        fr.out_spikes_core.append(_box_sums_3d(active_out, boxes))
+        core_spikes = _unit_box_sums(unit_spikes, boxes, self._core_segments[i])
+        fr.out_spikes_core.append(core_spikes if self._expected else core_spikes.astype(np.int64))
         fr.host_spikes.append(n_out if i in self.taps else 0)
         fr.messages.append(messages)
         fr.hops.append(hops)
-        fr.crossings.append(crossings)
-        fr.crossings_out.append(out_by_chip)
         fr.adapter_messages.append(messages if route is not None and route.adapter else 0)
-        fr.crossings_chip_out.append(per_chip_rule)
 
     @staticmethod
     def _conv_core_synops(g, active_in, count_xy, boxes) -> np.ndarray:
@@ -401,6 +483,10 @@ class ActivityCounter:
             def stack_core(name: str, per=per) -> np.ndarray:
                 return np.array([np.stack(getattr(f, name)) for f in per], dtype)
 
+            route = self._routing[i]
+            pairs = route.pairs if route is not None else np.zeros((0, 2), np.int64)
+            pair_msgs = stack_core("pair_messages").astype(dtype)
+            pair_chip = stack_core("pair_messages_chip").astype(dtype)
             out.append(
                 LayerCounts(
                     geometry=g,
@@ -413,14 +499,21 @@ class ActivityCounter:
                     host_spikes=stack("host_spikes"),
                     messages=stack("messages"),
                     hops=stack("hops"),
-                    chip_crossings=stack("crossings"),
-                    chip_crossings_out=stack_core("crossings_out"),
+                    chip_crossings=pair_msgs.sum(axis=2),
+                    chip_crossings_out=_by_source_chip(pair_msgs, pairs, self.num_chips),
                     out_spikes_core=stack_core("out_spikes_core"),
                     adapter_messages=stack("adapter_messages"),
                     stored_bits=self.core_map.layer_stored_bits(i),
-                    chip_crossings_chip_out=stack_core("crossings_chip_out"),
+                    chip_crossings_chip_out=_by_source_chip(pair_chip, pairs, self.num_chips),
                     synops_in_bounds=stack("synops_in_bounds"),
+                    chip_pairs=pairs,
+                    pair_messages=pair_msgs,
+                    pair_messages_chip=pair_chip,
+                    allocated_core=np.array(
+                        [self.core_map.allocated(i)] * len(self.core_map.layers[i]), np.int64
+                    ),
                 )
             )
         basis = "assumed" if self._expected else "measured"
-        return RunCounts(out, len(self._frames), steps.pop(), self.taps, basis)
+        return RunCounts(out, len(self._frames), steps.pop(), self.taps, basis,
+                         self.core_map.first_chip)  # fmt: skip

@@ -23,20 +23,33 @@ from snn_deploy.wording import plural
 SCHEMA = "snn-deploy/energy/1"
 
 
-def _fig(value: float, unit: str, basis: str) -> dict:
-    return {"value": float(value), "unit": unit, "basis": basis}
+def _fig(value: float, unit: str, basis: str, rng=None, scale: float = 1.0) -> dict:
+    """A figure ``{value, unit, basis}``, with ``range`` [low, high] where it is modelled on
+    calibrated figures (the model at both ends of its calibration runs' spread)."""
+    out = {"value": float(value), "unit": unit, "basis": basis}
+    if rng is not None and basis != "measured":
+        out["range"] = [float(rng[0]) * scale, float(rng[1]) * scale]
+    return out
+
+
+def ranged(fig: dict, digits: int = 3) -> str:
+    """A figure as Markdown prints it: ``4.34 (2.2-5.5)``, the range where it has one."""
+    v = f"{fig['value']:.{digits}g}"
+    rng = fig.get("range")
+    return f"{v} ({rng[0]:.{digits}g}-{rng[1]:.{digits}g})" if rng else v
 
 
 def row_json(r: TargetResult) -> dict:
     """One Table VII row: T_Bb, T_BbTot (ms), E_dyn (mJ), EDP (mJ s), SynOps per frame."""
+    rg = r.ranges
     out = {
         "target": r.target,
         "kind": r.kind,
         "backbone": r.backbone,
-        "T_Bb": _fig(r.t_bb_s * 1e3, "ms", r.time_basis),
-        "T_BbTot": _fig(r.t_bbtot_s * 1e3, "ms", r.time_basis),
-        "E_dyn": _fig(r.e_dyn_j * 1e3, "mJ", r.energy_basis),
-        "EDP": _fig(r.edp_js * 1e3, "mJs", r.energy_basis),
+        "T_Bb": _fig(r.t_bb_s * 1e3, "ms", r.time_basis, rg.get("T_Bb"), 1e3),
+        "T_BbTot": _fig(r.t_bbtot_s * 1e3, "ms", r.time_basis, rg.get("T_BbTot"), 1e3),
+        "E_dyn": _fig(r.e_dyn_j * 1e3, "mJ", r.energy_basis, rg.get("E_dyn"), 1e3),
+        "EDP": _fig(r.edp_js * 1e3, "mJs", r.energy_basis, rg.get("EDP"), 1e3),
         # SynOps: the backbone's synaptic ops in this run (what a neuromorphic chip executes);
         # MACs: what the row's hardware multiplies (graded inputs on Loihi, everything densely
         # on a GPU/CPU).
@@ -47,7 +60,7 @@ def row_json(r: TargetResult) -> dict:
         "notes": list(r.notes),
     }
     if r.e_static_j is not None:
-        out["E_static"] = _fig(r.e_static_j * 1e3, "mJ", r.energy_basis)
+        out["E_static"] = _fig(r.e_static_j * 1e3, "mJ", r.energy_basis, rg.get("E_static"), 1e3)
     if r.step_parts_us:
         # the mean per step of each part (busiest core per kind of work, barrier, links) and
         # how many steps each part bounded
@@ -56,6 +69,11 @@ def row_json(r: TargetResult) -> dict:
         # the same step if a message crossed a chip link once per destination chip instead of
         # once per destination core (Loihi 2's rule is not published; docs/cost-model.md)
         out["if_one_message_per_destination_chip_us"] = dict(r.link_rule_alternative_us)
+        # every loaded chip-to-chip link over the board's mesh, busiest first, and what the
+        # links' pricing assumes; what enters the board each step
+        out["link_loads"] = list(r.link_loads)
+        out["link_model"] = dict(r.link_model)
+        out["input_path"] = dict(r.input_path)
     if r.energy_parts_j:
         out["E_dyn_parts_mJ"] = {k: v * 1e3 for k, v in r.energy_parts_j.items()}
     if r.pipeline is not None:
@@ -121,10 +139,24 @@ def _measured_lines(timed: dict) -> list[str]:
         busy = " (high: other processes shared the CPU)" if load.get("high") else ""
         lines.append(
             f"- {fig['what']}: median {ms['median']:.3f} ms, min {ms['min']:.3f} to max "
-            f"{ms['max']:.3f} ms over {fig['runs']} runs; load average {load['load_1min']:.1f} "
-            f"on {load['cores']} core(s){busy}"
+            f"{ms['max']:.3f} ms over {plural(fig['runs'], 'run')}; load average "
+            f"{load['load_1min']:.1f} on {plural(load['cores'], 'core')}{busy}"
         )
     return lines
+
+
+def _steps_rule(net: dict) -> str:
+    """Over which steps each count of a frame runs (one rule for every table)."""
+    steps, lines = net.get("steps_per_frame", "?"), net.get("num_scanlines", "?")
+    flush = net.get("flush_steps") or 0
+    over = f"{steps} steps ({lines} scanline steps + {flush} flush steps)" if flush else (
+        f"{steps} steps")  # fmt: skip
+    per = "scanline, no flush steps" if net.get("scanline_period_ms") else "input step"
+    return (
+        f"Counted over a frame's steps: SynOps, MACs and ACs on Loihi 2, neuron updates, "
+        f"spikes, messages and hops over all {over}; dense MACs and a GPU/CPU row's MACs over "
+        f"its {lines} dense updates (one per {per})"
+    )
 
 
 def render_markdown(report: dict) -> str:
@@ -151,10 +183,14 @@ def render_markdown(report: dict) -> str:
     lines += [
         f"{plural(net['frames'], 'frame') if 'frames' in net else '? frames'}, {timeline}; "
         "per frame. "
-        "meas. = measured in this run; model = modelled from counts / MACs and the target file. "
+        "meas. = measured in this run; model = modelled from counts / MACs and the target file; "
+        "a modelled figure's range (low-high) is the model at both ends of its calibration "
+        "runs' spread (none where no figure of the row was calibrated on a measurement). "
         f"SynOps: the backbone's synaptic ops {'expected' if assumed else 'counted in the run'}; "
         "MACs: what that hardware "
         "multiplies (graded input on Loihi 2, every layer densely on a GPU/CPU).",
+        "",
+        f"{_steps_rule(net)}.",
         "",
         "| Backbone | Hardware | T_Bb ms | T_BbTot ms | E_dyn mJ | EDP mJs | SynOps | MACs "
         "| missed slots |",
@@ -163,10 +199,10 @@ def render_markdown(report: dict) -> str:
     for r in _all_rows(report):
         syn = f"{r['SynOps']['value']:.3g}" if r["SynOps"]["value"] else "-"
         lines.append(
-            f"| {r['backbone']} | {r['target']} | {r['T_Bb']['value']:.3f} ({_b(r['T_Bb'])}) "
-            f"| {r['T_BbTot']['value']:.2f} ({_b(r['T_BbTot'])}) "
-            f"| {r['E_dyn']['value']:.4g} ({_b(r['E_dyn'])}) "
-            f"| {r['EDP']['value']:.4g} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
+            f"| {r['backbone']} | {r['target']} | {ranged(r['T_Bb'], 4)} ({_b(r['T_Bb'])}) "
+            f"| {ranged(r['T_BbTot'], 5)} ({_b(r['T_BbTot'])}) "
+            f"| {ranged(r['E_dyn'], 3)} ({_b(r['E_dyn'])}) "
+            f"| {ranged(r['EDP'], 3)} ({_b(r['EDP'])}) | {syn} | {r['MACs']['value']:.3g} "
             f"| {len(r['missed_slots'])} |"
         )
     lines += _measured_lines(net.get("measured_times") or {})
@@ -182,11 +218,24 @@ def render_markdown(report: dict) -> str:
             what = ", ".join(f"{k} {v:.4g}" for k, v in r["step_parts_us"].items())
             bound = ", ".join(f"{k} {n}" for k, n in r.get("step_bound_by", {}).items())
             lines.append(f"- {r['target']}: {what}; steps bound by: {bound or '-'}")
+            links = r.get("link_loads") or []
+            if links:
+                top = ", ".join(
+                    f"{ln['from']}->{ln['to']} {ln['us_per_step']:.4g} us "
+                    f"({ln['messages_per_step']:.4g} msgs)"
+                    for ln in links[:5]
+                )
+                lines.append(f"  busiest chip links (of {len(links)} loaded, per step): {top}")
+            if "E_static" in r:
+                lines.append(f"  E_static {ranged(r['E_static'])} mJ per frame (not in E_dyn)")
     if report["layers"]:
         lines += [
             "",
             f"### Per layer on {report['layers_target']} (per frame, modelled from "
             f"{'ops expected at the assumed activity' if assumed else 'counted ops'})",
+            "",
+            f"{_steps_rule(net)}; neuron upd.: as the chip counts them (every allocated "
+            "compartment per microcode pass, plus per spike).",
             "",
             "| layer | kind | shape | cores | SynOps | MACs | ACs | dense MACs | neuron upd. "
             "| spikes | msgs | hops | sparsity | busy ms | E mJ |",
@@ -210,6 +259,8 @@ def render_markdown(report: dict) -> str:
             f"### Sparsity{', operations and memory' if memory else ' and operations'} "
             "(Table VI style, per frame)",
             "",
+            f"{_steps_rule(net)}.",
+            "",
             "| Backbone | Spars. | MACs | ACs |" + (" M_Sensor | M_Feat |" if memory else ""),
             "|---|---|---|---|" + ("---|---|" if memory else ""),
         ]
@@ -232,7 +283,18 @@ def render_markdown(report: dict) -> str:
 CSV_FIELDS = (
     "section", "backbone", "target", "T_Bb_ms", "T_Bb_basis", "T_BbTot_ms", "E_dyn_mJ",
     "E_dyn_basis", "EDP_mJs", "SynOps", "MACs", "missed_slots",
+    "T_Bb_low_ms", "T_Bb_high_ms", "T_BbTot_low_ms", "T_BbTot_high_ms", "E_dyn_low_mJ",
+    "E_dyn_high_mJ", "EDP_low_mJs", "EDP_high_mJs",
 )  # fmt: skip
+
+
+def _range_cells(r: dict) -> list[str]:
+    """The low and high ends of T_Bb, T_BbTot, E_dyn and EDP (empty where a figure has none)."""
+    cells = []
+    for key in ("T_Bb", "T_BbTot", "E_dyn", "EDP"):
+        rng = r[key].get("range")
+        cells += [f"{rng[0]:.6g}", f"{rng[1]:.6g}"] if rng else ["", ""]
+    return cells
 
 
 def render_csv(report: dict) -> str:
@@ -248,25 +310,50 @@ def render_csv(report: dict) -> str:
                     r["T_Bb"]["basis"], f"{r['T_BbTot']['value']:.6g}",
                     f"{r['E_dyn']['value']:.6g}", r["E_dyn"]["basis"],
                     f"{r['EDP']['value']:.6g}", f"{r['SynOps']['value']:.6g}",
-                    f"{r['MACs']['value']:.6g}", len(r["missed_slots"]),
+                    f"{r['MACs']['value']:.6g}", len(r["missed_slots"]), *_range_cells(r),
                 ]
             )  # fmt: skip
     return buf.getvalue()
 
 
+def _yerr(rows: list[dict], key: str, offset: Sequence[float] | None = None):
+    """Asymmetric error bars (2, rows) from each figure's range (0 where it has none)."""
+    lo, hi = [], []
+    for i, r in enumerate(rows):
+        fig, off = r[key], (offset[i] if offset is not None else 0.0)
+        rng = fig.get("range")
+        v = fig["value"] - off
+        lo.append(max(v - (rng[0] - off), 0.0) if rng else 0.0)
+        hi.append(max((rng[1] - off) - v, 0.0) if rng else 0.0)
+    return [lo, hi]
+
+
+def _log_limits(ax, values: Sequence[float], yerr) -> None:
+    """A log axis from a decade below the lowest bar (or error bar) to above the highest, so
+    that bars start from a common floor and their heights compare."""
+    ax.set_yscale("log")
+    lows = [max(v - lo, 0.0) for v, lo in zip(values, yerr[0], strict=True)]
+    highs = [v + hi for v, hi in zip(values, yerr[1], strict=True)]
+    positive = [v for v in [*values, *lows] if v > 0] or [1e-3]
+    ax.set_ylim(min(positive) / 10, max([*highs, *positive]) * 3)
+
+
 def plot_report(report: dict, path) -> None:
-    """Bar charts per row, hatched where modelled: E_dyn (log scale: the rows span decades) and
-    T_BbTot on a linear axis from 0, stacked as the scan plus what follows it (labelled in ms),
-    so that rows a few per cent apart look a few per cent apart."""
+    """Bar charts per row, hatched where modelled, solid where measured (legend), with error
+    bars from each modelled figure's calibration range: E_dyn and what the backbone takes
+    beyond the scan (T_BbTot - T_scan; T_BbTot itself where there is no sensor), both on log
+    axes, as the rows span decades and a Loihi row ends a fraction of a millisecond after a
+    100 ms scan. The title says so where the activity was assumed."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     rows = _all_rows(report)
     labels = [f"{r['backbone']}\n{r['target']}" for r in rows]
     x = range(len(rows))
-    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(max(8, 1.7 * len(rows)), 4.8))
+    fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(max(8, 1.7 * len(rows)), 5.2))
 
     def style(bars, key):
         for bar, r in zip(bars, rows, strict=True):
@@ -274,31 +361,52 @@ def plot_report(report: dict, path) -> None:
                 bar.set_hatch("//")
                 bar.set_facecolor("tab:orange")
 
+    err = {"ecolor": "black", "capsize": 3, "elinewidth": 1}
     energy = [r["E_dyn"]["value"] for r in rows]
-    style(ax_e.bar(x, [max(v, 1e-9) for v in energy], color="tab:blue"), "E_dyn")
-    ax_e.set_yscale("log")
+    style(ax_e.bar(x, [max(v, 1e-9) for v in energy], color="tab:blue",
+                   yerr=_yerr(rows, "E_dyn"), error_kw=err), "E_dyn")  # fmt: skip
+    _log_limits(ax_e, energy, _yerr(rows, "E_dyn"))
     for i, v in enumerate(energy):
-        ax_e.annotate(f"{v:.3g}", (i, max(v, 1e-9)), ha="center", va="bottom", fontsize=7)
+        ax_e.annotate(f"{v:.3g}", (i, max(v, 1e-9)), ha="center", va="bottom", fontsize=7,
+                      xytext=(8, 0), textcoords="offset points")  # fmt: skip
     ax_e.set_ylabel("E_dyn [mJ] per frame (log scale)")
-    ax_e.set_title("E_dyn (hatched: modelled, solid: measured)", fontsize=9)
+    ax_e.set_title("E_dyn (error bars: calibration range)", fontsize=9)
 
     total = [r["T_BbTot"]["value"] for r in rows]
     scan = [
         min((r.get("pipeline") or {}).get("scan_ms", 0.0), t)
         for r, t in zip(rows, total, strict=True)
     ]
-    after = [t - s for t, s in zip(total, scan, strict=True)]
-    ax_t.bar(x, scan, color="0.85", edgecolor="0.6")
-    style(ax_t.bar(x, after, bottom=scan, color="tab:blue"), "T_BbTot")
+    after = [max(t - s, 1e-6) for t, s in zip(total, scan, strict=True)]
+    style(ax_t.bar(x, after, color="tab:blue", yerr=_yerr(rows, "T_BbTot", scan),
+                   error_kw=err), "T_BbTot")  # fmt: skip
+    _log_limits(ax_t, after, _yerr(rows, "T_BbTot", scan))
     for i, (s, a) in enumerate(zip(scan, after, strict=True)):
-        text = f"{s:.0f} + {a:.2f}" if s else f"{a:.2f}"
-        ax_t.annotate(text, (i, s + a), ha="center", va="bottom", fontsize=7)
-    ax_t.set_ylim(0, max(total) * 1.12 if total and max(total) > 0 else 1)
-    ax_t.set_ylabel("T_BbTot [ms] per frame = scan + backbone after it")
-    ax_t.set_title("T_BbTot: scan (grey) + what follows it (labelled, ms)", fontsize=9)
+        text = f"{s:.0f} + {a:.3g}" if s else f"{a:.3g}"
+        ax_t.annotate(text, (i, a), ha="center", va="bottom", fontsize=7,
+                      xytext=(8, 0), textcoords="offset points")  # fmt: skip
+    if any(scan):
+        ax_t.set_ylabel("T_BbTot - T_scan [ms] (log scale)")
+        ax_t.set_title(
+            f"T_BbTot = scan ({max(scan):.4g} ms) + the backbone after it (bars; labels: "
+            "scan + after, ms)",
+            fontsize=9,
+        )
+    else:
+        ax_t.set_ylabel("T_BbTot [ms] per frame (log scale)")
+        ax_t.set_title("T_BbTot (steps back to back, no sensor)", fontsize=9)
     for ax in (ax_e, ax_t):
         ax.set_xticks(list(x))
         ax.set_xticklabels(labels, fontsize=7, rotation=30, ha="right")
+    fig.legend(
+        handles=[Patch(facecolor="tab:blue", label="measured"),
+                 Patch(facecolor="tab:orange", hatch="//", label="modelled")],
+        loc="upper left", fontsize=8,
+    )  # fmt: skip
+    assumed = (report.get("network") or {}).get("activity")
+    if assumed:
+        fig.suptitle(f"Activity ASSUMED, not measured: {assumed['description']}", fontsize=9,
+                     color="darkred")  # fmt: skip
     fig.tight_layout()
     try:
         save_figure(fig, path, dpi=110)
