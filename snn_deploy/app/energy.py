@@ -63,6 +63,7 @@ from snn_deploy.runtime.run import (
 from snn_deploy.runtime.session import open_deployment
 from snn_deploy.targets import Target, load_target
 from snn_deploy.timeline import ScanTiming
+from snn_deploy.wording import plural
 
 DEFAULT_TARGETS = ("loihi2", "agx-orin-15w", "rtx2080", "cpu")
 HOST_TARGETS = DEFAULT_TARGETS[1:]  # beside a deployment's own board
@@ -204,8 +205,9 @@ def check_core_map_fits(core_map: CoreSlices, target: Target, board: str) -> Non
         return
     raise UserError(
         f"the deployment's core map (compiled for {board}) uses {core_map.num_cores} neuro cores "
-        f"on {len(used)} chip(s), up to {busiest} on one, but target {target.name} has "
-        f"{target.board.chips} chip(s) x {per_chip} usable cores = {target.usable_cores}: it "
+        f"on {plural(len(used), 'chip')}, up to {busiest} on one, but target {target.name} has "
+        f"{plural(target.board.chips, 'chip')} x {per_chip} usable cores = "
+        f"{target.usable_cores}: it "
         f"does not fit; compile it for {target.name} (`snn-deploy compile --target "
         f"{target.name}`) or price a larger board"
     )

@@ -30,6 +30,7 @@ from snn_deploy.errors import UserError
 from snn_deploy.models.decode import decode_head_outputs, max_pool_keep, sigmoid
 from snn_deploy.runtime.backends import Backbone, to_numpy
 from snn_deploy.timeline import Pipeline, streaming_pipeline
+from snn_deploy.wording import plural
 
 
 class HostNetwork:
@@ -72,7 +73,7 @@ def _check_heatmap_classes(path, outputs, classes: Sequence[str]) -> None:
     channels = shape[1] if len(shape) == 4 else None
     if isinstance(channels, int) and channels != len(classes):
         raise UserError(
-            f"{path}: the head's heatmap has {channels} class channel(s), the deployment's "
+            f"{path}: the head's heatmap has {plural(channels, 'class channel')}, the deployment's "
             f"recipe.model.classes (manifest.json) names {len(classes)}: {', '.join(classes)}"
         )
 

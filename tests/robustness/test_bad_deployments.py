@@ -77,7 +77,7 @@ CASES = [
     Case("eval-backbone-threshold-changed", EVAL, "layer 0 has vth 7, manifest.json says",
          _backbone(lambda fh: fh["layer/0/neuron/vThMant"].__setitem__((), 7))),
     Case("eval-manifest-classes-shorter-than-head", EVAL,
-         "heatmap has 2 class channel(s), the deployment's recipe.model.classes",
+         "heatmap has 2 class channels, the deployment's recipe.model.classes",
          manifest(lambda m: m["recipe"]["model"].__setitem__("classes", ["Car"]))),
     Case("eval-manifest-nested-100000-deep", EVAL, "manifest.json: JSON nested too deeply",
          _raw_manifest(_nested)),
