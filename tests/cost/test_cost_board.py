@@ -58,8 +58,8 @@ def test_a_board_the_core_map_does_not_fit_is_refused_naming_the_cores(board_dep
     deploy, data = board_deploy
     small = tmp_path / "small.yaml"
     small.write_text("name: small\nbase: oheo-gulch\nchip: {usable_neuro_cores: 1}\n")
-    with pytest.raises(UserError, match=r"uses \d+ neuro cores on 1 chip\(s\), up to \d+ on one, "
-                       r"but target small has 1 chip\(s\) x 1 usable cores = 1"):  # fmt: skip
+    with pytest.raises(UserError, match=r"uses \d+ neuro cores on 1 chip, up to \d+ on one, "
+                       r"but target small has 1 chip x 1 usable cores = 1"):  # fmt: skip
         deployment_report(deploy, data, 1, (str(small),), progress=False)
 
 
@@ -98,7 +98,7 @@ def test_frames_asked_for_beyond_the_split_are_refused(board_deploy):
     from snn_deploy.errors import UserError
 
     deploy, data = board_deploy
-    with pytest.raises(UserError, match=r"--frames 2: split 'all' of .* has 1 frame\(s\)"):
+    with pytest.raises(UserError, match=r"--frames 2: split 'all' of .* has 1 frame;"):
         deployment_report(deploy, data, 2, ("oheo-gulch",), progress=False, exact_frames=True)
     doc = deployment_report(deploy, data, 2, ("oheo-gulch",), progress=False, repeats=1)
     assert doc["network"]["frames"] == 1

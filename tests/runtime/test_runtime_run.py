@@ -264,8 +264,10 @@ def test_energy_json_shaped_alike_for_a_deploy_and_a_netx_file(tiny_deploy, sim_
         docs.append(json.loads(out)["targets"]["loihi2"])
     deploy_row, netx_row = docs
     assert sorted(deploy_row) == sorted(netx_row)
-    for key in ("T_Bb", "T_BbTot", "E_dyn", "EDP", "SynOps"):
-        assert sorted(deploy_row[key]) == sorted(netx_row[key]) == ["basis", "unit", "value"]
+    modelled = ["basis", "range", "unit", "value"]  # a modelled figure carries its range
+    for key, fields in (("T_Bb", modelled), ("T_BbTot", modelled), ("E_dyn", modelled),
+                        ("EDP", modelled), ("SynOps", ["basis", "unit", "value"])):  # fmt: skip
+        assert sorted(deploy_row[key]) == sorted(netx_row[key]) == fields, key
         assert deploy_row[key]["unit"] == netx_row[key]["unit"], key
 
 
