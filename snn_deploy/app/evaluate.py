@@ -40,7 +40,7 @@ def evaluate_deployment(
     grid = session.encoding.grid
     bev_range = (tuple(grid.x_range), tuple(grid.y_range))
     truth, dets = [], []
-    with session.backend("emulator") as bb:
+    with session.backend("emulator", whole_frame=True) as bb:  # no per-scanline timing here
         runtime = SplitRuntime(dep, bb, session.host, session.encoding, session.decode, dt)
         for fid in tqdm(ids, desc="eval (emulator)", unit="frame", file=sys.stderr,
                         disable=not progress):  # fmt: skip

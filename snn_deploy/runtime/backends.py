@@ -12,6 +12,9 @@ Backends:
 
 - ``emulator``: the project's bit-exact emulator of Lava's fixed-point models
   (``snn_deploy.emulator.Emulator``), CPU or CUDA. What the deployment computes, spike for spike.
+  With ``whole_frame=True`` it does not stream: ``run_frame`` runs the frame's steps at once
+  (``Emulator.run``, sparse mode on the CPU: the layer-major C kernels), the same integers many
+  times faster, for the callers that need no per-scanline timing (``eval``).
 - ``lava``: Lava's own CPU simulation (``Loihi2SimCfg``, ``fixed_pt``) through the verifier's
   runner; the reference, slow. The Lava runtime is always stopped (``close``).
 - ``torch``: the float SCNet of the checkpoint the deployment was compiled from, in single-step
@@ -114,21 +117,56 @@ def get_backend(name: str, deployment: Deployment, device: str = "cpu", **option
 
 @register("emulator")
 class EmulatorBackbone(Backbone):
-    """``snn_deploy.emulator.Emulator`` streaming: ``reset_state`` / ``step``."""
+    """``snn_deploy.emulator.Emulator`` streaming (``reset_state`` / ``step``), or, with
+    ``whole_frame``, one ``Emulator.run`` per frame."""
 
     delay_per_layer = True
 
-    def __init__(self, deployment: Deployment, device: str, mode: str = "dense", **options):
-        """``mode``: the emulator's ``dense`` or ``sparse`` synapses."""
+    def __init__(self, deployment: Deployment, device: str, mode: str | None = None,
+                 whole_frame: bool = False, **options) -> None:  # fmt: skip
+        """``mode``: the emulator's ``dense`` or ``sparse`` synapses (same integers; default
+        ``sparse`` for a whole frame on the CPU, where the fused C kernel takes it, else
+        ``dense``). ``whole_frame``: run whole frames only (``streams`` False)."""
         super().__init__(deployment, device, **options)
+        if mode is None:
+            mode = "sparse" if whole_frame and device == "cpu" else "dense"
         self.emulator = deployment.emulator(device, mode)
+        self.streams = not whole_frame
 
     def reset(self) -> None:
         self.emulator.reset_state()
 
     def step(self, payload: np.ndarray | None) -> Sequence:
+        if not self.streams:
+            raise UserError("this emulator backend runs whole frames only (run_frame)")
         graded = None if payload is None else self.deployment.quantise(payload)
         return self.emulator.step(graded)
+
+    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
+        if self.streams:
+            return super().run_frame(payloads, on_step)
+        # Emulator.run predicts its memory (state and every layer's spike record) and refuses
+        # a frame that does not fit before it allocates anything
+        trace = self.emulator.run(
+            len(payloads), input_spikes=graded_frame(self.deployment, payloads), record=("s",)
+        )
+        out = [[layer.s[..., t] for layer in trace.layers] for t in range(len(payloads))]
+        if on_step is not None:
+            for t, spikes in enumerate(out):
+                on_step(t, spikes)
+        return out
+
+
+def graded_frame(deployment: Deployment, payloads: Sequence[np.ndarray | None]) -> np.ndarray:
+    """A frame's payloads -> the first layer's integer graded spikes, (x, y, c, T) int32 as
+    ``Emulator.run`` and Lava take them (zeros for a step without input; the quantiser's clip
+    keeps every value far inside int32)."""
+    x, y, c = deployment.input_shape
+    graded = np.zeros((x, y, c, len(payloads)), dtype=np.int32)
+    for t, p in enumerate(payloads):
+        if p is not None:
+            graded[..., t] = deployment.quantise(p)
+    return graded
 
 
 @register("torch")
@@ -198,11 +236,7 @@ class LavaBackbone(Backbone):
         raise UserError("the lava backend runs whole frames only (run_frame)")
 
     def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
-        x, y, c = self.deployment.input_shape
-        graded = np.zeros((x, y, c, len(payloads)), dtype=np.int64)
-        for t, p in enumerate(payloads):
-            if p is not None:
-                graded[..., t] = self.deployment.quantise(p)
+        graded = graded_frame(self.deployment, payloads)
         kwargs = self.deployment.netx_network_kwargs()
         run = run_netx(
             kwargs.pop("net_config"),
