@@ -134,7 +134,8 @@ class EmulatorBackbone(Backbone):
         self.streams = not whole_frame
 
     def reset(self) -> None:
-        self.emulator.reset_state()
+        if self.streams:  # Emulator.run starts every whole frame from a zero state itself
+            self.emulator.reset_state()
 
     def step(self, payload: np.ndarray | None) -> Sequence:
         if not self.streams:
