@@ -89,3 +89,20 @@ def test_eval_json_bytes_equal_the_streaming_path(packaged, sim_data, capsys, mo
     code, streamed_out, err = cli(args, capsys)
     assert code == 0, err
     assert whole_out.encode() == streamed_out.encode()
+
+
+def test_a_frame_that_does_not_fit_is_refused_up_front(packaged, sim_data, capsys, monkeypatch):
+    """The whole frame's state and spike record are predicted (``Emulator.run_bytes``) and
+    refused before anything is allocated: one line, exit 1."""
+    import snn_deploy.machine as machine
+
+    _, dep_dir, dep = packaged
+    need = dep.emulator("cpu", "sparse").run_bytes(dep.schedule.num_steps, record=("s",))
+    monkeypatch.setattr(machine, "available_memory", lambda: need - 1)
+    args = ["eval", dep_dir, "--data", sim_data, "--split", "all", "--json"]
+    code, out, err = cli(args, capsys)
+    assert code == 1 and out == ""
+    assert "recording s needs about" in err and len(err.strip().splitlines()) == 1
+    monkeypatch.setattr(machine, "available_memory", lambda: need)
+    code, _, err = cli(args, capsys)
+    assert code == 0, err
