@@ -13,8 +13,8 @@ Backends:
 - ``emulator``: the project's bit-exact emulator of Lava's fixed-point models
   (``snn_deploy.emulator.Emulator``), CPU or CUDA. What the deployment computes, spike for spike.
   With ``whole_frame=True`` it does not stream: ``run_frame`` runs the frame's steps at once
-  (``Emulator.run``, sparse mode on the CPU: the layer-major C kernels), the same integers many
-  times faster, for the callers that need no per-scanline timing (``eval``).
+  (``Emulator.run``, sparse mode on the CPU: the layer-major C kernels), the same integers
+  faster (``docs/emulator.md``), for the callers that need no per-scanline timing (``eval``).
 - ``lava``: Lava's own CPU simulation (``Loihi2SimCfg``, ``fixed_pt``) through the verifier's
   runner; the reference, slow. The Lava runtime is always stopped (``close``).
 - ``torch``: the float SCNet of the checkpoint the deployment was compiled from, in single-step
