@@ -1,5 +1,6 @@
 """Scoring a deployment: the deployed integer model through the emulator backend and the host
-network, frame by frame as ``snn-deploy run`` streams it, scored by the KITTI devkit's rules.
+network, each frame one whole-frame emulator run (the integers ``snn-deploy run`` streams, with no
+per-scanline timing to take), scored by the KITTI devkit's rules.
 
 Frames run on the backend of ``snn_deploy.parallel`` (one process, local workers, a Ray
 cluster). Each frame becomes one JSON record (:class:`EvalFrame`): its labels and its detections
@@ -87,7 +88,7 @@ class EvalFrame:
         session = open_deployment(deploy_dir, data_root, split=split, device=device,
                                   score_threshold=score_threshold)  # fmt: skip
         dt, _ = session.scanline_period
-        backbone = session.backend("emulator")  # holds no process: released with the worker
+        backbone = session.backend("emulator", whole_frame=True)  # no per-scanline timing: one run
         runtime = SplitRuntime(session.deployment, backbone, session.host, session.encoding,
                                session.decode, dt)  # fmt: skip
         grid = session.encoding.grid
@@ -140,8 +141,9 @@ def evaluate_deployment(
     report: Callable[[Evaluation, int], str] | None = None,
     **options,
 ) -> tuple[Evaluation, int]:
-    """Run the deployed integer model (emulator backend + host.onnx, the streaming path of
-    ``snn-deploy run``) over ``split`` and score its detections; returns (evaluation, frames).
+    """Run the deployed integer model (the emulator backend's whole-frame runs + host.onnx, the
+    same integers as ``snn-deploy run`` streams) over ``split`` and score its detections;
+    returns (evaluation, frames).
 
     ``score_threshold`` replaces the recipe's decoder threshold (``head.score_threshold``).
     ``workers``: where the frames run (``snn_deploy.parallel``). ``out_dir``: the resumable
