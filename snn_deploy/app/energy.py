@@ -114,7 +114,9 @@ class ActivityFrame:
         core_map = CoreSlices.from_partition(
             CoreMap.from_dict(dep.manifest.core_map.model_dump()), dep.network.geometry
         )
-        return session, core_map, dep.emulator()
+        # sparse mode: the same integers as dense, from the event-driven C kernels (a frame of
+        # few events on a large grid steps only the pixels they reach)
+        return session, core_map, dep.emulator("cpu", "sparse")
 
     def __call__(self, frame_id: str) -> list:
         session, core_map, emu = self._opened

@@ -150,7 +150,7 @@ def evaluate_deployment(
     output of the module doc; ``report(evaluation, frames)`` gives the text of its eval.json."""
     session = open_deployment(deploy_dir, data_root, split=split, device=device,
                               score_threshold=score_threshold)  # fmt: skip
-    ids = session.frame_ids(frames)
+    ids = session.frame_ids(frames, exact=True)  # --frames N past the split: refused
     classes = list(session.deployment.recipe.model.classes)
     work = EvalFrame(deploy_dir, data_root, split, device, score_threshold)
     desc = "eval (emulator)"

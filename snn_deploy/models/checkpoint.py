@@ -85,9 +85,15 @@ def resolve_checkpoint_path(path_or_name: str | os.PathLike) -> Path:
     return path
 
 
-def build_model(recipe: Recipe) -> nn.Module:
+def build_model(recipe: Recipe | str | os.PathLike) -> nn.Module:
     """A fresh (untrained) model of a ``Recipe`` (read once: ``load_recipe``, a checkpoint's or a
-    deployment's), SpikeCloudNet or the dense reference as its ``model.architecture`` says."""
+    deployment's), SpikeCloudNet or the dense reference as its ``model.architecture`` says.
+
+    A recipe file's path (or a packaged recipe's name) is read here, once: the entry point of a
+    user who holds a file, as ``save_checkpoint`` takes one. A dict is refused: whoever holds one
+    validates it once with ``load_recipe``."""
+    if isinstance(recipe, str | os.PathLike):
+        return _build(load_recipe(recipe))
     return _build(typed_recipe(recipe, "build_model"))
 
 

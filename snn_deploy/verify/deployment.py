@@ -151,7 +151,7 @@ def verify_deployment(
     if "s" not in variables:
         raise UserError("verify compares spikes at least: variables must include 's'")
     session = open_deployment(deploy_dir, data, split=split, device=device)
-    ids = session.frame_ids(frames)
+    ids = session.frame_ids(frames, exact=True)  # --frames N past the split: refused
     report = VerifyReport(str(deploy_dir), str(data), tuple(variables))
     # Lava's per-step bar only where one process runs the frames (workers share one bar)
     serial = workers is None or workers.backend == "serial"

@@ -10,18 +10,14 @@ import h5py
 import numpy as np
 import pytest
 import yaml
+from cli_runner import cli
 from compiler_fixtures import TINY_RECIPE
 
-from snn_deploy.cli.main import main
 from snn_deploy.fsutil import sha256_file
 
 
 def run(capsys, *args):
-    with pytest.raises(SystemExit) as exc:
-        main(list(args))
-        raise SystemExit(0)
-    out = capsys.readouterr()
-    return exc.value.code, out.out, out.err
+    return cli(args, capsys)
 
 
 def _recipe(tmp_path, name="wide.yaml", **changes):

@@ -268,8 +268,10 @@ def _shm() -> set[str]:
     return set(os.listdir("/dev/shm")) if os.path.isdir("/dev/shm") else set()
 
 
-def _params():
-    for case in CASES:
+def case_params(cases):
+    """The pytest params of a table of cases: xfail and skip as a case says, and the ``lava``
+    marker on a ``verify`` case (the robustness tables share this)."""
+    for case in cases:
         marks = []
         if case.xfail:
             marks.append(pytest.mark.xfail(reason=case.xfail, strict=False))
@@ -295,7 +297,7 @@ def copied_inputs(inputs, tmp_path) -> dict:
     return p
 
 
-@pytest.mark.parametrize("case", _params())
+@pytest.mark.parametrize("case", case_params(CASES))
 def test_bad_input_is_refused_cleanly(case, inputs, tmp_path, capsys):
     from snn_deploy.cli.main import main
 

@@ -102,6 +102,10 @@ CASES = [
     Case("energy-frames-beyond-the-tree", "energy {deploy} --data {data} --frames 9",
          "--frames 9: split 'all' of"),
     Case("run-frames-beyond-the-tree", RUN + " --frames 9", "--frames 9: split 'all' of"),
+    Case("eval-frames-beyond-the-tree", "eval {deploy} --data {data} --split all --frames 9",
+         "--frames 9: split 'all' of"),
+    Case("verify-frames-beyond-the-tree", "verify {deploy} --data {data} --frames 9",
+         "--frames 9: split 'all' of"),
     Case("verify-deploy-input", "verify {deploy} --input {tmp}/in.npy",
          "--input is for a netx file", netx(lambda fh: None)),
     # errors that say what was meant
@@ -148,12 +152,6 @@ CASES = [
 ]  # fmt: skip
 
 
-def _params():
-    for case in CASES:
-        marks = [pytest.mark.lava] if case.argv.startswith("verify") else []
-        yield pytest.param(case, id=case.id, marks=marks)
-
-
-@pytest.mark.parametrize("case", _params())
+@pytest.mark.parametrize("case", table.case_params(CASES))
 def test_bad_option_is_refused_cleanly(case, inputs, tmp_path, capsys):
     table.test_bad_input_is_refused_cleanly(case, inputs, tmp_path, capsys)

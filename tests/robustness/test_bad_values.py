@@ -251,12 +251,6 @@ CASES = [
 ]  # fmt: skip
 
 
-def _params():
-    for case in CASES:
-        marks = [pytest.mark.lava] if case.argv.startswith("verify") else []
-        yield pytest.param(case, id=case.id, marks=marks)
-
-
-@pytest.mark.parametrize("case", _params())
+@pytest.mark.parametrize("case", table.case_params(CASES))
 def test_bad_value_is_refused_cleanly(case, inputs, tmp_path, capsys):
     table.test_bad_input_is_refused_cleanly(case, inputs, tmp_path, capsys)

@@ -27,7 +27,8 @@ def test_open_deployment_gives_what_the_work_needs(tiny_deploy, sim_data):
         open_deployment(tiny_deploy, sim_data, split="nosuch").frame_ids(None)
 
 
-def test_the_recipe_is_read_once_the_models_take_only_a_typed_one(tiny_deploy, tiny_recipe):
+def test_the_recipe_is_read_once_the_models_take_only_a_typed_one(tiny_deploy, tiny_recipe,
+                                                                  tmp_path):  # fmt: skip
     """The decoder, the models and the dense reference take the ``Recipe`` the manifest's reading
     gave (or ``load_recipe``'s): a path or a dict, which each would validate again, is refused."""
     from snn_deploy.deploy import load_deployment
@@ -43,9 +44,20 @@ def test_the_recipe_is_read_once_the_models_take_only_a_typed_one(tiny_deploy, t
     }
     for name, take in takers.items():
         for untyped in (tiny_recipe, str(tiny_deploy / "recipe.yaml")):
+            if name == "build_model" and isinstance(untyped, str):
+                continue  # a recipe file: the user's entry point, read once by build_model
             with pytest.raises(TypeError, match=f"{name} takes a snn_deploy.recipe.Recipe"):
                 take(untyped)
     assert DecodeConfig.from_recipe(recipe).classes == tuple(recipe.model.classes)
+    import yaml
+
+    from snn_deploy.recipe import load_recipe
+
+    path = tmp_path / "r.yaml"  # a user's recipe file: build_model reads it once itself
+    path.write_text(yaml.safe_dump(tiny_recipe))
+    shapes = [{k: v.shape for k, v in build_model(r).state_dict().items()}
+              for r in (str(path), path, load_recipe(path))]  # fmt: skip
+    assert shapes[0] == shapes[1] == shapes[2] and shapes[0]
     dense = FullScanReference(recipe).model
     assert dense.architecture == "dense-reference"
     assert dense.config == recipe.with_architecture("dense-reference").model
