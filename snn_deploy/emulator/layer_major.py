@@ -337,7 +337,8 @@ def _few_touched(kt: KernelTables, masks: torch.Tensor, neurons) -> bool:
     # numpy, one thread: a torch reduction here leaves OpenMP threads spinning on the cores
     # the kernel's threads are about to use
     active = (masks.numpy() != 0).any(-1).any(1)  # (batch, pixels_in)
-    reached = int(active @ kt.landings) if batch == 1 else int((active * kt.landings).sum())
+    # (a 0-d product: numpy 2 converts no 1-element array to a scalar)
+    reached = int(active[0] @ kt.landings) if batch == 1 else int((active * kt.landings).sum())
     reached += int(np.count_nonzero(track.flags.numpy()))
     return reached <= TRACKED_SHARE * pixels
 

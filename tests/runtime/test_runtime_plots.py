@@ -140,7 +140,10 @@ def test_bev_labels_are_readable_beside_their_box_and_cover_no_other_label(tmp_p
     legend = ax.get_legend().get_texts()[1].get_text()
     assert legend == "predicted, score >= 0 (4; 3 labelled)"
     assert all(t.get_fontsize() >= LABEL_FONT_PT >= 8 for t in texts)
-    renderer = fig.canvas.get_renderer()
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    # a canvas of its own: a closed figure keeps no Agg canvas on every matplotlib version
+    renderer = FigureCanvasAgg(fig).get_renderer()
     extents = [t.get_window_extent(renderer) for t in texts]
     scene = ax.get_window_extent(renderer)
     assert all(scene.x0 <= e.x0 and e.x1 <= scene.x1 for e in extents)
