@@ -35,7 +35,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from snn_deploy.errors import UserError
+from snn_deploy.errors import UserError, resource_message
 
 BACKENDS = ("serial", "processes", "ray")
 CLUSTER_EXTRA = "snn-deploy[cluster]"
@@ -45,6 +45,11 @@ WORKER_TORCH_THREADS = 1
 
 class FrameFailed(UserError):
     """A frame's function raised in a worker: the frame and the worker's error, in one line."""
+
+
+class FrameBug(RuntimeError):
+    """A frame's function failed with what is no user's error (a bug in snn-deploy): the CLI
+    reports it as an internal error, with the frame and the worker's exception."""
 
 
 @dataclass(frozen=True)
@@ -125,9 +130,11 @@ def map_frames(
 
 @dataclass(frozen=True)
 class _Failure:
-    """What a worker sends back instead of a result: the error, as one line."""
+    """What a worker sends back instead of a result: the error, as one line, and whether it is
+    the user's (a ``UserError``, or the machine out of memory or disk) or a bug."""
 
     error: str
+    user: bool
 
 
 def _call(work, item):
@@ -135,21 +142,32 @@ def _call(work, item):
     any worker, whatever the exception's class)."""
     try:
         return work(item)
+    except UserError as exc:
+        return _Failure(str(exc), True)
     except Exception as exc:  # noqa: BLE001 - every failure is named with its frame
-        if isinstance(exc, UserError):
-            return _Failure(str(exc))
-        return _Failure(f"{type(exc).__name__}: {exc}")
+        resource = resource_message(exc)
+        if resource is not None:
+            return _Failure(resource, True)
+        return _Failure(f"{type(exc).__name__}: {exc}", False)
 
 
 def _result(item, outcome):
     if isinstance(outcome, _Failure):
-        raise FrameFailed(f"frame {item}: {outcome.error}")
+        if outcome.user:
+            raise FrameFailed(f"frame {item}: {outcome.error}")
+        raise FrameBug(f"frame {item}: {outcome.error}")
     return outcome
 
 
 def _serial(work, items, workers):
     for index, item in enumerate(items):
-        yield index, _call(work, item)
+        try:
+            outcome = work(item)
+        except UserError as exc:
+            outcome = _Failure(str(exc), True)
+        # anything else propagates as it is, with its traceback: in one process the CLI tells a
+        # bug from a full disk or memory itself (a worker's exception comes back by _call)
+        yield index, outcome
 
 
 # --- local processes --------------------------------------------------------------------------

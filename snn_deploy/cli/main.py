@@ -7,7 +7,6 @@ and no command exists before its module does.
 from __future__ import annotations
 
 import contextlib
-import errno
 import importlib
 import os
 import pkgutil
@@ -18,7 +17,7 @@ import threading
 import click
 
 from snn_deploy import __version__
-from snn_deploy.errors import UserError
+from snn_deploy.errors import UserError, resource_message
 from snn_deploy.fsutil import defer_signal
 
 _COMMANDS_PKG = "snn_deploy.cli.commands"
@@ -155,11 +154,9 @@ def _interrupt_signal(exc: BaseException) -> int:
 
 
 def _internal_error(exc: BaseException) -> str:
-    if isinstance(exc, MemoryError):
-        return "out of memory (the input asks for more than this machine has)"
-    if isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
-        where = f"{exc.filename}: " if exc.filename else ""
-        return f"{where}no space left on the device"
+    resource = resource_message(exc)
+    if resource is not None:
+        return resource
     text = str(exc).strip().splitlines()
     detail = f": {text[0][:300]}" if text else ""
     return (

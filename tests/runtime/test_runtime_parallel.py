@@ -18,6 +18,12 @@ from cli_runner import cli
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def _out_of_memory_at_three(x: int) -> int:
+    if x == 3:
+        raise MemoryError
+    return x
+
+
 def _square(x: int) -> int:
     if x == 3:
         raise ValueError("three is refused")
@@ -61,16 +67,21 @@ def _env() -> dict:
 
 
 def test_map_frames_keeps_the_order_and_names_a_failing_frame():
-    from snn_deploy.parallel import FrameFailed, Workers, map_frames
+    from snn_deploy.parallel import FrameBug, FrameFailed, Workers, map_frames
 
     for workers in (Workers(), Workers(2)):
         seen: list[int] = []
         got = map_frames(_square, [0, 1, 2, 4], workers, on_result=lambda i, _, s=seen: s.append(i))
         assert got == [0, 1, 4, 16]
         assert sorted(seen) == [0, 1, 2, 3]
-    # (a failing frame in worker processes: test_a_failing_frame_is_named_...)
-    with pytest.raises(FrameFailed, match=r"frame 3: ValueError: three is refused"):
+    # a bug in one process propagates as it is; from a worker it names its frame, as a bug (the
+    # CLI's internal error), and a user's error stays one (test_a_failing_frame_is_named_...)
+    with pytest.raises(ValueError, match=r"three is refused"):
         map_frames(_square, [0, 1, 2, 3, 4], Workers())
+    with pytest.raises(FrameBug, match=r"frame 3: ValueError: three is refused"):
+        map_frames(_square, [0, 1, 2, 3, 4], Workers(2))
+    with pytest.raises(FrameFailed, match=r"frame 3: out of memory"):
+        map_frames(_out_of_memory_at_three, [0, 1, 2, 3], Workers(2))
 
 
 def test_cluster_without_ray_names_the_extra(monkeypatch):
