@@ -657,8 +657,14 @@ class Deployment:
 
     def graded_input(self, cloud) -> np.ndarray:
         """A SpikeCloud -> the first layer's integer input spikes (x, y, c, num_steps)."""
-        out = np.zeros((*self.input_shape, self.schedule.num_steps), dtype=np.int64)
-        for t, p in enumerate(self.frame_payloads(cloud)):
+        return self.graded_payloads(self.frame_payloads(cloud))
+
+    def graded_payloads(self, payloads, dtype=np.int64) -> np.ndarray:
+        """A frame's per-step payloads (``frame_payloads``) -> the first layer's integer input
+        spikes (x, y, c, T), zeros for a step without input (the quantiser's clip keeps every
+        value far inside int32, so ``dtype`` may be int32, as ``Emulator.run`` and Lava take)."""
+        out = np.zeros((*self.input_shape, len(payloads)), dtype=dtype)
+        for t, p in enumerate(payloads):
             if p is not None:
                 out[..., t] = self.quantise(p)
         return out

@@ -48,3 +48,14 @@ def disk_full_at_second_file(monkeypatch):
 
     monkeypatch.setattr(os, "replace", replace)
     return calls
+
+
+@pytest.fixture(scope="session")
+def default_deploy(tmp_path_factory):
+    """The packaged ``default`` network compiled for loihi2, once for the whole run (tests read
+    it; one that damages a deployment works on a copy)."""
+    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
+
+    out = tmp_path_factory.mktemp("default-deploy") / "dep"
+    compile_checkpoint("default", out, CompileOptions(target="loihi2", progress=False))
+    return out

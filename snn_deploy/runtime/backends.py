@@ -149,25 +149,15 @@ class EmulatorBackbone(Backbone):
         # Emulator.run predicts its memory (state and every layer's spike record) and refuses
         # a frame that does not fit before it allocates anything
         trace = self.emulator.run(
-            len(payloads), input_spikes=graded_frame(self.deployment, payloads), record=("s",)
+            len(payloads),
+            input_spikes=self.deployment.graded_payloads(payloads, np.int32),
+            record=("s",),
         )
         out = [[layer.s[..., t] for layer in trace.layers] for t in range(len(payloads))]
         if on_step is not None:
             for t, spikes in enumerate(out):
                 on_step(t, spikes)
         return out
-
-
-def graded_frame(deployment: Deployment, payloads: Sequence[np.ndarray | None]) -> np.ndarray:
-    """A frame's payloads -> the first layer's integer graded spikes, (x, y, c, T) int32 as
-    ``Emulator.run`` and Lava take them (zeros for a step without input; the quantiser's clip
-    keeps every value far inside int32)."""
-    x, y, c = deployment.input_shape
-    graded = np.zeros((x, y, c, len(payloads)), dtype=np.int32)
-    for t, p in enumerate(payloads):
-        if p is not None:
-            graded[..., t] = deployment.quantise(p)
-    return graded
 
 
 @register("torch")
@@ -237,7 +227,7 @@ class LavaBackbone(Backbone):
         raise UserError("the lava backend runs whole frames only (run_frame)")
 
     def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
-        graded = graded_frame(self.deployment, payloads)
+        graded = self.deployment.graded_payloads(payloads, np.int32)
         kwargs = self.deployment.netx_network_kwargs()
         run = run_netx(
             kwargs.pop("net_config"),

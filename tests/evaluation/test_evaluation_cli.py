@@ -19,13 +19,9 @@ def sim10(tmp_path_factory):
     return root
 
 
-@pytest.fixture(scope="module")
-def deploy(tmp_path_factory):
-    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
-
-    out = tmp_path_factory.mktemp("evdep") / "deploy"
-    compile_checkpoint("default", out, CompileOptions(target="loihi2", progress=False))
-    return out
+@pytest.fixture
+def deploy(default_deploy):  # the shared compiled default network (tests/conftest.py)
+    return default_deploy
 
 
 def _values(ap: dict) -> list[float]:

@@ -41,15 +41,6 @@ def frames_data(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def default_deploy(tmp_path_factory):
-    from snn_deploy.compiler.pipeline import CompileOptions, compile_checkpoint
-
-    out = tmp_path_factory.mktemp("pardep") / "dep"
-    compile_checkpoint("default", out, CompileOptions(target="loihi2", progress=False))
-    return out
-
-
-@pytest.fixture(scope="module")
 def one_process(default_deploy, frames_data):
     """``eval --json`` of one process (a fresh one, this checkout's): the bytes every other
     way must give."""
