@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.emulator.network import RECORDABLE, Emulator
+from snn_deploy.emulator.network import Emulator
 from snn_deploy.errors import UserError
 from snn_deploy.fsutil import check_input_file
 from snn_deploy.netx import NetxNetwork, infer_input_shape, read_netx
@@ -214,8 +214,6 @@ def _check_train(path: Path, arr: np.ndarray, want: tuple[int, ...], what: str) 
 
 def run_input(inp: NetxInput, record=("s",), mode: str = "dense", device: str = "cpu"):
     """``inp.network`` on the emulator for ``inp.num_steps`` steps: its ``Trace`` (``record``
-    where each layer has the variable; the CUBA fast path records ``u``, ``v``, ``s`` only)."""
+    where each layer has the variable)."""
     emu = Emulator.from_network(inp.network, device=device, mode=mode)
-    if isinstance(emu, Emulator):
-        record = tuple(v for v in record if v in RECORDABLE)
     return emu.run(inp.num_steps, input_spikes=inp.spikes, input_bias=inp.bias, record=record)

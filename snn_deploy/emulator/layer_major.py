@@ -14,19 +14,12 @@ both as the step-by-step schedule would, so chunks and :meth:`Emulator.step` cal
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import torch
 
 from snn_deploy.emulator import cuba, native
-from snn_deploy.emulator.layers import (
-    FAST_A_LIMIT,
-    SynapseOutput,
-    Tracking,
-    internal_from_lava,
-    lava_view,
-)
+from snn_deploy.emulator.layers import FAST_A_LIMIT, SynapseOutput, Tracking
+from snn_deploy.emulator.messages import Sequence, lava_view, pack_masks
 from snn_deploy.emulator.synapse import FLOAT32_EXACT
 
 CHUNK_BYTES = 128 << 20  # a chunk's spike masks of one layer (bit masks, 8 bytes per word)
@@ -36,91 +29,10 @@ INT16_SUMS = 2**15  # binary input and sum |W| below this: every partial sum fit
 TRACKED_SHARE = 0.5  # conv_lif_tracked where at most this share of the pixels can be touched
 
 
-def _bits(device: torch.device) -> torch.Tensor:
-    return torch.arange(64, dtype=torch.int64, device=device)
-
-
-def pack_masks(spikes: torch.Tensor) -> torch.Tensor:
-    """(..., channels) nonzero -> (..., words) int64 bit masks, bit c % 64 of word c // 64."""
-    channels = spikes.shape[-1]
-    words = (channels + 63) // 64
-    bits = torch.zeros((*spikes.shape[:-1], words * 64), dtype=torch.int64, device=spikes.device)
-    bits[..., :channels] = spikes != 0
-    # distinct powers of two: the sum is the bitwise or (bit 63 wraps to the sign, as wanted)
-    return (bits.reshape(*spikes.shape[:-1], words, 64) << _bits(spikes.device)).sum(-1)
-
-
-def unpack_masks(masks: torch.Tensor, channels: int) -> torch.Tensor:
-    """Inverse of :func:`pack_masks`: (..., words) -> (..., channels) bool."""
-    if masks.device.type == "cpu" and native.available():
-        return native.masks_unpack(masks.contiguous(), channels)
-    c = torch.arange(channels, device=masks.device)
-    return ((masks.index_select(-1, c // 64) >> (c % 64)) & 1).bool()
-
-
-@dataclass
-class Sequence:
-    """One layer's input over a chunk of ``steps`` steps for ``batch`` frames, held as spike
-    masks (batch, steps, pixels, words), graded ``values`` (batch, steps, pixels, channels)
-    int32, or per-step internal-layout ``tensors`` (whichever the producer had)."""
-
-    lava_shape: tuple[int, ...]
-    batch: int
-    steps: int
-    x_max: float
-    masks: torch.Tensor | None = None
-    values: torch.Tensor | None = None
-    tensors: list[torch.Tensor] | None = None
-    time_last: torch.Tensor | None = None  # (batch, *lava_shape, S) input spikes, bool ...
-    columns: torch.Tensor | None = None  # ... of which these columns are the steps
-
-    @property
-    def pixels(self) -> int:
-        return int(np.prod(self.lava_shape[:-1], dtype=np.int64))
-
-    @property
-    def channels(self) -> int:
-        return self.lava_shape[-1]
-
-    def spike_masks(self) -> torch.Tensor:
-        if self.masks is None:
-            if self.values is not None:
-                self.masks = native.masks_i32(self.values)
-            else:
-                if self.tensors is not None:
-                    stacked = torch.stack([lava_view(t) for t in self.tensors], 1)
-                else:
-                    picked = self.time_last.index_select(-1, self.columns)
-                    stacked = torch.movedim(picked, -1, 1)
-                flat = stacked.reshape(self.batch, self.steps, self.pixels, self.channels)
-                if flat.device.type == "cpu" and native.available():
-                    self.masks = native.masks_i32(flat.to(torch.int32).contiguous())
-                else:
-                    self.masks = pack_masks(flat)
-        return self.masks
-
-    def frames(self, k0: int, k1: int) -> torch.Tensor:
-        """Steps [k0, k1) as one internal-layout batch of (k1 - k0) * batch frames, time-major
-        (bool spikes, or exact floats for graded values)."""
-        n = (k1 - k0) * self.batch
-        if self.tensors is not None:
-            return torch.cat(self.tensors[k0:k1], 0)
-        if self.time_last is not None:
-            picked = self.time_last.index_select(-1, self.columns[k0:k1])
-            return internal_from_lava(torch.movedim(picked, -1, 0).reshape(n, *self.lava_shape))
-        if self.values is not None:
-            x = self.values[:, k0:k1].transpose(0, 1).reshape(n, *self.lava_shape)
-            x = x.to(torch.float32 if self.x_max < FLOAT32_EXACT else torch.float64)
-        else:
-            m = self.masks[:, k0:k1].transpose(0, 1)
-            x = unpack_masks(m, self.channels).reshape(n, *self.lava_shape)
-        return internal_from_lava(x)
-
-
 def input_sequences(emu, spikes: torch.Tensor | None, x_max: float, batch: int):
-    """``chunk(t0, steps)`` -> the first layer's input :class:`Sequence` over those steps (None
-    for a bias-driven input layer). ``spikes``: (B, *input_shape, S) as validated by the
-    emulator (bool, or exact floats when graded); column ``t % S`` feeds step ``t + 1``."""
+    """``chunk(t0, steps)`` -> a LIF first layer's input :class:`Sequence` over those steps
+    (None for a bias-driven input layer). ``spikes``: (B, *input_shape, S) as validated by the
+    emulator (bool, or int32 values when graded); column ``t % S`` feeds step ``t + 1``."""
     first = emu.specs[0]
     if first.kind == "input":
         return lambda t0, steps: None
@@ -130,7 +42,7 @@ def input_sequences(emu, spikes: torch.Tensor | None, x_max: float, batch: int):
     values = masks = time_last = None
     if spikes is None:
         masks = torch.zeros((batch, 1, pixels, words), dtype=torch.int64, device=emu.device)
-    elif first.input_message_bits == 0 and not _fused(emu, emu.layers[0], x_max=1.0):
+    elif first.input_message_bits == 0 and not fused(emu, emu.layers[0], x_max=1.0):
         time_last = spikes  # the first layer slices it per step
     elif first.input_message_bits == 0:
         x8 = spikes.contiguous().view(torch.uint8).reshape(batch, pixels, channels, -1)
@@ -138,8 +50,8 @@ def input_sequences(emu, spikes: torch.Tensor | None, x_max: float, batch: int):
     elif spikes.device.type == "cpu" and native.available() and spikes.dtype == torch.int32:
         x32 = spikes.contiguous().reshape(batch, pixels, channels, -1)
         steps = x32.shape[-1]
-        masks = workspace(emu, "input", (batch, steps, pixels, words), torch.int64)
-        values = workspace(emu, "input_values", (batch, steps, pixels, channels), torch.int32)
+        masks = emu.workspaces.get("input", (batch, steps, pixels, words), torch.int64)
+        values = emu.workspaces.get("input_values", (batch, steps, pixels, channels), torch.int32)
         native.values_time_last(x32, masks, values)  # both, in one pass over the input
     else:
         values = torch.movedim(spikes, -1, 1).to(torch.int32).contiguous()
@@ -168,26 +80,14 @@ def _masks_time_last(emu, x8: torch.Tensor) -> torch.Tensor:
     if x8.device.type == "cpu" and native.available():
         frames, pixels, channels, steps = x8.shape
         shape = (frames, steps, pixels, native.mask_words(channels))
-        return native.masks_time_last(x8, workspace(emu, "input", shape, torch.int64))
+        return native.masks_time_last(x8, emu.workspaces.get("input", shape, torch.int64))
     return pack_masks(torch.movedim(x8, -1, 1))
 
 
-def workspace(emu, name: str, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
-    """A scratch tensor kept on the emulator between chunks and runs (large fresh allocations
-    cost a page fault per 4 KiB, a large share of a short batched run); uninitialised."""
-    cache = emu.workspaces
-    t = cache.get(name)
-    if t is None or tuple(t.shape) != tuple(shape) or t.dtype != dtype:
-        t = cache[name] = torch.empty(shape, dtype=dtype, device=emu.device)
-    return t
-
-
 def chunk_steps(emu, num_steps: int, batch: int) -> int:
-    """Steps per chunk: the largest layer's spike masks of a chunk within CHUNK_BYTES."""
-    biggest = max(
-        int(np.prod(s.shape[:-1], dtype=np.int64)) * ((s.shape[-1] + 63) // 64) for s in emu.specs
-    )
-    per_step = max(1, batch * biggest * 8)
+    """Steps per chunk: the largest layer's output of a chunk (spike masks, or int32 values of
+    a graded layer) within CHUNK_BYTES."""
+    per_step = max(1, max(layer.chunk_bytes(batch) for layer in emu.layers))
     return int(max(1, min(num_steps, CHUNK_BYTES // per_step)))
 
 
@@ -196,18 +96,14 @@ def run_chunk(emu, seq: Sequence | None, t0: int, steps: int, records: list[dict
     input, None for a bias-driven input layer); recorded variables go to
     ``records[i][name][..., t0 : t0 + steps]``."""
     for i, layer in enumerate(emu.layers):
-        if _fused(emu, layer, seq):
-            last = i + 1 == len(emu.layers)
-            seq = _conv_lif_chunk(emu, i, layer, seq, t0, records[i], want_masks=not last)
-        else:
-            seq = _step_chunk(emu, i, layer, seq, t0, steps, records[i])
+        seq = layer.chunk(emu, seq, t0, steps, records[i], last=i + 1 == len(emu.layers))
     emu.time_step = t0 + steps
 
 
-def _fused(emu, layer, seq: Sequence | None = None, x_max: float | None = None) -> bool:
-    """Whether the C kernel takes this layer (input ``seq``, or its largest value ``x_max``):
-    a conv on the CPU in sparse mode whose sums are exact in int32 (the condition of the step
-    schedule's native conv)."""
+def fused(emu, layer, seq: Sequence | None = None, x_max: float | None = None) -> bool:
+    """Whether the C kernel takes this LIF layer (input ``seq``, or its largest value
+    ``x_max``): a conv on the CPU in sparse mode whose sums are exact in int32 (the condition
+    of the step schedule's native conv)."""
     if not (emu.native and emu.mode == "sparse" and layer.spec.kind == "conv"):
         return False
     if x_max is None:
@@ -218,10 +114,10 @@ def _fused(emu, layer, seq: Sequence | None = None, x_max: float | None = None) 
     return bound < FLOAT32_EXACT and x_max < FLOAT32_EXACT
 
 
-def _record(rec: dict, name: str, value: torch.Tensor, t0: int, unbatched: bool) -> None:
-    """``value`` (B, steps, *lava_shape) into the trace's (B?, *lava_shape, T) array."""
+def record_chunk(rec: dict, name: str, value: torch.Tensor, t0: int) -> None:
+    """``value`` (B, steps, *lava_shape) into the record's (B, *lava_shape, T) array."""
     value = torch.movedim(value, 1, -1)
-    rec[name][..., t0 : t0 + value.shape[-1]] = value[0] if unbatched else value
+    rec[name][..., t0 : t0 + value.shape[-1]] = value
 
 
 def tiles(rows: torch.Tensor, spec, rows_per_tile: int | None = None) -> torch.Tensor:
@@ -258,7 +154,9 @@ class KernelTables:
         self.landings = (rows.numpy() >= 0).sum(1).astype(np.int64)
 
 
-def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_masks: bool):
+def conv_lif_chunk(emu, layer, seq: Sequence, t0: int, rec: dict, want_masks: bool):
+    """A LIF conv layer over the chunk in the C kernel (its neurons tile by tile)."""
+    i = layer.spec.index
     spec, neurons, syn = layer.spec, layer.neurons, layer.synapse
     rows, table = syn.sparse().native_tables()
     if getattr(syn, "kernel_tables", None) is None:
@@ -279,11 +177,11 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
         a0 = a0.contiguous()
     # the kernel reads a tile's a0 before it writes the tile's a_next: they may share memory
     shape = (batch, x_out, y_out, c_out)
-    a_next = a0 if a0 is not None else workspace(emu, f"a_next{i}", shape, torch.int32)
+    a_next = a0 if a0 is not None else emu.workspaces.get(f"a_next{i}", shape, torch.int32)
     resets = torch.tensor([neurons.resets_at(t0 + k + 1) for k in range(steps)], dtype=torch.uint8)
     out_masks = None
     if want_masks:  # layers alternate between two mask buffers
-        out_masks = workspace(emu, f"masks{i % 2}", (batch, steps, p_out, w_out), torch.int64)
+        out_masks = emu.workspaces.get(f"masks{i % 2}", (batch, steps, p_out, w_out), torch.int64)
     recs = {
         name: torch.empty((batch, steps, x_out, y_out, c_out), dtype=dtype)
         for name, dtype in (("s", torch.int8), ("u", torch.int32), ("v", torch.int32))
@@ -320,7 +218,7 @@ def _conv_lif_chunk(emu, i: int, layer, seq: Sequence, t0: int, rec: dict, want_
         a_next.permute(0, 3, 1, 2), "exact32", min(bound, float(cuba.UV_MAX)), bound >= cuba.UV_MAX
     )
     for name, value in recs.items():
-        _record(rec, name, value, t0, emu.batch is None)
+        record_chunk(rec, name, value, t0)
     return Sequence(spec.shape, batch, steps, 1.0, masks=out_masks)
 
 
@@ -350,9 +248,7 @@ def _tracked(emu, args, neurons, parts: torch.Tensor, batch: int, steps: int) ->
     pixels = batch * x_out * y_out
     track = neurons.tracking  # valid: _few_touched checked it
     n = pixels * c_out
-    acc = emu.workspaces.get("tracked_acc")
-    if acc is None or acc.numel() < n:  # zero, and each call leaves it zero
-        acc = emu.workspaces["tracked_acc"] = torch.zeros(n, dtype=torch.int32)
+    acc = emu.workspaces.zeroed("tracked_acc", n, torch.int32)  # each call leaves it zero
     args.tiles, args.n_tiles = parts.data_ptr(), parts.shape[0]
     bg_out = torch.empty_like(track.bg)
     work = pixels * c_out * max(steps, 1)  # an upper bound (what the thread split needs)
@@ -361,7 +257,7 @@ def _tracked(emu, args, neurons, parts: torch.Tensor, batch: int, steps: int) ->
     neurons.tracking = Tracking(track.flags, bg_out)
 
 
-def _step_chunk(emu, i: int, layer, seq: Sequence | None, t0: int, steps: int, rec: dict):
+def step_chunk(emu, layer, seq: Sequence | None, t0: int, steps: int, rec: dict):
     """The step-by-step code of one layer over the chunk, its synapse batched over the steps
     (in sub-chunks of at most BATCH_BYTES of output)."""
     batch = emu.batch or 1
@@ -379,11 +275,11 @@ def _step_chunk(emu, i: int, layer, seq: Sequence | None, t0: int, steps: int, r
             if layer.synapse is not None:
                 syn_in = layer.buffer
                 if syn_in is None:
-                    syn_in = emu.zero_buffer(layer, batch)
+                    syn_in = layer.zero_buffer(batch)
                 j = k - k0
                 value = computed.value[j * batch : (j + 1) * batch]
                 layer.buffer = SynapseOutput(value, computed.kind, computed.bound, computed.wrap24)
             s = neurons.step(syn_in, t0 + k + 1)
             outs.append(s)
-            emu.record_step(rec, i, t0 + k, s)
+            layer.record(rec, t0 + k, s)
     return Sequence(layer.spec.shape, batch, steps, 1.0, tensors=outs)

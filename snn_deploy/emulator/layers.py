@@ -29,6 +29,7 @@ import numpy as np
 import torch
 
 from snn_deploy.emulator import cuba, native
+from snn_deploy.emulator.messages import internal_from_lava, lava_view
 from snn_deploy.emulator.native import current_mode, uniform_decays, zero
 from snn_deploy.emulator.sparse import SparseConv, sparse_dense
 from snn_deploy.emulator.synapse import (
@@ -87,18 +88,6 @@ class Tracking:
 def wrap24_float(x: torch.Tensor) -> torch.Tensor:
     """Signed 24-bit wrap of exact integer floats (what Lava's Conv does to its int32 sums)."""
     return x - torch.floor((x + cuba.UV_MAX) / 2**24) * 2**24
-
-
-def lava_view(t: torch.Tensor) -> torch.Tensor:
-    """Internal (B, f, x, y) -> Lava (B, x, y, f); 1-D unchanged."""
-    return t.permute(0, 2, 3, 1) if t.dim() == 4 else t
-
-
-def internal_from_lava(t: torch.Tensor) -> torch.Tensor:
-    """Lava (B, x, y, f) -> internal (B, f, x, y) in channels-last memory; (B, n) unchanged."""
-    if t.dim() == 4:
-        return t.permute(0, 3, 1, 2).contiguous(memory_format=torch.channels_last)
-    return t
 
 
 def _param(value: np.ndarray, lava_shape, device) -> torch.Tensor:

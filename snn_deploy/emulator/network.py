@@ -1,20 +1,28 @@
-"""The bit-exact emulator of a netx network on Lava's fixed-point CPU models.
+"""The emulator: one engine for every netx network Lava's CPU backend runs.
 
 Timing is Lava's: every synapse sends, at step t, what it computed from its input at step t - 1
 (its buffer starts at 0), so layer i's spikes at step t depend on the input up to step t - 1 - i
-(an input layer, driven by its bias, has no synapse and no delay)::
+(an input layer has no synapse and no delay)::
 
     for t = 1, 2, ...:                         (Lava's time_step)
         x = input[t]
         for layer i:
             a_in      = buffer_i               # sent at t, computed at t - 1
-            buffer_i  = synapse_i(x)           # from this step's input spikes
-            s_i[t]    = neurons_i.step(a_in)   # LIF(Reset): cuba.cuba_step
+            buffer_i  = synapse_i(x)           # from this step's input messages
+            s_i[t]    = neurons_i.step(a_in)   # CUBA-LIF or sigma-delta
             x         = s_i[t]
 
 ``input[t]`` is column ``(t - 1) % T`` of ``input_spikes`` (T columns), as Lava's
 ``io.source.RingBuffer`` repeats its data. With ``input_message_bits == 0`` any nonzero input is a
 binary spike, else the value is the graded payload.
+
+Each layer is a :class:`~snn_deploy.emulator.process.LayerProcess` (what it computes: a synapse
+kind and a neuron model) run by a process model that :func:`select_model` picks by the run's
+configuration (how it runs): :class:`~snn_deploy.emulator.lif.LifLayer` for CUBA-LIF behind a
+plain synapse, :class:`~snn_deploy.emulator.integer.IntegerLayer` for the rest. The engine owns
+what they share: the input, the schedule (step by step, or layer-major over chunks of steps),
+the scratch buffers (:class:`~snn_deploy.emulator.messages.Workspaces`), the memory check and
+the :class:`~snn_deploy.emulator.trace.Trace`.
 """
 
 from __future__ import annotations
@@ -24,17 +32,13 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from snn_deploy.emulator import graded, layer_major
+from snn_deploy.emulator import layer_major
 from snn_deploy.emulator import native as native_kernels
-from snn_deploy.emulator.layers import (
-    MODES,
-    ConvSynapse,
-    DenseSynapse,
-    Neurons,
-    SynapseOutput,
-    internal_from_lava,
-    lava_view,
-)
+from snn_deploy.emulator.integer import IntegerLayer
+from snn_deploy.emulator.layers import MODES
+from snn_deploy.emulator.lif import LifLayer
+from snn_deploy.emulator.messages import Message, RunConfig, Sequence
+from snn_deploy.emulator.process import LayerProcess
 from snn_deploy.emulator.trace import RECORDABLE, LayerTrace, Trace
 from snn_deploy.errors import UserError
 from snn_deploy.machine import check_memory
@@ -43,29 +47,32 @@ from snn_deploy.netx import NetxLayer, NetxNetwork, read_netx
 SCHEDULES = ("auto", "layer", "step")
 
 
-class _Layer:
-    def __init__(self, spec: NetxLayer, device: torch.device, native: bool):
-        self.spec = spec
-        self.neurons = Neurons(spec.neuron, spec.shape, device, native=native)
-        try:
-            if spec.kind == "conv":
-                self.synapse = ConvSynapse(spec, device)
-            elif spec.kind == "dense":
-                self.synapse = DenseSynapse(spec, device)
-            else:
-                self.synapse = None
-        except ValueError as exc:
-            raise UserError(f"layer {spec.index} ({spec.kind}): {exc}") from exc
-        self.buffer: SynapseOutput | None = None
+MODELS = ("auto", "integer")
+
+
+def select_model(process: LayerProcess, config: RunConfig) -> LifLayer | IntegerLayer:
+    """The process model of a layer: the LIF model for CUBA-LIF behind a plain synapse (float
+    and C kernels chosen by bounds), the integer model for sigma-delta neurons, delays and
+    ``dense_rec``, and for every layer where ``config.model`` is "integer" (Lava's arithmetic
+    in Lava's layout, the reference the LIF model is held to). Both give Lava's integers."""
+    if config.model == "auto" and process.neuron == "cuba_lif" and process.plain:
+        return LifLayer(process, config)
+    return IntegerLayer(process, config)
 
 
 class Emulator:
-    """A netx network (Input, Conv, Dense blocks with CUBA neurons) in bit-exact torch.
+    """A netx network (Input, Conv, Dense blocks; CUBA or sigma-delta neurons; dense delays and
+    ``dense_rec``) in bit-exact integers.
 
     Build with :meth:`from_netx`; run a whole input with :meth:`run`, or stream with
     :meth:`reset_state` and :meth:`step`. ``mode``: "dense" (convolutions / matmuls) or "sparse"
     (scatter-add of the active inputs' weights); ``schedule`` (of :meth:`run`): "step", "layer"
-    or "auto" (see :meth:`_layer_major`). Every choice gives the same integers.
+    or "auto" (see :meth:`_layer_major`). ``native``: the C kernels (default: on the CPU where
+    they are built, :mod:`snn_deploy.emulator.native`); without them ``numpy_neurons`` steps
+    sigma-delta neurons in numpy int32 (default on the CPU) or torch (any device).
+    ``chunk_steps``: steps per layer-major chunk (None: by memory). ``model``: "auto" (the
+    process model :func:`select_model` picks per layer) or "integer" (every layer in the
+    integer model). Every choice gives the same integers.
     """
 
     def __init__(
@@ -75,27 +82,42 @@ class Emulator:
         mode: str = "dense",
         native: bool | None = None,
         schedule: str = "auto",
+        numpy_neurons: bool | None = None,
+        chunk_steps: int | None = None,
+        model: str = "auto",
     ):
         if not specs:
             raise UserError("an emulator needs at least one layer")
-        self.device = torch.device(device)
+        device = torch.device(device)
         if native is None:
-            native = self.device.type == "cpu" and native_kernels.available()
-        elif native and self.device.type != "cpu":
-            raise UserError("the native kernels run on the CPU; use native=False on CUDA")
-        self.native = bool(native)
-        self.specs = specs
-        self.layers = [_Layer(spec, self.device, self.native) for spec in specs]
-        self.mode = mode
+            native = device.type == "cpu" and native_kernels.available()
+        elif native and (device.type != "cpu" or not native_kernels.available()):
+            raise UserError("the native kernels run on the CPU, where they are built; use "
+                            "native=False")  # fmt: skip
+        if numpy_neurons is None:
+            numpy_neurons = device.type == "cpu"
+        elif numpy_neurons and device.type != "cpu":
+            raise UserError("numpy_neurons runs on the CPU")
         if schedule not in SCHEDULES:
             raise UserError(f"emulator schedule must be one of {SCHEDULES}, got {schedule!r}")
+        if chunk_steps is not None and chunk_steps < 1:
+            raise UserError(f"chunk_steps must be >= 1, got {chunk_steps}")
+        if model not in MODELS:
+            raise UserError(f"emulator model must be one of {MODELS}, got {model!r}")
+        self.config = RunConfig(device, bool(native), bool(numpy_neurons), model)
+        self.specs = specs
+        self.processes = [LayerProcess.of(spec) for spec in specs]
+        self.layers = [select_model(p, self.config) for p in self.processes]
+        for layer, after in zip(self.layers[:-1], self.layers[1:], strict=True):
+            if isinstance(layer, LifLayer):
+                layer.feeds_conv = isinstance(after, LifLayer) and after.spec.kind == "conv"
+        self.mode = mode
         self.schedule = schedule
-        self.chunk_steps: int | None = None  # steps per layer-major chunk; None: by memory
-        # layer-major native convs step only the neurons input events reached (same integers)
+        self.chunk_steps = chunk_steps
+        # layer-major LIF convs step only the neurons input events reached (same integers)
         self.track_touched = True
         self.batch: int | None = None
         self.time_step = 0
-        self.workspaces: dict[str, torch.Tensor] = {}  # layer_major's scratch tensors, by name
 
     @classmethod
     def from_netx(
@@ -124,28 +146,14 @@ class Emulator:
         return cls.from_network(network, device=device, mode=mode, native=native, schedule=schedule)
 
     @classmethod
-    def from_network(
-        cls,
-        network: NetxNetwork,
-        device: str | torch.device = "cpu",
-        mode: str = "dense",
-        native: bool | None = None,
-        schedule: str = "auto",
-    ) -> Emulator:
-        """An emulator of a netx network read with ``params=True``: this class for CUBA layers
-        without delays or recurrence (the fast path), else a
-        :class:`snn_deploy.emulator.graded.GradedEmulator` (SDNN neurons, graded messages,
-        delays, ``dense_rec``; same ``run``). What neither runs is a UserError naming it."""
+    def from_network(cls, network: NetxNetwork, **options) -> Emulator:
+        """The emulator of a netx network read with ``params=True`` (``options``: the
+        constructor's). What it cannot run is a UserError naming the file and layer."""
         if not network.has_params:
             raise ValueError("Emulator.from_network needs read_netx(..., params=True)")
         for layer in network.layers:
-            graded.supported(layer, f"{network.path}: {layer.name}")
-        if any(layer.neuron is None or layer.recurrent or layer.has_delay
-               for layer in network.layers):  # fmt: skip
-            return graded.GradedEmulator(
-                list(network.layers), device=device, mode=mode, native=native
-            )
-        return cls(list(network.layers), device=device, mode=mode, native=native, schedule=schedule)
+            LayerProcess.of(layer, f"{network.path}: {layer.name}")
+        return cls(list(network.layers), **options)
 
     # ---- properties -------------------------------------------------------------------------
     @property
@@ -159,63 +167,80 @@ class Emulator:
         self._mode = mode
 
     @property
+    def device(self) -> torch.device:
+        return self.config.device
+
+    @property
+    def native(self) -> bool:
+        return self.config.native
+
+    @property
+    def workspaces(self):
+        return self.config.workspaces
+
+    @property
     def input_shape(self) -> tuple[int, ...] | None:
-        """Lava shape of the input spikes (None when the first layer is a bias-driven input)."""
+        """Lava shape of the input spikes (None: a CUBA input layer, driven by its bias; an
+        SDNN input layer takes the input as its own a_in)."""
         first = self.specs[0]
-        return None if first.kind == "input" else first.input_shape
+        if first.kind == "input":
+            return first.shape if first.sdnn is not None else None
+        return first.input_shape
 
     @property
     def input_message_bits(self) -> int:
-        return self.specs[0].input_message_bits
+        first = self.specs[0]
+        return first.message_bits if first.kind == "input" else first.input_message_bits
 
     def __len__(self) -> int:
         return len(self.layers)
 
     # ---- streaming --------------------------------------------------------------------------
     def reset_state(self, batch: int | None = None, input_bias=None) -> None:
-        """Zero every layer's ``u``, ``v`` and synapse buffer and restart time at step 0.
+        """Zero every layer's state and synapse buffers and restart time at step 0.
 
         ``batch`` None streams one unbatched frame; an int B streams B frames at once (inputs and
         outputs then carry a leading batch axis). ``input_bias`` replaces the input layer's
         ``bias_mant`` (Lava order, optionally with a batch axis)."""
         if input_bias is not None:
             self.set_input_bias(input_bias)
-        self.batch = batch
         n = 1 if batch is None else int(batch)
         if n < 1:
             raise UserError(f"batch must be >= 1, got {batch}")
+        self.batch = batch
         for layer in self.layers:
-            layer.neurons.reset(n)
-            layer.buffer = None
+            layer.reset(n)
         self.time_step = 0
 
     def set_input_bias(self, input_bias) -> None:
         """Replace the input layer's ``bias_mant`` (how netx drives a network from an image)."""
-        first = self.layers[0]
-        if first.spec.kind != "input":
-            raise UserError("input_bias needs a netx input layer (the first layer is a synapse)")
+        first = self.processes[0]
+        if first.synapse != "input" or first.neuron != "cuba_lif":
+            raise UserError("input_bias needs a CUBA input layer, which netx drives by its bias "
+                            f"(layer0: {first.neuron} behind {first.synapse})")  # fmt: skip
         try:
-            first.neurons.set_bias(np.asarray(input_bias))
+            self.layers[0].set_bias(np.asarray(input_bias))
         except ValueError as exc:
             raise UserError(f"input_bias: {exc}") from exc
 
     def step(self, input_t=None) -> list[torch.Tensor]:
-        """Advance one time step; returns every layer's spikes (bool, Lava order, on the device).
+        """Advance one time step; returns every layer's output in Lava order on the device:
+        spikes (bool) of a CUBA layer, the messages (int32) of a sigma-delta one.
 
-        ``input_t``: this step's input spikes in Lava order ((B,) + input_shape when batched), or
+        ``input_t``: this step's input in Lava order ((B,) + input_shape when batched), or
         None for no input spikes."""
-        if self.layers[0].neurons.u is None:
+        if not self.layers[0].started:
             self.reset_state()
         n = 1 if self.batch is None else self.batch
-        x, x_max = None, 0.0
-        if self.specs[0].kind == "input":
+        msg = None
+        shape = self.input_shape
+        if shape is None:
             if input_t is not None:
                 raise UserError(
                     "this netx network starts with an input layer, driven by its bias only "
                     "(Lava drops input spikes there): pass input_bias, not input spikes"
                 )
         else:
-            shape = tuple(self.specs[0].input_shape)
             if input_t is None:
                 x = torch.zeros((n, *shape), dtype=torch.bool, device=self.device)
             else:
@@ -227,56 +252,43 @@ class Emulator:
                         f"input spikes of shape {tuple(input_t.shape)}, expected {want}"
                     )
             x, x_max = self._validated(x)
-            x = internal_from_lava(x)
-        out = [lava_view(s) != 0 for s in self._advance(x, x_max)]
+            msg = Message(x, True, x_max)
+        out = []
+        for process, m in zip(self.processes, self._advance(msg), strict=True):
+            value = m.lava()
+            out.append(value.to(torch.int32) if process.graded else value != 0)
         return out if self.batch is not None else [s[0] for s in out]
 
-    def _advance(self, x: torch.Tensor | None, x_max: float) -> list[torch.Tensor]:
-        """One step from prepared input (internal layout); every layer's spikes in the internal
-        layout (bool or float32 0/1)."""
-        n = 1 if self.batch is None else self.batch
+    def _advance(self, msg: Message | None) -> list[Message]:
+        """One step from the prepared input; every layer's output message."""
         self.time_step += 1
-        spikes, masks = [], None
-        sparse_native = self.native and self._mode == "sparse"
-        for i, layer in enumerate(self.layers):
-            syn_in = None
-            if layer.synapse is not None:
-                syn_in = layer.buffer if layer.buffer is not None else self.zero_buffer(layer, n)
-                layer.buffer = layer.synapse(x, x_max, self._mode, self.native, masks)
-            # the next conv reads this layer's spikes through bit masks the kernel can make
-            want = sparse_native and i + 1 < len(self.layers) and self.specs[i + 1].kind == "conv"
-            s = layer.neurons.step(syn_in, self.time_step, want_masks=want)
-            spikes.append(s)
-            x, x_max, masks = s, 1.0, layer.neurons.masks
-        return spikes
+        out = []
+        for layer in self.layers:
+            msg = layer.step(msg, self.time_step, self._mode)
+            out.append(msg)
+        return out
 
-    def _validated(self, x: torch.Tensor, integer: bool = False) -> tuple[torch.Tensor, float]:
-        """Input spikes as the synapse takes them: bool when binary, else exact floats (float32
-        below 2**24; ``integer``: int32, what the layer-major schedule reads), with the largest
-        |value|."""
-        if self.specs[0].input_message_bits == 0:
+    def _validated(self, x: torch.Tensor) -> tuple[torch.Tensor, float]:
+        """Input as the first layer takes it, with its largest |value|: bool spikes into a
+        binary synapse (any nonzero is a spike, as Lava's ``astype(bool)``), else int32
+        integers (graded payloads, an SDNN input layer's a_in)."""
+        first = self.specs[0]
+        if first.kind != "input" and first.input_message_bits == 0:
             return (x if x.dtype == torch.bool else x != 0), 1.0
         if x.is_floating_point() and not torch.equal(x, x.round()):
-            raise UserError("graded input spikes must be integers")
+            raise UserError("graded input values must be integers")
         lo, hi = (int(x.min()), int(x.max())) if x.numel() else (0, 0)
         if lo < -(2**31) or hi >= 2**31:
-            raise UserError("graded input spikes must fit int32, as Lava's ports carry them")
-        x_max = float(max(abs(lo), abs(hi)))
-        if integer:
-            return x.to(torch.int32), x_max
-        return x.to(torch.float32 if x_max < 2**24 else torch.float64), x_max
+            raise UserError("graded input values must fit int32, as Lava's ports carry them")
+        return x.to(torch.int32), float(max(abs(lo), abs(hi)))
 
-    def state(self, index: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """``(u, v)`` of layer ``index`` as int64 tensors in Lava order (batch axis if batched)."""
-        neurons = self.layers[index].neurons
-        u, v = lava_view(neurons.u).long(), lava_view(neurons.v).long()
-        return (u, v) if self.batch is not None else (u[0], v[0])
-
-    def zero_buffer(self, layer: _Layer, n: int) -> SynapseOutput:
-        """A layer's synapse output of ``n`` frames, all zero (its first step, or no input)."""
-        shape = (n, *layer.neurons.internal_shape)
-        value = torch.zeros(shape, dtype=torch.float32, device=self.device)
-        return SynapseOutput(value, "exact32" if self.native else "scaled", 0.0)
+    def state(self, index: int) -> tuple[torch.Tensor, ...]:
+        """The state variables of layer ``index`` (``u``, ``v`` of a CUBA layer; see
+        :attr:`LayerProcess.variables`) as int64 tensors in Lava order (batch axis if
+        batched)."""
+        layer = self.layers[index]
+        values = tuple(layer.value(name).long() for name in self.processes[index].variables)
+        return values if self.batch is not None else tuple(v[0] for v in values)
 
     # ---- whole runs -------------------------------------------------------------------------
     def run(
@@ -284,81 +296,106 @@ class Emulator:
         num_steps: int,
         input_spikes=None,
         input_bias=None,
-        record=RECORDABLE,
+        record=None,
     ) -> Trace:
         """Run ``num_steps`` steps from a zero state; returns the recorded :class:`Trace`.
 
         ``input_spikes``: Lava input shape plus a trailing time axis, optionally with a leading
         batch axis (batched frames); columns are reused cyclically like Lava's RingBuffer.
         ``input_bias``: replaces the input layer's ``bias_mant`` (Lava order, optionally batched).
-        ``record``: any of "u", "v", "s"."""
+        ``record``: any of :data:`RECORDABLE` (None: all); each layer records those its neuron
+        has (``s``: every layer's output)."""
+        record = RECORDABLE if record is None else tuple(record)
         unknown = set(record) - set(RECORDABLE)
         if unknown:
             raise UserError(f"record: unknown variables {sorted(unknown)}; use {RECORDABLE}")
         if num_steps < 0:
             raise UserError(f"num_steps must be >= 0, got {num_steps}")
-        batch = None
-        spikes = None
-        if input_spikes is not None:
-            spikes = torch.as_tensor(
-                np.asarray(input_spikes) if not torch.is_tensor(input_spikes) else input_spikes
-            )
-            shape = self.input_shape
-            if shape is None:
-                raise UserError(
-                    "this netx network starts with an input layer driven by its bias: pass "
-                    "input_bias, not input_spikes"
-                )
-            if spikes.dim() == len(shape) + 2:
-                batch = spikes.shape[0]
-            elif spikes.dim() != len(shape) + 1:
-                raise UserError(
-                    f"input_spikes must be {shape} + (T,) or (B,) + {shape} + (T,), got "
-                    f"{tuple(spikes.shape)}"
-                )
-            if spikes.shape[-1] < 1:
-                raise UserError("input_spikes has no time steps")
-            spikes = spikes.to(self.device)
+        spikes, batch = self._input(input_spikes)
         if input_bias is not None:
             bias = np.asarray(input_bias)
             if batch is None and bias.ndim == len(self.specs[0].shape) + 1:
                 batch = bias.shape[0]
-        neurons = (batch or 1) * sum(int(np.prod(spec.shape)) for spec in self.specs)
+        n = batch or 1
+        neurons = n * sum(spec.num_neurons for spec in self.specs)
         check_memory(  # before anything of the run is allocated
-            self.run_bytes(num_steps, batch or 1, record),
+            self.run_bytes(num_steps, n, record),
             f"a run of {num_steps} steps of {neurons:,} neurons"
             + (f", recording {', '.join(record)}" if record else ""),
             "use fewer steps or frames" + (", or record less" if record else ""),
         )
         self.reset_state(batch=batch, input_bias=input_bias)
-        records = self._allocate(record, num_steps)
         x_max = 0.0
+        if spikes is None and self.input_shape is not None:  # no input: no spikes
+            spikes = torch.zeros((n, *self.input_shape, 1), dtype=torch.bool, device=self.device)
         if spikes is not None:
-            spikes, x_max = self._validated(
-                spikes if batch is not None else spikes.unsqueeze(0), integer=self._layer_major()
-            )
+            spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
+        records = self._allocate(record, num_steps, n)
         if self._layer_major():
             self._run_layer_major(num_steps, spikes, x_max, records)
         else:
             self._run_step_by_step(num_steps, spikes, x_max, records)
         trace = Trace(num_steps=num_steps)
         for rec in records:
-            trace.layers.append(LayerTrace(**{k: val.cpu().numpy() for k, val in rec.items()}))
+            arrays = {k: (v if batch is not None else v[0]).cpu().numpy() for k, v in rec.items()}
+            trace.layers.append(LayerTrace(**arrays))
         return trace
+
+    def _input(self, input_spikes) -> tuple[torch.Tensor | None, int | None]:
+        """``input_spikes`` as a tensor on the device, (B?, *input_shape, S), and the batch (None:
+        unbatched), its shape checked."""
+        if input_spikes is None:
+            return None, None
+        shape = self.input_shape
+        if shape is None:
+            raise UserError(
+                "this netx network starts with an input layer driven by its bias: pass "
+                "input_bias, not input_spikes"
+            )
+        x = input_spikes if torch.is_tensor(input_spikes) else np.asarray(input_spikes)
+        x = torch.as_tensor(x)
+        batch = None
+        if x.dim() == len(shape) + 2 and tuple(x.shape[1:-1]) == shape:
+            batch = x.shape[0]
+        elif x.dim() != len(shape) + 1 or tuple(x.shape[:-1]) != shape:
+            raise UserError(f"input_spikes of shape {tuple(x.shape)}, expected {shape} + (T,) or "
+                            f"(B,) + {shape} + (T,)")  # fmt: skip
+        if x.shape[-1] < 1:
+            raise UserError("input_spikes has no time steps")
+        if batch == 0:
+            raise UserError(f"input_spikes of shape {tuple(x.shape)}: a batch of no frames")
+        return x.to(self.device), batch
 
     def _layer_major(self) -> bool:
         """The schedule of :meth:`run`: "layer" takes every layer over a chunk of steps before
         the next (:mod:`snn_deploy.emulator.layer_major`), "step" every step through all
-        layers; "auto" is "layer" where it pays: a conv layer for the fused C kernel (CPU,
+        layers; both need a network of plain synapses (no delays, no recurrence), else every
+        step goes through all layers. "auto" is "layer" where it pays: a sigma-delta layer (one
+        synapse call and one neuron call per chunk), a LIF conv for the fused C kernel (CPU,
         sparse mode), or CUDA (one batched synapse call per layer and chunk). Same integers."""
+        if not all(p.plain for p in self.processes):
+            return False
         if self.schedule != "auto":
             return self.schedule == "layer"
+        if self.device.type == "cuda" or any(p.graded for p in self.processes):
+            return True
         fused = self.native and self._mode == "sparse"
-        return self.device.type == "cuda" or (fused and any(s.kind == "conv" for s in self.specs))
+        return fused and any(s.kind == "conv" for s in self.specs)
 
     def _run_layer_major(self, num_steps, spikes, x_max, records) -> None:
         n = self.batch or 1
-        chunk = layer_major.input_sequences(self, spikes, x_max, n)
+        if isinstance(self.layers[0], LifLayer):
+            chunk = layer_major.input_sequences(self, spikes, x_max, n)
+        else:
+            time_first = torch.movedim(spikes, -1, 0).contiguous()  # once: (S, B, *shape)
+            columns = time_first.shape[0]
+
+            def chunk(t0: int, steps: int) -> Sequence:
+                if t0 == 0 and steps == columns:
+                    return Sequence.from_time_major(time_first, x_max)
+                index = torch.remainder(torch.arange(t0, t0 + steps, device=self.device), columns)
+                return Sequence.from_time_major(time_first.index_select(0, index), x_max)
+
         steps = self.chunk_steps or layer_major.chunk_steps(self, num_steps, n)
         for t0 in range(0, num_steps, steps):
             k = min(steps, num_steps - t0)
@@ -369,61 +406,48 @@ class Emulator:
             # time first, once: every step's (B, *shape) slice is then contiguous, which is the
             # internal channels-last layout without a copy
             spikes = torch.movedim(spikes, -1, 0).contiguous()
-        elif self.specs[0].kind != "input":
-            zeros = torch.zeros((self.batch or 1, *self.input_shape), dtype=torch.bool)
-            zeros = internal_from_lava(zeros.to(self.device))
         for t in range(num_steps):
+            msg = None
             if spikes is not None:
-                x_t = internal_from_lava(spikes[t % spikes.shape[0]])
-            else:
-                x_t = None if self.specs[0].kind == "input" else zeros
-            out = self._advance(x_t, x_max)
-            for i in range(len(self.layers)):
-                self.record_step(records[i], i, t, out[i])
+                msg = Message(spikes[t % spikes.shape[0]], True, x_max)
+            out = self._advance(msg)
+            for layer, rec, m in zip(self.layers, records, out, strict=True):
+                layer.record(rec, t, m.value)
 
-    def record_step(self, rec: dict, i: int, t: int, spikes: torch.Tensor) -> None:
-        """Layer ``i``'s recorded variables after (0-based) step ``t``: its ``spikes``
-        (internal layout) and the state it holds now."""
-        if "s" in rec:
-            s = lava_view(spikes)
-            rec["s"][..., t] = s if self.batch is not None else s[0]
-        if "u" in rec or "v" in rec:
-            u, v = self.state(i)
-            if "u" in rec:
-                rec["u"][..., t] = u
-            if "v" in rec:
-                rec["v"][..., t] = v
+    def recorded(self, record) -> list[tuple[str, ...]]:
+        """The variables each layer records of ``record``: ``s`` and those its neuron has."""
+        return [tuple(v for v in record if v == "s" or v in p.variables) for p in self.processes]
 
     def run_bytes(self, num_steps: int, batch: int = 1, record=()) -> int:
         """The memory a :meth:`run` of ``num_steps`` steps of ``batch`` frames needs (bytes, an
-        estimate from above of what it allocates): every layer's state (``u``, ``v``) and
-        synapse buffer, int32 each; the layer-major schedule's spike masks (two layers' of a
-        chunk), the first layer's input as int32 values and masks, one int32 sum per neuron of
-        the largest layer (``conv_lif_tracked``), and the records."""
-        sizes = [int(np.prod(spec.shape, dtype=np.int64)) for spec in self.specs]
-        pixels = [int(np.prod(spec.shape[:-1], dtype=np.int64)) for spec in self.specs]
-        words = [(spec.shape[-1] + 63) // 64 for spec in self.specs]
-        state = 12 * sum(sizes)
+        estimate from above of what it allocates): every layer's state and synapse buffers,
+        the layer-major schedule's chunk outputs (two layers'), the first layer's input as
+        int32 values and masks, one int32 sum per neuron of the largest layer
+        (``conv_lif_tracked``), and the records (``s`` one byte of a CUBA layer, else int32)."""
+        state = sum(layer.state_bytes(1) for layer in self.layers)
         chunk = min(num_steps, layer_major.chunk_steps(self, num_steps, batch))
-        masks = 2 * chunk * max(p * w for p, w in zip(pixels, words, strict=True)) * 8
-        first = self.specs[0]
+        chunks = 2 * chunk * max(layer.chunk_bytes(1) for layer in self.layers)
         inputs = 0
-        if first.kind != "input":
-            n_in = int(np.prod(first.input_shape, dtype=np.int64))
-            inputs = num_steps * (2 * 4 * n_in + 8 * n_in // first.input_shape[-1])
-        itemsize = {"u": 4, "v": 4, "s": 1}
-        records = num_steps * sum(sizes) * sum(itemsize[name] for name in record)
-        return batch * (state + masks + inputs + 4 * max(sizes)) + batch * records
+        if self.input_shape is not None:
+            shape = self.input_shape
+            n_in = int(np.prod(shape, dtype=np.int64))
+            inputs = num_steps * (2 * 4 * n_in + 8 * n_in // shape[-1])
+        largest = 4 * max(spec.num_neurons for spec in self.specs)
+        records = 0
+        for process, names in zip(self.processes, self.recorded(record), strict=True):
+            size = sum(1 if v == "s" and not process.graded else 4 for v in names)
+            records += num_steps * process.spec.num_neurons * size
+        return batch * (state + chunks + inputs + largest + records)
 
-    def _allocate(self, record, num_steps: int) -> list[dict[str, torch.Tensor]]:
-        dtypes = {"u": torch.int32, "v": torch.int32, "s": torch.int8}
-        lead = () if self.batch is None else (self.batch,)
-        return [
-            {
-                name: torch.zeros(
-                    (*lead, *spec.shape, num_steps), dtype=dtypes[name], device=self.device
-                )
-                for name in record
-            }
-            for spec in self.specs
-        ]
+    def _allocate(self, record, num_steps: int, n: int) -> list[dict[str, torch.Tensor]]:
+        """The records of a run, (n, *lava_shape, T) per variable: int8 spikes of a CUBA
+        layer, int32 otherwise."""
+        out = []
+        for process, names in zip(self.processes, self.recorded(record), strict=True):
+            shape = (n, *process.spec.shape, num_steps)
+            out.append({
+                v: torch.zeros(shape, device=self.device, dtype=torch.int8
+                               if v == "s" and not process.graded else torch.int32)
+                for v in names
+            })  # fmt: skip
+        return out

@@ -1,5 +1,4 @@
-"""What an emulator run records: one module below the CUBA and the graded emulators, which both
-return it."""
+"""What an emulator run records: one trace format for every layer's process model."""
 
 from __future__ import annotations
 
@@ -7,15 +6,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-RECORDABLE = ("u", "v", "s")
+RECORDABLE = ("u", "v", "s", "sigma", "act", "residue")  # what Lava can record too
 
 
 @dataclass
 class LayerTrace:
     """Recorded variables of one layer, each (B?, *lava_shape, T) or None if not recorded:
-    ``u``, ``v`` int32, ``s`` int8 spikes (0/1), or int32 messages of a graded layer; a
-    sigma-delta layer's ``sigma``, ``act``, ``residue`` (int32; see
-    :mod:`snn_deploy.emulator.graded`)."""
+    ``u``, ``v`` int32 of a CUBA layer, ``s`` its int8 spikes (0/1), or the int32 messages of a
+    sigma-delta layer, with its ``sigma``, ``act``, ``residue`` (int32; see
+    :mod:`snn_deploy.emulator.sigma_delta`)."""
 
     u: np.ndarray | None = None
     v: np.ndarray | None = None

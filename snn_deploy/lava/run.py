@@ -31,8 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from snn_deploy.emulator.graded import GRADED_RECORDABLE
-from snn_deploy.emulator.network import RECORDABLE, LayerTrace, Trace
+from snn_deploy.emulator.trace import RECORDABLE, LayerTrace, Trace
 from snn_deploy.errors import UserError
 from snn_deploy.lava.env import prepare_lava, private_socket_dir
 
@@ -94,9 +93,9 @@ def run_netx(
     ``on_step(steps)``: called from another thread with the steps Lava has run so far (as the
     first spike recorder writes them), while it runs and once at the end.
     """
-    unknown = set(record) - set(GRADED_RECORDABLE)
+    unknown = set(record) - set(RECORDABLE)
     if unknown:
-        raise UserError(f"record: unknown variables {sorted(unknown)}; use {GRADED_RECORDABLE}")
+        raise UserError(f"record: unknown variables {sorted(unknown)}; use {RECORDABLE}")
     if num_steps < 1:
         raise UserError(f"num_steps must be >= 1, got {num_steps}")
     netx, RunSteps, Loihi2SimCfg, lava_io = _lava_imports()

@@ -27,6 +27,7 @@ broadcast as for CUBA but kept int32. netx ignores ``reset_interval`` for them. 
 
 from __future__ import annotations
 
+import math
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -167,7 +168,7 @@ class NetxLayer:
 
     @property
     def num_neurons(self) -> int:
-        return int(np.prod(self.shape))
+        return math.prod(self.shape)  # Python ints: no numpy call (the emulator asks per run)
 
     @property
     def geometry(self) -> LayerGeometry:

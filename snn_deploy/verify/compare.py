@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from snn_deploy.emulator.network import RECORDABLE, Trace
+from snn_deploy.emulator.trace import RECORDABLE, Trace
 from snn_deploy.netx import layer_name
 
 

@@ -24,7 +24,7 @@ from functools import cached_property
 
 import numpy as np
 
-from snn_deploy.emulator.network import Trace
+from snn_deploy.emulator.trace import Trace
 from snn_deploy.errors import UserError
 from snn_deploy.lava import run as lava_run  # by module: the tests replace run_netx there
 from snn_deploy.models.decode import decode_head_outputs

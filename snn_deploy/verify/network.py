@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from snn_deploy.deploy import manifest_input_shape
-from snn_deploy.emulator.graded import GRADED_RECORDABLE
 from snn_deploy.emulator.inputs import NetxInput, load_netx_input, run_input
+from snn_deploy.emulator.trace import RECORDABLE
 from snn_deploy.lava import run as lava_run  # by module: the tests replace run_netx there
 from snn_deploy.netx import layer_name
 from snn_deploy.verify.compare import TraceComparison, compare_traces
@@ -83,7 +83,7 @@ def verify_netx(
     shape = manifest_input_shape(Path(net).parent)  # a DEPLOY's backbone.net: its manifest's
     inp = load_netx_input(net, input_npy, num_steps, input_message_bits, reset_interval,
                           reset_offset, num_layers, shape)  # fmt: skip
-    variables = ("s",) if spikes_only else tuple(v for v in GRADED_RECORDABLE)
+    variables = ("s",) if spikes_only else tuple(v for v in RECORDABLE)
     t0 = time.perf_counter()
     emulated = run_input(inp, variables, mode=mode, device=device)
     t1 = time.perf_counter()

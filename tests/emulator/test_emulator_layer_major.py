@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import snn_deploy.emulator.layer_major as lm
-from snn_deploy.emulator import Emulator, native
+from snn_deploy.emulator import Emulator, messages, native
 from snn_deploy.netx import read_netx
 from snn_deploy.netx.testing import conv_layer, dense_layer, neuron, random_case, write_layers
 
@@ -138,7 +138,7 @@ def test_dense_head_after_fused_convs(tmp_path):
 
 def test_masks_round_trip_and_tiles_cover_the_output(tmp_path):
     x = torch.rand(3, 5, 70) < 0.3
-    assert torch.equal(lm.unpack_masks(lm.pack_masks(x), 70), x)
+    assert torch.equal(messages.unpack_masks(messages.pack_masks(x), 70), x)
     rng = np.random.default_rng(0)
     layers = [conv_layer(rng.integers(-9, 10, (4, 2, 3, 2)) * 2, (6, 5, 4), stride=(2, 1),
                          padding=(1, 0), dilation=(1, 2))]  # fmt: skip

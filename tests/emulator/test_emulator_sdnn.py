@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from snn_deploy.emulator import Emulator
-from snn_deploy.emulator.graded import GradedEmulator
+from snn_deploy.emulator.integer import IntegerLayer
+from snn_deploy.emulator.lif import LifLayer
 from snn_deploy.errors import UserError
 from snn_deploy.netx import (
     ConvBlock,
@@ -41,8 +42,8 @@ def _gts(case: str):
 def test_pilotnet_sdnn_every_recorded_layer(mode, numpy_neurons):
     root = _gts("pilotnet_sdnn")
     emu = Emulator.from_netx(root / "network.net", mode=mode)
-    assert isinstance(emu, GradedEmulator)
-    emu = GradedEmulator(emu.specs, mode=mode, numpy_neurons=numpy_neurons)
+    assert all(p.neuron in ("delta", "sigma_delta", "sigma") for p in emu.processes)
+    emu = Emulator(emu.specs, mode=mode, numpy_neurons=numpy_neurons)
     trace = emu.run(20, input_spikes=np.load(root / "input.npy"), record=("s", "sigma"))
     assert np.array_equal(trace.layers[0].s, np.load(root / "act0.npy"))
     assert np.array_equal(trace.layers[1].sigma, np.load(root / "sigma1.npy"))
@@ -56,7 +57,7 @@ def test_pilotnet_sdnn_square_sigmas():
     root = _gts("pilotnet_sdnn")
     layers = read_netx(root / "square_network.net", params=True).layers
     assert layers[0].kind == "input"
-    emu = GradedEmulator(list(layers[1:]))  # fed as lava-dl's test does: past the input layer
+    emu = Emulator(list(layers[1:]))  # fed as lava-dl's test does: past the input layer
     trace = emu.run(20, input_spikes=np.load(root / "act0.npy")[:33, :33], record=("sigma",))
     for i in range(4):
         want = np.load(root / f"sigma{i + 1}_square.npy")
@@ -150,7 +151,8 @@ def test_unsupported_layers_are_refused_by_name(tmp_path):
 def test_cuba_network_keeps_the_fast_path(tmp_path):
     blocks = [DenseBlock(np.ones((2, 3)), CubaNeuron(4096, 0, 1))]
     write_netx(tmp_path / "c.net", blocks)
-    assert type(Emulator.from_netx(tmp_path / "c.net")) is Emulator
+    assert isinstance(Emulator.from_netx(tmp_path / "c.net").layers[0], LifLayer)
     blocks = [DenseBlock(np.ones((2, 3)), CubaNeuron(4096, 0, 1), delay=np.array([1, 2]))]
     write_netx(tmp_path / "c.net", blocks)
-    assert isinstance(Emulator.from_netx(tmp_path / "c.net"), GradedEmulator)
+    emu = Emulator.from_netx(tmp_path / "c.net")
+    assert isinstance(emu.layers[0], IntegerLayer) and emu.processes[0].synapse == "delay_dense"

@@ -14,7 +14,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from snn_deploy.emulator import Emulator
-from snn_deploy.emulator.graded import GRADED_RECORDABLE
+from snn_deploy.emulator.trace import RECORDABLE
 from snn_deploy.lava.run import run_netx
 from snn_deploy.netx.testing import random_sdnn_case
 from snn_deploy.verify.compare import compare_traces
@@ -26,10 +26,10 @@ pytestmark = pytest.mark.lava
 def _assert_equal(net, num_steps, kw, inputs):
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # netx warns when it clips delays beyond 62
-        lava = run_netx(net, num_steps, record=GRADED_RECORDABLE, **kw, **inputs).trace
+        lava = run_netx(net, num_steps, record=RECORDABLE, **kw, **inputs).trace
     emu = Emulator.from_netx(net, **kw)
-    trace = emu.run(num_steps, record=GRADED_RECORDABLE, **inputs)
-    comparison = compare_traces(lava, trace, GRADED_RECORDABLE)
+    trace = emu.run(num_steps, record=RECORDABLE, **inputs)
+    comparison = compare_traces(lava, trace, RECORDABLE)
     assert comparison.total == 0, comparison.first.describe()
     return lava
 

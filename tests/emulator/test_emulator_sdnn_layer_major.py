@@ -6,8 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from snn_deploy.emulator import native
-from snn_deploy.emulator.graded import GradedEmulator
+from snn_deploy.emulator import Emulator, native
 from snn_deploy.errors import UserError
 from snn_deploy.netx import read_netx
 from snn_deploy.netx.testing import random_sdnn_case
@@ -38,9 +37,9 @@ def test_layer_major_equals_the_step_schedule(tmp_path, seed, first):
     if native.available():
         paths.append(dict(native=True))
     for path in paths:
-        step = GradedEmulator(list(network.layers), schedule="step", **path)
+        step = Emulator(list(network.layers), schedule="step", **path)
         for chunk in (1, 3, 64):
-            layer = GradedEmulator(list(network.layers), schedule="layer", chunk=chunk, **path)
+            layer = Emulator(list(network.layers), schedule="layer", chunk_steps=chunk, **path)
             for inp in (x, batch):
                 a = step.run(steps, input_spikes=inp, record=RECORD)
                 b = layer.run(steps, input_spikes=inp, record=RECORD)
@@ -50,14 +49,14 @@ def test_layer_major_equals_the_step_schedule(tmp_path, seed, first):
 def test_layer_major_serves_only_plain_sigma_delta_layers(tmp_path):
     net = tmp_path / "d.net"
     kw, _ = random_sdnn_case(net, 0, "input", delays=True)
-    delayed = GradedEmulator(list(read_netx(net, params=True, **kw).layers))
-    assert not all(layer.layer_major for layer in delayed.layers)
+    delayed = Emulator(list(read_netx(net, params=True, **kw).layers))
+    assert not all(layer.process.plain for layer in delayed.layers)
     net = tmp_path / "p.net"
     kw, _ = random_sdnn_case(net, 0, "input")
-    plain = GradedEmulator(list(read_netx(net, params=True, **kw).layers))
+    plain = Emulator(list(read_netx(net, params=True, **kw).layers))
     if all(layer.spec.sdnn is not None for layer in plain.layers):
-        assert all(layer.layer_major for layer in plain.layers)
+        assert all(layer.process.plain for layer in plain.layers)
     with pytest.raises(UserError, match="schedule must be one of"):
-        GradedEmulator(list(read_netx(net, params=True, **kw).layers), schedule="fast")
-    with pytest.raises(UserError, match="chunk must be >= 1"):
-        GradedEmulator(list(read_netx(net, params=True, **kw).layers), chunk=0)
+        Emulator(list(read_netx(net, params=True, **kw).layers), schedule="fast")
+    with pytest.raises(UserError, match="chunk_steps must be >= 1"):
+        Emulator(list(read_netx(net, params=True, **kw).layers), chunk_steps=0)

@@ -16,7 +16,6 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from snn_deploy.emulator import Emulator, native
-from snn_deploy.emulator.graded import GradedEmulator
 from snn_deploy.emulator.sigma_delta import SigmaDeltaStateNumpy, sigma_delta_step_numpy
 from snn_deploy.errors import UserError
 from snn_deploy.netx import (
@@ -52,9 +51,9 @@ def _native_equals_fallback(specs, inputs, steps: int, schedules=("layer", "step
     for mode in ("dense", "sparse"):
         for schedule in schedules:
             kw = dict(mode=mode, schedule=schedule)
-            fast = GradedEmulator(specs, native=True, **kw)
+            fast = Emulator(specs, native=True, **kw)
             assert fast.native and any(layer.native for layer in fast.layers)
-            slow = [GradedEmulator(specs, native=False, numpy_neurons=numpy_neurons, **kw)
+            slow = [Emulator(specs, native=False, numpy_neurons=numpy_neurons, **kw)
                     for numpy_neurons in (True, False)]  # fmt: skip
             for x in inputs:
                 want = fast.run(steps, input_spikes=x, record=RECORD)
@@ -71,7 +70,7 @@ def test_pilotnet_sdnn_native_equals_the_fallback():
     batch = np.stack([x, np.roll(x, 5, axis=0), -x])
     _native_equals_fallback(specs, (x, batch), 10)
     # and against lava-dl's recorded Lava output, through the kernels
-    trace = GradedEmulator(specs, native=True, mode="sparse").run(9, input_spikes=x)
+    trace = Emulator(specs, native=True, mode="sparse").run(9, input_spikes=x)
     gt = np.load(root / "output.npy")
     assert np.array_equal(trace.layers[-1].s[..., : gt.shape[-1]], gt)
 
@@ -96,7 +95,7 @@ def test_kernels_split_over_threads_give_the_same_integers(tmp_path, monkeypatch
 @pytest.mark.skipif(not NDNS.is_file(), reason="the N-DNS anchors are absent")
 def test_ndns_with_delays_native_equals_the_fallback():
     specs = Emulator.from_netx(NDNS).specs
-    emu = GradedEmulator(specs, native=True)
+    emu = Emulator(specs, native=True)
     assert all(layer.delayed.native for layer in emu.layers if layer.delayed is not None)
     rng = np.random.default_rng(7)
     x = np.cumsum(rng.integers(-300, 301, size=(257, 8)), axis=-1)
@@ -111,7 +110,7 @@ def test_random_sdnn_native_equals_the_fallback(tmp_path_factory, seed, first, d
     kw, inputs = random_sdnn_case(net, seed, first, delays=delays, recurrent=recurrent)
     specs = list(read_netx(net, params=True, **kw).layers)
     try:
-        GradedEmulator(specs)
+        Emulator(specs)
     except UserError:  # a delay beyond netx's 62, refused by every path
         assume(False)
     x = inputs["input_spikes"]
@@ -129,7 +128,7 @@ def test_int32_synapses_near_their_bounds(tmp_path, height):
     specs = list(read_netx(tmp_path / "n.net", params=True).layers)
     steps = np.concatenate([np.full((6, 5, 2, 1), height), np.zeros((6, 5, 2, 2), int)], -1)
     x = steps + np.random.default_rng(height).integers(0, 3, size=(6, 5, 2, 3))
-    sums = GradedEmulator(specs, native=False).run(3, input_spikes=x, record=("sigma",))
+    sums = Emulator(specs, native=False).run(3, input_spikes=x, record=("sigma",))
     if height in (100, 110):  # the wrap fired: sigma of the first step went negative
         assert sums.layers[1].sigma[..., 1].min() < 0
     _native_equals_fallback(specs, (x, np.stack([x, x // 2])), 5)
@@ -256,7 +255,7 @@ def test_an_empty_batch_is_refused_by_every_path(tmp_path):
     x = inputs["input_spikes"][None][:0]
     for use_native in (True, False):
         with pytest.raises(UserError, match="a batch of no frames"):
-            GradedEmulator(specs, native=use_native).run(3, input_spikes=x)
+            Emulator(specs, native=use_native).run(3, input_spikes=x)
 
 
 def test_without_native_kernels_the_default_is_the_fallback(tmp_path):
@@ -268,10 +267,10 @@ def test_without_native_kernels_the_default_is_the_fallback(tmp_path):
     np.save(tmp_path / "x.npy", x)
     code = (
         "import sys, numpy as np\n"
-        "from snn_deploy.emulator.graded import GradedEmulator\n"
+        "from snn_deploy.emulator import Emulator\n"
         "from snn_deploy.netx import read_netx\n"
         f"specs = list(read_netx(sys.argv[1], params=True, **{kw!r}).layers)\n"
-        "emu = GradedEmulator(specs, mode='sparse')\n"
+        "emu = Emulator(specs, mode='sparse')\n"
         "assert not emu.native and not any(layer.native for layer in emu.layers)\n"
         f"trace = emu.run(9, input_spikes=np.load(sys.argv[2]), record={RECORD!r})\n"
         "np.savez(sys.argv[3], *[getattr(layer, v) for layer in trace.layers for v in "
@@ -282,7 +281,7 @@ def test_without_native_kernels_the_default_is_the_fallback(tmp_path):
     subprocess.run([sys.executable, "-c", code, str(net), str(tmp_path / "x.npy"), str(out)],
                    env=env, check=True)  # fmt: skip
     specs = list(read_netx(net, params=True, **kw).layers)
-    emu = GradedEmulator(specs, mode="sparse")
+    emu = Emulator(specs, mode="sparse")
     assert emu.native
     trace = emu.run(9, input_spikes=x, record=RECORD)
     want = [getattr(layer, v) for layer in trace.layers for v in RECORD

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from snn_deploy.emulator.graded import GradedEmulator
+from snn_deploy.emulator import Emulator
 from snn_deploy.netx import read_netx
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -37,7 +37,7 @@ def test_emulator_equals_the_recorded_sdnn_trace(name):
     layers = list(read_netx(TRACES / f"{name}.net", params=True, **kw).layers)
     for mode in ("dense", "sparse"):
         for numpy_neurons in (True, False):  # Lava's numpy int32 ops, and the torch path
-            emu = GradedEmulator(layers, mode=mode, numpy_neurons=numpy_neurons)
+            emu = Emulator(layers, mode=mode, numpy_neurons=numpy_neurons)
             trace = emu.run(record.NUM_STEPS, record=record.SDNN_VARIABLES, **inputs)
             assert len(trace.layers) == len(lava)
             for i, (got, want) in enumerate(zip(trace.layers, lava, strict=True)):

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from snn_deploy.cli.main import main
-from snn_deploy.emulator.network import LayerTrace, Trace
+from snn_deploy.emulator.trace import LayerTrace, Trace
 from snn_deploy.errors import UserError
 from snn_deploy.lava import env as lava_env
 from snn_deploy.lava import run as lava_run

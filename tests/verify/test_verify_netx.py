@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from cli_runner import cli
 
-from snn_deploy.emulator import graded
+from snn_deploy.emulator import integer, native
+from snn_deploy.emulator.trace import RECORDABLE
 from snn_deploy.netx.testing import random_sdnn_case
 
 
@@ -48,15 +49,15 @@ def test_verify_net_finds_no_mismatch_and_names_a_planted_one(capsys, monkeypatc
 
     # the emulator's delta encoder one too high, on the numpy (CPU) and the torch path alike
     # (the C kernels off, so that the emulator steps its neurons through them)
-    monkeypatch.setattr(graded, "_kernels_built", lambda: False)
+    monkeypatch.setattr(native, "available", lambda: False)
     for name in ("sigma_delta_step", "sigma_delta_step_numpy"):
-        step = getattr(graded, name)
+        step = getattr(integer, name)
 
         def off_by_one(state, a_in, params, *rest, step=step):
             s = step(state, a_in, params, *rest)
             return s + 1 if params.process == "delta" else s
 
-        monkeypatch.setattr(graded, name, off_by_one)
+        monkeypatch.setattr(integer, name, off_by_one)
     code, out, err = cli(["verify", net, "--input", x, "--steps", 6], capsys)
     assert code == 1
     assert "first divergence: layer0, step 0" in err and "in Lava" in err
@@ -81,6 +82,6 @@ def test_verify_net_names_only_the_variables_the_file_has(tmp_path, monkeypatch,
     monkeypatch.setattr(lava_run, "run_netx", lava_agrees)
     report = verify_netx(net, x, 5)
     has = {v for layer in report.comparison.layers for v in layer.mismatches}
-    assert report.as_dict()["compared"] == [v for v in graded.GRADED_RECORDABLE if v in has]
+    assert report.as_dict()["compared"] == [v for v in RECORDABLE if v in has]
     expected = {"u", "v", "s"} if kind == "lif" else {"s", "act", "residue", "sigma"}
     assert "s" in report.variables and set(report.variables) <= expected

@@ -43,20 +43,20 @@ def command(net, input_npy, steps, input_message_bits, reset_interval, reset_off
     from snn_deploy.deploy import manifest_input_shape
 
     # why: imported when the command runs, so that `--help` imports no numpy or torch
-    from snn_deploy.emulator.graded import GRADED_RECORDABLE
     from snn_deploy.emulator.inputs import load_netx_input, run_input
+    from snn_deploy.emulator.trace import RECORDABLE
     from snn_deploy.netx import layer_name
 
     check_output_file(out_file, (".npz",), inputs=(net, input_npy), option="-o")
     check_device(device)
     inp = load_netx_input(net, input_npy, steps, input_message_bits, reset_interval, reset_offset,
                           num_layers, manifest_input_shape(Path(net).parent))  # fmt: skip
-    record = GRADED_RECORDABLE if state else ("s",)
+    record = RECORDABLE if state else ("s",)
     trace = run_input(inp, record, mode=mode, device=device)
     arrays = {layer_name(i): layer.s for i, layer in enumerate(trace.layers)}
     if state:
         for i, layer in enumerate(trace.layers):
-            for name in GRADED_RECORDABLE:
+            for name in RECORDABLE:
                 if name != "s" and getattr(layer, name) is not None:
                     arrays[f"{layer_name(i)}_{name}"] = getattr(layer, name)
     buf = io.BytesIO()

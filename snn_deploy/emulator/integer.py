@@ -1,11 +1,12 @@
-"""The emulator of every netx network Lava's CPU backend runs: sigma-delta neurons, graded
-messages, per-synapse delays and ``dense_rec``, mixed with CUBA layers.
+"""The integer process model: any layer in Lava-order integers, as Lava's CPU models hold it.
 
-:class:`GradedEmulator` runs step by step with Lava's timing (see
-:mod:`snn_deploy.emulator.network`): a synapse sends at step t what it computed from its input at
-t - 1. A delayed dense synapse (Lava's ``DelayDense``, netx's ``max_delay`` 62) keeps a buffer of
-63 future steps per output neuron: it sends column 0, shifts the buffer one step and adds this
-step's contributions, synapse ``(i, j)`` into column ``delay[i, j]``::
+It runs what the LIF model (:mod:`.lif`) does not: sigma-delta neurons (the C kernel
+``sdnn_run``, Lava's own numpy int32 operations, or torch on any device), graded messages,
+per-synapse delays (Lava's ``DelayDense``), ``dense_rec``, and CUBA neurons behind those
+synapses (:func:`snn_deploy.emulator.cuba.cuba_step`). Timing is Lava's (see
+:mod:`snn_deploy.emulator.process`). A delayed dense synapse (netx's ``max_delay`` 62) keeps a
+buffer of 63 future steps per output neuron: it sends column 0, shifts the buffer one step and
+adds this step's contributions, synapse ``(i, j)`` into column ``delay[i, j]``::
 
     contrib[i, d] = sum_{j: delay[i, j] == d} wrap32(W[i, j] * s[j])     (int64 sum)
     buffer        = wrap32(shift(buffer) + (contrib >> -weight_exp))
@@ -14,8 +15,7 @@ step's contributions, synapse ``(i, j)`` into column ``delay[i, j]``::
 ``weight_rec`` with the layer's input message width, as netx builds it) to the forward one in
 int32. An SDNN input layer (Lava's ``Delta``) takes the input directly, as lava-dl feeds it
 (``source.s_out.connect(net.in_layer.neuron.a_in)``), with no synapse delay. The synapse ops are
-those of the CUBA emulator (:mod:`snn_deploy.emulator.layers`, dense and sparse modes); neurons
-are :func:`snn_deploy.emulator.cuba.cuba_step` and :mod:`snn_deploy.emulator.sigma_delta`.
+those of :mod:`snn_deploy.emulator.layers` (dense and sparse modes).
 """
 
 from __future__ import annotations
@@ -26,15 +26,17 @@ import numpy as np
 import torch
 
 from snn_deploy.emulator import cuba, native
-from snn_deploy.emulator.layers import (
-    MODES,
-    ConvSynapse,
-    DenseSynapse,
+from snn_deploy.emulator.layers import ConvSynapse, DenseSynapse
+from snn_deploy.emulator.messages import (
+    Message,
+    RunConfig,
+    Sequence,
+    abs_max,
     internal_from_lava,
     lava_view,
 )
+from snn_deploy.emulator.process import LayerProcess
 from snn_deploy.emulator.sigma_delta import (
-    STATE,
     SigmaDeltaState,
     SigmaDeltaStateNumpy,
     scaled,
@@ -42,35 +44,10 @@ from snn_deploy.emulator.sigma_delta import (
     sigma_delta_step_numpy,
 )
 from snn_deploy.emulator.synapse import netx_dense_weights, netx_recurrent_weights
-from snn_deploy.emulator.trace import LayerTrace, Trace
 from snn_deploy.errors import UserError
-from snn_deploy.machine import check_memory
 from snn_deploy.netx import NetxLayer
 
 DELAY_SLOTS = 63  # netx's DelayDense(max_delay=62): a buffer of max_delay + 1 steps
-GRADED_RECORDABLE = ("u", "v", "s", "sigma", "act", "residue")
-GRADED_SCHEDULES = ("layer", "step")  # see GradedEmulator
-
-
-def _kernels_built() -> bool:  # (the constructor's ``native`` argument shadows the module)
-    return native.available()
-
-
-def layer_variables(spec: NetxLayer) -> tuple[str, ...]:
-    """The state variables a layer's Lava neuron holds: ``u``, ``v`` (CUBA) or the sigma-delta
-    process's (``act``, ``residue`` for Delta, ``sigma`` for Sigma, all three for SigmaDelta)."""
-    if spec.neuron is not None:
-        return ("u", "v")
-    return STATE[spec.sdnn.process]
-
-
-def supported(spec: NetxLayer, where: str) -> None:
-    """A UserError naming what this emulator cannot run in ``spec``."""
-    if spec.neuron is None and spec.sdnn is None:
-        raise UserError(f"{where}: {spec.neuron_type} neurons are not supported by the emulator "
-                        "(CUBA/LOIHI and SDNN are)")  # fmt: skip
-    if spec.recurrent and spec.delay is not None:
-        raise UserError(f"{where}: dense_rec with synaptic delays is not supported by the emulator")
 
 
 def _flat_index(spec: NetxLayer) -> np.ndarray | None:
@@ -170,26 +147,21 @@ def _int32(x: torch.Tensor) -> torch.Tensor:
     return x if x.dtype == torch.int32 and x.is_contiguous() else x.to(torch.int32).contiguous()
 
 
-def _abs_max(x: torch.Tensor) -> float:
-    """max |x| of an integer tensor (exact for int32's minimum too)."""
-    if not x.numel():
-        return 0.0
-    lo, hi = torch.aminmax(x)
-    return float(max(-int(lo), int(hi)))
+class IntegerLayer:
+    """A :class:`LayerProcess` of any synapse kind and neuron model, in Lava-order integers."""
 
-
-class _GradedLayer:
-    def __init__(self, spec: NetxLayer, device: torch.device, numpy_neurons: bool = False,
-                 use_native: bool = False):  # fmt: skip
-        """``use_native``: the C kernels (CPU) step the sigma-delta neurons and, where the
-        bounds prove them exact, the synapses in int32 (:meth:`ConvSynapse.message_i32`)."""
-        self.spec = spec
-        self.device = device
-        self.native = use_native and native_neurons(spec)
-        self.numpy = numpy_neurons and spec.sdnn is not None and not self.native
+    def __init__(self, process: LayerProcess, config: RunConfig):
+        """With ``config.native`` the C kernels (CPU) step the sigma-delta neurons and, where
+        the bounds prove them exact, the synapses in int32 (:meth:`ConvSynapse.message_i32`);
+        else ``config.numpy_neurons`` steps sigma-delta neurons in numpy int32, or torch."""
+        spec = self.spec = process.spec
+        self.process, self.config = process, config
+        device = self.device = config.device
+        self.native = config.native and native_neurons(spec)
+        self.numpy = config.numpy_neurons and spec.sdnn is not None and not self.native
         self.synapse = self.rec = self.delayed = None
         self.sent_max: float | None = None  # max |message| of the last step or chunk, if known
-        self.workspaces: dict[str, torch.Tensor] = {}
+        self.buffer: torch.Tensor | None = None  # the synapse's message of the step before
         if spec.kind == "conv":
             self.synapse = ConvSynapse(spec, device)
         elif spec.kind == "dense" and spec.delay is not None:
@@ -202,7 +174,7 @@ class _GradedLayer:
             self.rec = DenseSynapse(rec_spec, device, prepared=recurrent)
         elif spec.kind == "dense":
             self.synapse = DenseSynapse(spec, device)
-        self.variables = layer_variables(spec)
+        self.variables = process.variables
         if spec.sdnn is not None:
             self.vth_eff = scaled(spec.sdnn.vth, spec.sdnn).to(device)
             self.set_bias(spec.sdnn.bias)
@@ -262,12 +234,8 @@ class _GradedLayer:
         return lava_view(out) if out.dim() == 4 else out
 
     def _workspace(self, name: str, shape) -> torch.Tensor:
-        """An int32 buffer kept between chunks and runs (a fresh one of several MB costs more
-        in page faults than the kernel that fills it)."""
-        t = self.workspaces.get(name)
-        if t is None or tuple(t.shape) != tuple(shape):
-            t = self.workspaces[name] = torch.empty(shape, dtype=torch.int32)
-        return t
+        """This layer's int32 scratch tensor ``name`` (the run's :class:`Workspaces`)."""
+        return self.config.workspaces.get(f"{name}{self.spec.index}", shape, torch.int32)
 
     def _message_i32(self, synapse, x: torch.Tensor, x_max: float | None, graded: bool,
                      mode: str, out: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
@@ -276,7 +244,7 @@ class _GradedLayer:
         general path."""
         x = _int32(x)
         if x_max is None and graded:
-            x_max = _abs_max(x)
+            x_max = abs_max(x)
         out = synapse.message_i32(x, x_max if graded else 1.0, graded, mode, out)
         if out is None:
             out = _int32(self._message(synapse, x.long(), graded, mode))
@@ -308,8 +276,8 @@ class _GradedLayer:
         """The C kernel over ``s_out.shape[0]`` steps (see :class:`native.SdnnNeurons`)."""
         return float(self.kernel(a0, a_rest, s_out, rec))
 
-    def step(self, x: torch.Tensor | None, t: int, mode: str,
-             x_max: float | None = None) -> torch.Tensor:  # fmt: skip
+    def _step(self, x: torch.Tensor | None, t: int, mode: str,
+              x_max: float | None = None) -> torch.Tensor:  # fmt: skip
         """Step ``t`` (1-based) from the previous layer's output ``x`` (Lava order, int64, or
         int32 from a native layer; ``x_max``: max |x| if known); returns this layer's output
         (int64, or int32 where the C kernel steps the neurons; see :attr:`sent_max`)."""
@@ -344,13 +312,6 @@ class _GradedLayer:
         if self.rec is not None:
             self.rec_buffer = self._message(self.rec, s, graded, mode)
         return s
-
-    @property
-    def layer_major(self) -> bool:
-        """Whether :meth:`run_chunk` serves this layer: a sigma-delta neuron behind a plain
-        synapse (no delays, no recurrence), whose input over a chunk of steps is known before
-        the chunk runs (Lava's one-step synaptic delay)."""
-        return self.spec.sdnn is not None and self.delayed is None and self.rec is None
 
     def _native_chunk(self, x, length: int, mode: str, names, x_max) -> tuple:
         """:meth:`run_chunk` by the C kernels: int32 throughout, one synapse call and one
@@ -416,171 +377,57 @@ class _GradedLayer:
         return s_all, values
 
     def value(self, name: str) -> torch.Tensor:
+        """A state variable (B, *lava_shape), integer values."""
         if name in ("u", "v"):
             return getattr(self, name)
         value = getattr(self.state, name)
         return torch.from_numpy(value) if self.numpy else value
 
-
-class GradedEmulator:
-    """Any netx network with CUBA and SDNN neurons, delays and ``dense_rec``, step by step.
-
-    Same ``run`` as :class:`snn_deploy.emulator.network.Emulator`; ``Trace`` layers carry ``s``
-    (the messages: 0/1 for CUBA, the graded value for SDNN, int32) and the state variables each
-    layer has (:func:`layer_variables`). Input: an SDNN input layer takes ``input_spikes`` of its
-    own shape + (T,); a CUBA input layer is driven by ``input_bias``; a first synapse takes
-    ``input_spikes`` of its input shape + (T,). Columns repeat like Lava's RingBuffer.
-    """
-
-    def __init__(self, specs: list[NetxLayer], device="cpu", mode: str = "dense",
-                 numpy_neurons: bool | None = None, schedule: str = "layer",
-                 chunk: int = 64, native: bool | None = None):  # fmt: skip
-        """``native``: the C kernels step the sigma-delta neurons, the delayed dense synapses
-        with one delay per output neuron, and the synapses in int32 where their bounds allow
-        (default: on the CPU when the kernels are built, see :mod:`snn_deploy.emulator.native`);
-        else ``numpy_neurons``: step sigma-delta neurons in numpy int32 (default on the CPU) or
-        in torch (any device). ``schedule``: ``layer`` runs every layer over ``chunk`` steps
-        before the next where all layers allow it (sigma-delta neurons, no delays or
-        recurrence), else, and with ``step``, all layers one step at a time. Every choice
-        gives the same integers."""
-        if schedule not in GRADED_SCHEDULES:
-            raise UserError(f"schedule must be one of {GRADED_SCHEDULES}, got {schedule!r}")
-        if chunk < 1:
-            raise UserError(f"chunk must be >= 1, got {chunk}")
-        self.schedule, self.chunk = schedule, int(chunk)
-        self.device = torch.device(device)
-        self.specs = specs
-        if numpy_neurons is None:
-            numpy_neurons = self.device.type == "cpu"
-        elif numpy_neurons and self.device.type != "cpu":
-            raise UserError("numpy_neurons runs on the CPU")
-        if native is None:
-            native = self.device.type == "cpu" and _kernels_built()
-        elif native and (self.device.type != "cpu" or not _kernels_built()):
-            raise UserError("the native kernels run on the CPU, where they are built")
-        self.native = bool(native)
-        self.layers = [_GradedLayer(spec, self.device, numpy_neurons, self.native)
-                       for spec in specs]  # fmt: skip
-        if mode not in MODES:
-            raise UserError(f"emulator mode must be one of {MODES}, got {mode!r}")
-        self.mode = mode
-
     @property
-    def input_shape(self) -> tuple[int, ...] | None:
-        """Lava shape of ``input_spikes`` (None: a CUBA input layer, driven by its bias)."""
-        first = self.specs[0]
-        if first.kind == "input":
-            return first.shape if first.sdnn is not None else None
-        return first.input_shape
+    def started(self) -> bool:
+        return self.buffer is not None
 
-    @property
-    def input_message_bits(self) -> int:
-        first = self.specs[0]
-        return first.message_bits if first.kind == "input" else first.input_message_bits
+    def step(self, msg: Message | None, t: int, mode: str) -> Message:
+        """Step ``t`` (1-based) from the previous layer's message (None: no input)."""
+        x = None if msg is None else msg.lava()
+        s = self._step(x, t, mode, None if msg is None else msg.x_max)
+        return Message(s, True, self.sent_max if self.process.graded else 1.0)
 
-    def __len__(self) -> int:
-        return len(self.layers)
+    def chunk(self, emu, seq: Sequence | None, t0: int, steps: int, rec: dict,
+              last: bool) -> Sequence:  # fmt: skip
+        """Steps t0 + 1 .. t0 + steps from the previous layer's chunk (see :meth:`run_chunk`),
+        recorded into ``rec``."""
+        x = None if seq is None else seq.time_major()
+        x_max = None if seq is None else seq.x_max
+        if not self.process.graded:  # CUBA: the neurons step by step (cuba_step)
+            out = []
+            for k in range(steps):
+                out.append(self._step(None if x is None else x[k], t0 + k + 1, emu.mode, x_max))
+                self.record(rec, t0 + k, out[-1])
+            return Sequence.from_time_major(torch.stack(out), 1.0)
+        names = [v for v in rec if v != "s"]
+        s_all, values = self.run_chunk(x, steps, emu.mode, names, x_max)
+        if "s" in rec:
+            rec["s"][..., t0 : t0 + steps] = torch.movedim(s_all, 0, -1).to(rec["s"].dtype)
+        for name, v in values.items():
+            rec[name][..., t0 : t0 + steps] = torch.movedim(v, 0, -1)
+        return Sequence.from_time_major(s_all, self.sent_max if self.process.graded else 1.0)
 
-    def run(self, num_steps: int, input_spikes=None, input_bias=None, record=("s",)):
-        """Run ``num_steps`` steps from a zero state; returns the recorded ``Trace``."""
-        unknown = set(record) - set(GRADED_RECORDABLE)
-        if unknown:
-            raise UserError(f"record: unknown variables {sorted(unknown)}; use {GRADED_RECORDABLE}")
-        if num_steps < 0:
-            raise UserError(f"num_steps must be >= 0, got {num_steps}")
-        spikes, batch = self._input(input_spikes)
-        if input_bias is not None:
-            if self.specs[0].kind != "input" or self.specs[0].neuron is None:
-                raise UserError("input_bias needs a CUBA input layer")
-            bias = np.asarray(input_bias)
-            if batch is None and bias.ndim == len(self.specs[0].shape) + 1:
-                batch = bias.shape[0]
-            try:
-                self.layers[0].set_bias(bias)
-            except ValueError as exc:
-                raise UserError(f"input_bias: {exc}") from exc
-        n = batch or 1
-        for layer in self.layers:
-            layer.reset(n)
-        rec = [[v for v in record if v == "s" or v in layer.variables] for layer in self.layers]
-        neurons = sum(n * int(np.prod(s.shape)) * len(names)
-                      for s, names in zip(self.specs, rec, strict=True))  # fmt: skip
-        check_memory(
-            4 * num_steps * neurons,
-            f"recording {num_steps} steps of {neurons:,} neuron variables",
-            "use fewer steps",
-        )
-        out = [{v: torch.zeros((n, *s.shape, num_steps), dtype=torch.int32) for v in names}
-               for s, names in zip(self.specs, rec, strict=True)]  # fmt: skip
-        if self.schedule == "layer" and all(layer.layer_major for layer in self.layers):
-            self._run_layer_major(spikes, num_steps, rec, out)
-        else:
-            for t in range(num_steps):
-                x = None if spikes is None else spikes[t % spikes.shape[0]]
-                x_max = None
-                for i, layer in enumerate(self.layers):
-                    x = layer.step(x, t + 1, self.mode, x_max)
-                    x_max = layer.sent_max
-                    for name in rec[i]:
-                        value = x if name == "s" else layer.value(name)
-                        out[i][name][..., t] = value.to(torch.int32).cpu()
-        trace = Trace(num_steps=num_steps)
-        for values in out:
-            arrays = {
-                k: (v.numpy() if batch is not None else v[0].numpy()) for k, v in values.items()
-            }
-            trace.layers.append(LayerTrace(**arrays))
-        return trace
+    def record(self, rec: dict, t: int, spikes: torch.Tensor) -> None:
+        """The recorded variables after (0-based) step ``t``: its output ``spikes`` (Lava
+        order) and the state the layer holds now."""
+        for name, out in rec.items():
+            value = spikes if name == "s" else self.value(name)
+            out[..., t] = value.to(out.dtype)
 
-    def _run_layer_major(self, spikes, num_steps: int, rec, out) -> None:
-        """Every layer over a chunk of steps before the next (exact: each synapse delivers the
-        previous step's messages), so a synapse is one batched call per chunk instead of one
-        per step; chunks carry each layer's state and pending message."""
-        for t0 in range(0, num_steps, self.chunk):
-            t1 = min(num_steps, t0 + self.chunk)
-            x = None
-            if spikes is not None:
-                x = spikes[torch.arange(t0, t1, device=spikes.device) % spikes.shape[0]]
-            x_max = None
-            for i, layer in enumerate(self.layers):
-                names = [v for v in rec[i] if v != "s"]
-                x, values = layer.run_chunk(x, t1 - t0, self.mode, names, x_max)
-                x_max = layer.sent_max
-                if "s" in rec[i]:
-                    out[i]["s"][..., t0:t1] = torch.movedim(x, 0, -1).to(torch.int32).cpu()
-                for name, v in values.items():
-                    out[i][name][..., t0:t1] = torch.movedim(v, 0, -1)
+    def state_bytes(self, batch: int) -> int:
+        """The state a run allocates (an estimate from above): the synapse and recurrent
+        buffers and three state variables, int64 each, and a delayed synapse's 63 steps."""
+        n = self.spec.num_neurons
+        delayed = 8 * DELAY_SLOTS * n if self.delayed is not None else 0
+        return batch * (5 * 8 * n + delayed)
 
-    def _input(self, input_spikes):
-        """(input as (T, B, *shape) int64 on the device, batch or None)."""
-        if input_spikes is None:
-            if self.input_shape is not None:
-                raise UserError(
-                    f"this network takes input spikes of shape {self.input_shape} + (T,)"
-                )
-            return None, None
-        shape = self.input_shape
-        if shape is None:
-            raise UserError("this netx network starts with a CUBA input layer driven by its bias: "
-                            "pass input_bias, not input_spikes")  # fmt: skip
-        x = torch.as_tensor(np.asarray(input_spikes))
-        if x.is_floating_point() and not torch.equal(x, x.round()):
-            raise UserError("input values must be integers")
-        x = x.long()
-        batch = None
-        if x.dim() == len(shape) + 2 and tuple(x.shape[1:-1]) == shape:
-            batch = x.shape[0]
-        elif x.dim() != len(shape) + 1 or tuple(x.shape[:-1]) != shape:
-            raise UserError(f"input of shape {tuple(x.shape)}, expected {shape} + (T,) or "
-                            f"(B,) + {shape} + (T,)")  # fmt: skip
-        if x.shape[-1] < 1:
-            raise UserError("the input has no time steps")
-        if batch == 0:
-            raise UserError(f"input of shape {tuple(x.shape)}: a batch of no frames")
-        if x.numel() and (int(x.min()) < -(2**31) or int(x.max()) >= 2**31):
-            raise UserError("input values must fit int32, as Lava's ports carry them")
-        x = x if batch is not None else x.unsqueeze(0)
-        # time first, once: every step's (B, *shape) slice is then contiguous; int32 (the
-        # values fit) where the C kernels take it
-        x = torch.movedim(x, -1, 0).to(torch.int32 if self.native else torch.int64)
-        return x.contiguous().to(self.device), batch
+    def chunk_bytes(self, batch: int) -> int:
+        """Bytes per step of a chunk of this layer's output and its synapse's messages (int32
+        workspaces)."""
+        return batch * 4 * 2 * self.spec.num_neurons
