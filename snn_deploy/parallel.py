@@ -226,11 +226,15 @@ def _processes(work, items, workers):
 def _end_processes(pool) -> None:
     """End a pool's workers now (Ctrl-C, a failed frame): a running frame is not waited for.
     Python 3.14 has ``terminate_workers()``; before it, the pool's own table of processes."""
-    for process in list(getattr(pool, "_processes", {}).values()):
+    processes = list(getattr(pool, "_processes", {}).values())
+    for process in processes:
         if process.is_alive():
             process.terminate()
-    for process in list(getattr(pool, "_processes", {}).values()):
+    for process in processes:
         process.join(5)
+        if process.is_alive():  # SIGTERM not acted on in 5 s (a loaded machine): SIGKILL
+            process.kill()
+            process.join(5)
 
 
 # --- a Ray cluster ----------------------------------------------------------------------------

@@ -183,7 +183,11 @@ def test_a_failing_frame_is_named_and_no_report_written(default_deploy, frames_d
     assert "frame 000002" in err and "000002.bin" in err, err
     import multiprocessing
 
-    assert not multiprocessing.active_children()  # the other worker was ended, not left running
+    # the other worker was ended, not left running (reaped within seconds on a loaded machine)
+    deadline = time.monotonic() + 15
+    while multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not multiprocessing.active_children()
     assert not (out / "eval.json").exists()
     assert "000002.json" not in [p.name for p in (out / "frames").iterdir()]
 
