@@ -95,6 +95,8 @@ class LifLayer:
         """Steps t0 + 1 .. t0 + steps from the previous layer's chunk (None: an input layer):
         the fused C kernel for a conv on the CPU in sparse mode, else the step code with the
         synapse batched over the chunk (:mod:`.layer_major`)."""
+        if seq is not None and self.spec.input_message_bits == 0:
+            seq = seq.binary()
         if layer_major.fused(emu, self, seq):
             return layer_major.conv_lif_chunk(emu, self, seq, t0, rec, want_masks=not last)
         return layer_major.step_chunk(emu, self, seq, t0, steps, rec)

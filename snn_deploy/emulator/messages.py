@@ -126,19 +126,25 @@ class Sequence:
         self._values()
         if self.masks is None:
             if self.values is not None:
-                self.masks = native.masks_i32(self.values)
+                flat = self.values
+            elif self.tensors is not None:
+                flat = torch.stack([lava_view(t) for t in self.tensors], 1)
             else:
-                if self.tensors is not None:
-                    stacked = torch.stack([lava_view(t) for t in self.tensors], 1)
-                else:
-                    picked = self.time_last.index_select(-1, self.columns)
-                    stacked = torch.movedim(picked, -1, 1)
-                flat = stacked.reshape(self.batch, self.steps, self.pixels, self.channels)
-                if flat.device.type == "cpu" and native.available():
-                    self.masks = native.masks_i32(flat.to(torch.int32).contiguous())
-                else:
-                    self.masks = pack_masks(flat)
+                picked = self.time_last.index_select(-1, self.columns)
+                flat = torch.movedim(picked, -1, 1)
+            flat = flat.reshape(self.batch, self.steps, self.pixels, self.channels)
+            if flat.device.type == "cpu" and native.available():
+                self.masks = native.masks_i32(flat.to(torch.int32).contiguous())
+            else:
+                self.masks = pack_masks(flat)
         return self.masks
+
+    def binary(self) -> Sequence:
+        """The chunk as binary spikes (every nonzero value a 1, as a binary synapse reads
+        graded messages): its spike masks alone."""
+        if self.values is None and self.time_first is None:
+            return self  # spikes already
+        return Sequence(self.lava_shape, self.batch, self.steps, 1.0, masks=self.spike_masks())
 
     def frames(self, k0: int, k1: int) -> torch.Tensor:
         """Steps [k0, k1) as one internal-layout batch of (k1 - k0) * batch frames, time-major
