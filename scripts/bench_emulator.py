@@ -198,11 +198,18 @@ def kitti_rows(args, log) -> dict:
         float_runs.append(time.perf_counter() - t0)
     load = os.getloadavg()[0]
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
-    log("one more run, recording the spikes (tap spikes)")
+    log("one more run, recording every layer's spikes (tap spikes)")
     emu.chunk_steps = 5  # the kernels' per-chunk records are a fifth of the frame's
+    t0 = time.perf_counter()
     trace = emu.run(steps, input_spikes=graded, record=("s",))
+    recorded_s = time.perf_counter() - t0
     emu.chunk_steps = None
     peak_recorded = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    log("one more run, as eval runs a frame: the tap layers' spikes recorded")
+    tap_layers = sorted({tap.layer for tap in dep.taps})
+    t0 = time.perf_counter()
+    emu.run(steps, input_spikes=graded, record=("s",), layers=tap_layers)
+    eval_frame_s = time.perf_counter() - t0
     taps = {}
     for tap, (w0, w1) in zip(dep.taps, dep.schedule.tap_windows, strict=True):
         taps[f"layer {tap.layer}"] = int(trace.layers[tap.layer].s[..., w0:w1].sum())
@@ -219,6 +226,8 @@ def kitti_rows(args, log) -> dict:
         "emulator_s": emu_s, "float_s": float_s, "ratio": emu_s / float_s,
         "frames_per_hour": 3600.0 / emu_s, "float_frames_per_hour": 3600.0 / float_s,
         "ns_per_neuron_step": emu_s / (neurons * steps) * 1e9,
+        "recorded_run_s": recorded_s, "eval_frame_s": eval_frame_s,
+        "eval_frame_predicted_bytes": emu.run_bytes(steps, 1, ("s",), tap_layers),
         "predicted_bytes": need, "peak_rss_bytes": peak, "peak_rss_recorded_bytes": peak_recorded,
         "available_bytes": available_memory(), "load_average_1min": round(load, 2),
     }  # fmt: skip
@@ -240,6 +249,9 @@ def print_kitti(r: dict) -> None:
           f"{r['frames_per_hour']:.0f} frames per hour")  # fmt: skip
     print(f"dense float full-scan backbone (one pass): {r['float_s']:.2f} s (runs {fruns}), "
           f"{r['float_frames_per_hour']:.0f} frames per hour")  # fmt: skip
+    print(f"recording the spikes: every layer's {r['recorded_run_s']:.2f} s, the tap layers' "
+          f"(eval's whole frame) {r['eval_frame_s']:.2f} s, predicted "
+          f"{r['eval_frame_predicted_bytes'] / gib:.2f} GiB")  # fmt: skip
     print(f"memory: predicted {r['predicted_bytes'] / gib:.2f} GiB, peak RSS "
           f"{r['peak_rss_bytes'] / gib:.2f} GiB (timed runs), "
           f"{r['peak_rss_recorded_bytes'] / gib:.2f} GiB with the recording run")  # fmt: skip

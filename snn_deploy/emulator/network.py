@@ -297,6 +297,7 @@ class Emulator:
         input_spikes=None,
         input_bias=None,
         record=None,
+        layers=None,
     ) -> Trace:
         """Run ``num_steps`` steps from a zero state; returns the recorded :class:`Trace`.
 
@@ -304,8 +305,10 @@ class Emulator:
         batch axis (batched frames); columns are reused cyclically like Lava's RingBuffer.
         ``input_bias``: replaces the input layer's ``bias_mant`` (Lava order, optionally batched).
         ``record``: any of :data:`RECORDABLE` (None: all); each layer records those its neuron
-        has (``s``: every layer's output)."""
+        has (``s``: every layer's output). ``layers``: the indices of the layers that record
+        (None: every layer; the others' trace entries hold None)."""
         record = RECORDABLE if record is None else tuple(record)
+        layers = self._recording_layers(layers)
         unknown = set(record) - set(RECORDABLE)
         if unknown:
             raise UserError(f"record: unknown variables {sorted(unknown)}; use {RECORDABLE}")
@@ -319,7 +322,7 @@ class Emulator:
         n = batch or 1
         neurons = n * sum(spec.num_neurons for spec in self.specs)
         check_memory(  # before anything of the run is allocated
-            self.run_bytes(num_steps, n, record),
+            self.run_bytes(num_steps, n, record, layers),
             f"a run of {num_steps} steps of {neurons:,} neurons"
             + (f", recording {', '.join(record)}" if record else ""),
             "use fewer steps or frames" + (", or record less" if record else ""),
@@ -330,7 +333,7 @@ class Emulator:
             spikes = torch.zeros((n, *self.input_shape, 1), dtype=torch.bool, device=self.device)
         if spikes is not None:
             spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
-        records = self._allocate(record, num_steps, n)
+        records = self._allocate(record, num_steps, n, layers)
         if self._layer_major():
             self._run_layer_major(num_steps, spikes, x_max, records)
         else:
@@ -414,11 +417,25 @@ class Emulator:
             for layer, rec, m in zip(self.layers, records, out, strict=True):
                 layer.record(rec, t, m.value)
 
-    def recorded(self, record) -> list[tuple[str, ...]]:
-        """The variables each layer records of ``record``: ``s`` and those its neuron has."""
-        return [tuple(v for v in record if v == "s" or v in p.variables) for p in self.processes]
+    def _recording_layers(self, layers) -> frozenset[int]:
+        if layers is None:
+            return frozenset(range(len(self.layers)))
+        layers = frozenset(int(i) for i in layers)
+        wrong = sorted(i for i in layers if not 0 <= i < len(self.layers))
+        if wrong:
+            raise UserError(f"layers: no layer {wrong[0]} in a network of {len(self.layers)}")
+        return layers
 
-    def run_bytes(self, num_steps: int, batch: int = 1, record=()) -> int:
+    def recorded(self, record, layers=None) -> list[tuple[str, ...]]:
+        """The variables each layer records of ``record``: ``s`` and those its neuron has, in
+        the ``layers`` that record (None: all)."""
+        layers = self._recording_layers(layers)
+        return [
+            tuple(v for v in record if v == "s" or v in p.variables) if i in layers else ()
+            for i, p in enumerate(self.processes)
+        ]
+
+    def run_bytes(self, num_steps: int, batch: int = 1, record=(), layers=None) -> int:
         """The memory a :meth:`run` of ``num_steps`` steps of ``batch`` frames needs (bytes, an
         estimate from above of what it allocates): every layer's state and synapse buffers,
         the layer-major schedule's chunk outputs (two layers'), the first layer's input as
@@ -434,16 +451,16 @@ class Emulator:
             inputs = num_steps * (2 * 4 * n_in + 8 * n_in // shape[-1])
         largest = 4 * max(spec.num_neurons for spec in self.specs)
         records = 0
-        for process, names in zip(self.processes, self.recorded(record), strict=True):
+        for process, names in zip(self.processes, self.recorded(record, layers), strict=True):
             size = sum(1 if v == "s" and not process.graded else 4 for v in names)
             records += num_steps * process.spec.num_neurons * size
         return batch * (state + chunks + inputs + largest + records)
 
-    def _allocate(self, record, num_steps: int, n: int) -> list[dict[str, torch.Tensor]]:
+    def _allocate(self, record, num_steps: int, n: int, layers) -> list[dict[str, torch.Tensor]]:
         """The records of a run, (n, *lava_shape, T) per variable: int8 spikes of a CUBA
         layer, int32 otherwise."""
         out = []
-        for process, names in zip(self.processes, self.recorded(record), strict=True):
+        for process, names in zip(self.processes, self.recorded(record, layers), strict=True):
             shape = (n, *process.spec.shape, num_steps)
             out.append({
                 v: torch.zeros(shape, device=self.device, dtype=torch.int8

@@ -33,6 +33,7 @@ from importlib import metadata
 from pathlib import Path
 
 from snn_deploy.errors import UserError
+from snn_deploy.fsutil import signals_held
 
 _LAVA_MP = "lava.magma.runtime.message_infrastructure.multiprocessing"
 LAVA_DISTRIBUTIONS = {"lava-nc": "0.10", "lava-dl": "0.6"}
@@ -120,4 +121,22 @@ def private_socket_dir() -> Iterator[Path]:
             config["tempdir"] = before
         else:
             config.pop("tempdir", None)
+        _remove(d)
+
+
+def _remove(d: str | Path) -> None:
+    """Remove a temporary directory whole: a signal during the removal waits for its end (one
+    raised inside ``rmtree`` left the directory half removed)."""
+    with signals_held():
         shutil.rmtree(d, ignore_errors=True)
+
+
+@contextlib.contextmanager
+def work_dir(prefix: str) -> Iterator[str]:
+    """A private temporary directory for the block (mode 0700, in TMPDIR), removed whole
+    afterwards, also on errors and signals."""
+    d = tempfile.mkdtemp(prefix=prefix)
+    try:
+        yield d
+    finally:
+        _remove(d)

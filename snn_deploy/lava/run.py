@@ -22,7 +22,6 @@ import io
 import multiprocessing
 import os
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -33,7 +32,7 @@ import numpy as np
 
 from snn_deploy.emulator.trace import RECORDABLE, LayerTrace, Trace
 from snn_deploy.errors import UserError
-from snn_deploy.lava.env import prepare_lava, private_socket_dir
+from snn_deploy.lava.env import prepare_lava, private_socket_dir, work_dir
 
 
 @dataclass
@@ -136,7 +135,7 @@ def run_netx(
         create_progress_file,
     )
 
-    with tempfile.TemporaryDirectory(prefix="snn-deploy-lava-") as workdir:
+    with work_dir("snn-deploy-lava-") as workdir:
         files: list[dict[str, str]] = []
         progress = ""  # the first spike recorder's step counter, when someone watches
         for i, layer in enumerate(layers):

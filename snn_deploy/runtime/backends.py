@@ -66,9 +66,12 @@ class Backbone(abc.ABC):
 
     streams: bool = True  # False: the backend can only run whole frames (``run_frame``)
 
-    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
+    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None,
+                  layers=None) -> list[Sequence]:  # fmt: skip
         """Reset, then one ``step`` per payload; ``on_step(t, outputs)`` after each step (the
-        runtime times scanline updates there). Returns every step's outputs."""
+        runtime times scanline updates there). Returns every step's outputs. ``layers``: the
+        layers whose outputs the caller reads (None: all); a whole-frame backend may give None
+        for the others."""
         self.reset()
         out = []
         for t, p in enumerate(payloads):
@@ -143,17 +146,20 @@ class EmulatorBackbone(Backbone):
         graded = None if payload is None else self.deployment.quantise(payload)
         return self.emulator.step(graded)
 
-    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
+    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None,
+                  layers=None) -> list[Sequence]:  # fmt: skip
         if self.streams:
             return super().run_frame(payloads, on_step)
-        # Emulator.run predicts its memory (state and every layer's spike record) and refuses
-        # a frame that does not fit before it allocates anything
+        # Emulator.run predicts its memory (state and the read layers' spike records) and
+        # refuses a frame that does not fit before it allocates anything
         trace = self.emulator.run(
             len(payloads),
             input_spikes=self.deployment.graded_payloads(payloads, np.int32),
             record=("s",),
+            layers=layers,
         )
-        out = [[layer.s[..., t] for layer in trace.layers] for t in range(len(payloads))]
+        out = [[None if layer.s is None else layer.s[..., t] for layer in trace.layers]
+               for t in range(len(payloads))]  # fmt: skip
         if on_step is not None:
             for t, spikes in enumerate(out):
                 on_step(t, spikes)
@@ -226,7 +232,8 @@ class LavaBackbone(Backbone):
     def step(self, payload: np.ndarray | None) -> Sequence:
         raise UserError("the lava backend runs whole frames only (run_frame)")
 
-    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None) -> list[Sequence]:
+    def run_frame(self, payloads: Sequence[np.ndarray | None], on_step=None,
+                  layers=None) -> list[Sequence]:  # fmt: skip
         graded = self.deployment.graded_payloads(payloads, np.int32)
         kwargs = self.deployment.netx_network_kwargs()
         run = run_netx(

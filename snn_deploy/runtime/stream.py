@@ -192,7 +192,10 @@ class SplitRuntime:
                     start_wall["final"] = time.perf_counter()
                 consume(t, self.backbone.step(p))
         else:
-            self.backbone.run_frame(payloads, on_step=consume)
+            # only the taps' spikes are read, unless an observer looks at every layer: a
+            # KITTI-range frame's other records would be 2 GB
+            read = None if self.observer is not None else sorted({t.layer for t in dep.taps})
+            self.backbone.run_frame(payloads, on_step=consume, layers=read)
             # no per-step timing from a whole-frame run: spread its wall time over the steps
             total = time.perf_counter() - scan_start
             step_end = scan_start + total * np.arange(1, len(payloads) + 1) / len(payloads)

@@ -113,3 +113,21 @@ def test_a_layer_is_a_synapse_kind_and_a_neuron_model(tmp_path):
         LayerProcess.of(dataclasses.replace(spec, neuron=None, sdnn=None, neuron_type="RF"))
     with pytest.raises(UserError, match="emulator model must be one of"):
         Emulator([spec], model="fast")
+
+
+def test_a_run_records_only_the_layers_asked_for(tmp_path):
+    """``layers``: the other layers' trace entries are None, the asked ones' the full run's,
+    and the predicted memory is the smaller records'; an index past the network is refused."""
+    net = tmp_path / "c.net"
+    kw, inputs = random_case(net, 3, "conv", bits=0, depth=3)
+    emu = Emulator.from_network(read_netx(net, params=True, **kw), mode="sparse")
+    full = emu.run(7, record=("s", "u"), **inputs)
+    part = emu.run(7, record=("s", "u"), layers=[2], **inputs)
+    assert part.layers[0].s is None and part.layers[1].u is None
+    assert np.array_equal(part.layers[2].s, full.layers[2].s)
+    assert np.array_equal(part.layers[2].u, full.layers[2].u)
+    sizes = [spec.num_neurons for spec in emu.specs]
+    saved = emu.run_bytes(7, 1, ("s", "u")) - emu.run_bytes(7, 1, ("s", "u"), [2])
+    assert saved == 7 * 5 * (sizes[0] + sizes[1])  # one byte of s and four of u per step
+    with pytest.raises(UserError, match="no layer 3 in a network of 3"):
+        emu.run(7, record=("s",), layers=[3], **inputs)

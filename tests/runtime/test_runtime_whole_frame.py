@@ -97,7 +97,8 @@ def test_a_frame_that_does_not_fit_is_refused_up_front(packaged, sim_data, capsy
     import snn_deploy.machine as machine
 
     _, dep_dir, dep = packaged
-    need = dep.emulator("cpu", "sparse").run_bytes(dep.schedule.num_steps, record=("s",))
+    taps = sorted({tap.layer for tap in dep.taps})  # the layers eval reads
+    need = dep.emulator("cpu", "sparse").run_bytes(dep.schedule.num_steps, 1, ("s",), taps)
     monkeypatch.setattr(machine, "available_memory", lambda: need - 1)
     args = ["eval", dep_dir, "--data", sim_data, "--split", "all", "--json"]
     code, out, err = cli(args, capsys)

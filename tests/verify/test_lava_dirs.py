@@ -198,3 +198,30 @@ def _cmdline(pid: str) -> bytes:
         return Path(f"/proc/{pid}/cmdline").read_bytes()
     except OSError:
         return b""
+
+
+def test_a_signal_during_the_removal_waits_for_its_end(tmp_path, monkeypatch):
+    """A Ctrl-C (or the CLI's SIGTERM) that arrives while Lava's work directory is being
+    removed is raised once the directory is gone: raised inside ``rmtree`` it left the
+    directory half removed (what ``verify`` interrupted at a frame's end left in TMPDIR)."""
+    import signal
+
+    from snn_deploy.lava.env import work_dir
+
+    monkeypatch.setattr(tempfile, "tempdir", str(tmp_path))
+    real_unlink = os.unlink
+    calls = []
+
+    def unlink(path, *args, **kwargs):  # the signal arrives after the first file is removed
+        real_unlink(path, *args, **kwargs)
+        calls.append(path)
+        if len(calls) == 1:
+            signal.raise_signal(signal.SIGINT)
+
+    with pytest.raises(KeyboardInterrupt):
+        with work_dir("snn-deploy-lava-") as d:
+            for i in range(5):
+                Path(d, f"layer{i}_s.npy").write_bytes(b"x")
+            monkeypatch.setattr(os, "unlink", unlink)
+    monkeypatch.undo()
+    assert len(calls) == 5 and not Path(d).exists()
