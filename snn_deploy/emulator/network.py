@@ -330,8 +330,9 @@ class Emulator:
         self.reset_state(batch=batch, input_bias=input_bias)
         x_max = 0.0
         if spikes is None and self.input_shape is not None:  # no input: no spikes
-            spikes = torch.zeros((n, *self.input_shape, 1), dtype=torch.bool, device=self.device)
-        if spikes is not None:
+            zeros = torch.zeros((n, *self.input_shape, 1), dtype=torch.int32, device=self.device)
+            spikes, x_max = self._validated(zeros)
+        elif spikes is not None:
             spikes, x_max = self._validated(spikes if batch is not None else spikes.unsqueeze(0))
         records = self._allocate(record, num_steps, n, layers)
         if self._layer_major():

@@ -131,3 +131,17 @@ def test_a_run_records_only_the_layers_asked_for(tmp_path):
     assert saved == 7 * 5 * (sizes[0] + sizes[1])  # one byte of s and four of u per step
     with pytest.raises(UserError, match="no layer 3 in a network of 3"):
         emu.run(7, record=("s",), layers=[3], **inputs)
+
+
+@pytest.mark.parametrize("first", ["conv", "dense", "sdnn"])
+def test_a_run_without_input_is_a_run_of_zero_input(tmp_path, first):
+    """No ``input_spikes`` for a network that takes them: every step's input is zero, as in a
+    run of an all-zero input (the neurons still move: biases)."""
+    net = tmp_path / "z.net"
+    if first == "sdnn":
+        kw, inputs = random_sdnn_case(net, 4, "input")
+    else:
+        kw, inputs = random_case(net, 4, first, bits=8)
+    emu = Emulator.from_network(read_netx(net, params=True, **kw))
+    zeros = np.zeros_like(inputs["input_spikes"])
+    assert _equal(emu.run(6), emu.run(6, input_spikes=zeros)), first
