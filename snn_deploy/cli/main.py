@@ -220,8 +220,13 @@ def run_command(command: click.Command, argv: list[str] | None, prog_name: str) 
         click.echo(f"interrupted by {signal.Signals(exc.signum).name}", err=True)
         sys.exit(128 + exc.signum)
     except Exception as exc:  # the net under the validation: never a traceback for a user
-        if _interrupted_by(exc) is not None:  # a signal wrapped by Python (``__set_name__``)
-            signum = _interrupted_by(exc)
+        # a signal wrapped by Python (``__set_name__``), or replaced by a native library that
+        # turns any error of its own conversions into one of its own (matplotlib's "Invalid
+        # affine transformation matrix"): the command was interrupted, not broken
+        signum = _interrupted_by(exc)
+        if signum is None and _caught:
+            signum = _caught[0]
+        if signum is not None:
             click.echo(f"interrupted by {signal.Signals(signum).name}", err=True)
             sys.exit(128 + signum)
         if os.environ.get(DEBUG_ENV):

@@ -197,3 +197,33 @@ def test_an_interrupt_wrapped_by_python_is_an_interrupt(monkeypatch, capsys):
         cli_main.main(["doctor"])
     assert exc.value.code == 128 + signal.SIGTERM
     assert "interrupted by SIGTERM" in capsys.readouterr().err
+
+
+def test_an_interrupt_replaced_by_a_native_library_is_an_interrupt(monkeypatch, capsys):
+    """A signal caught by the CLI, whose exception a native library replaced by one of its own
+    with no link to it (matplotlib's "Invalid affine transformation matrix" when the signal
+    arrives inside its conversion): exit 128 + the signal, no internal-error line."""
+    from snn_deploy.cli import main as cli_main
+
+    def replaced(**_k):
+        failed = False
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)  # the CLI's handler raises Interrupted here
+            time.sleep(5)
+        except cli_main.Interrupted:
+            failed = True  # as C code clears the error: the new one has no context
+        if failed:
+            raise ValueError("Invalid affine transformation matrix")
+
+    monkeypatch.setattr(cli_main.cli, "main", replaced)
+    kept = {sig: signal.getsignal(sig) for sig in cli_main._SIGNALS}
+    try:
+        with pytest.raises(SystemExit) as exc:
+            cli_main.main(["doctor"])
+    finally:  # the CLI leaves the signals ignored once one came (its process is ending)
+        for sig, handler in kept.items():
+            signal.signal(sig, handler)
+        cli_main._caught.clear()
+    assert exc.value.code == 128 + signal.SIGTERM
+    err = capsys.readouterr().err
+    assert "interrupted by SIGTERM" in err and "internal error" not in err
