@@ -94,7 +94,9 @@ def unpack_masks(masks: torch.Tensor, channels: int) -> torch.Tensor:
 class Sequence:
     """One layer's input over a chunk of ``steps`` steps for ``batch`` frames, held as spike
     masks (batch, steps, pixels, words), graded ``values`` (batch, steps, pixels, channels)
-    int32, or per-step internal-layout ``tensors`` (whichever the producer had)."""
+    int32, per-step internal-layout ``tensors``, the integer model's ``time_first`` outputs or
+    the run's input (``time_last``), whichever the producer had; the other forms are made
+    from it on demand (:meth:`spike_masks`, :meth:`frames`, :meth:`time_major`)."""
 
     lava_shape: tuple[int, ...]
     batch: int
