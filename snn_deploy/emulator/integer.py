@@ -227,7 +227,7 @@ class IntegerLayer:
     def _message(self, synapse, x: torch.Tensor, graded: bool, mode: str) -> torch.Tensor:
         """What ``synapse`` computes from ``x`` (Lava order, int64): Lava order, int64."""
         if graded:
-            x_max = float(x.abs().max()) if x.numel() else 0.0  # int64: the synapses convert
+            x_max = abs_max(x)  # int64: the synapses convert
         else:
             x, x_max = x != 0, 1.0
         out = synapse(internal_from_lava(x), x_max, mode, False, None).a_in().long()

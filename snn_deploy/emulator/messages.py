@@ -203,17 +203,16 @@ class Workspaces:
     def get(self, name: str, shape: tuple[int, ...], dtype: torch.dtype) -> torch.Tensor:
         """An uninitialised contiguous tensor of this shape and dtype: a view of the buffer
         ``name`` where that holds enough elements of the dtype, else a new, larger one."""
-        need = math.prod(shape)
-        t = self.tensors.get(name)
-        if t is None or t.numel() < need or t.dtype != dtype:
-            t = self.tensors[name] = torch.empty(need, dtype=dtype, device=self.device)
-        return t[:need].view(shape)
+        return self._buffer(name, math.prod(shape), dtype, torch.empty).view(shape)
 
     def zeroed(self, name: str, need: int, dtype: torch.dtype) -> torch.Tensor:
         """A flat buffer of ``need`` elements that starts zero and that its user leaves zero."""
+        return self._buffer(name, need, dtype, torch.zeros)
+
+    def _buffer(self, name: str, need: int, dtype: torch.dtype, new) -> torch.Tensor:
         t = self.tensors.get(name)
         if t is None or t.numel() < need or t.dtype != dtype:
-            t = self.tensors[name] = torch.zeros(need, dtype=dtype, device=self.device)
+            t = self.tensors[name] = new(need, dtype=dtype, device=self.device)
         return t[:need]
 
 

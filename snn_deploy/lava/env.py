@@ -90,7 +90,7 @@ def _usable(parent: str) -> Path | None:
             sock.bind(str(probe))
         probe.unlink()
     except OSError:
-        shutil.rmtree(d, ignore_errors=True)
+        _remove(d)
         return None
     return d
 

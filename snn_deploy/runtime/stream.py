@@ -152,6 +152,11 @@ class SplitRuntime:
         self.realtime = realtime
         self.observer = observer
         self.windows = tap_windows(deployment, backbone)
+        # a whole-frame backbone records only the taps' spikes, unless an observer looks at
+        # every layer: a KITTI-range frame's other records would be 2 GB
+        self.read_layers = (
+            None if observer is not None else sorted({t.layer for t in deployment.taps})
+        )
         if realtime and not backbone.streams:
             raise UserError(f"the {backbone.name} backend cannot stream: drop --realtime")
 
@@ -192,10 +197,7 @@ class SplitRuntime:
                     start_wall["final"] = time.perf_counter()
                 consume(t, self.backbone.step(p))
         else:
-            # only the taps' spikes are read, unless an observer looks at every layer: a
-            # KITTI-range frame's other records would be 2 GB
-            read = None if self.observer is not None else sorted({t.layer for t in dep.taps})
-            self.backbone.run_frame(payloads, on_step=consume, layers=read)
+            self.backbone.run_frame(payloads, on_step=consume, layers=self.read_layers)
             # no per-step timing from a whole-frame run: spread its wall time over the steps
             total = time.perf_counter() - scan_start
             step_end = scan_start + total * np.arange(1, len(payloads) + 1) / len(payloads)

@@ -9,6 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 import torch
+from trace_equality import traces_equal
 
 from snn_deploy.emulator import Emulator
 from snn_deploy.emulator.integer import IntegerLayer
@@ -19,14 +20,6 @@ from snn_deploy.netx import read_netx
 from snn_deploy.netx.testing import random_case, random_sdnn_case
 
 SDNN_RECORD = ("s", "sigma", "act", "residue", "u", "v")
-
-
-def _equal(a, b) -> bool:
-    return all(
-        (x is None) == (y is None) and (x is None or np.array_equal(x, y))
-        for la, lb in zip(a.layers, b.layers, strict=True)
-        for x, y in ((getattr(la, v), getattr(lb, v)) for v in SDNN_RECORD)
-    )
 
 
 @pytest.mark.parametrize("seed", range(6))
@@ -46,7 +39,7 @@ def test_cuba_layers_in_the_integer_model_give_the_lif_models_integers(tmp_path,
             emu = Emulator.from_network(network, mode=mode, schedule=schedule)
             assert all(isinstance(layer, LifLayer) for layer in emu.layers)
             got = emu.run(steps, record=("u", "v", "s"), **inputs)
-            assert _equal(want, got), (seed, first, mode, schedule)
+            assert traces_equal(want, got), (seed, first, mode, schedule)
     assert any(np.count_nonzero(layer.u) for layer in want.layers)  # not a silent case
 
 
@@ -89,7 +82,7 @@ def test_mixed_networks_take_the_layer_major_schedule_across_both_models(tmp_pat
     x = inputs["input_spikes"]
     a = step.run(x.shape[-1] + 4, input_spikes=x, record=SDNN_RECORD)
     b = layer_major.run(x.shape[-1] + 4, input_spikes=x, record=SDNN_RECORD)
-    assert _equal(a, b)
+    assert traces_equal(a, b)
 
 
 def test_a_layer_is_a_synapse_kind_and_a_neuron_model(tmp_path):
@@ -144,4 +137,4 @@ def test_a_run_without_input_is_a_run_of_zero_input(tmp_path, first):
         kw, inputs = random_case(net, 4, first, bits=8)
     emu = Emulator.from_network(read_netx(net, params=True, **kw))
     zeros = np.zeros_like(inputs["input_spikes"])
-    assert _equal(emu.run(6), emu.run(6, input_spikes=zeros)), first
+    assert traces_equal(emu.run(6), emu.run(6, input_spikes=zeros)), first

@@ -1,10 +1,11 @@
-"""The graded emulator's layer-major schedule (every layer over a chunk of steps before the
+"""The layer-major schedule on sigma-delta networks (every layer over a chunk of steps before the
 next) against its step schedule: the same integers, every layer, step and state variable."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
+from trace_equality import traces_equal
 
 from snn_deploy.emulator import Emulator, native
 from snn_deploy.errors import UserError
@@ -12,15 +13,6 @@ from snn_deploy.netx import read_netx
 from snn_deploy.netx.testing import random_sdnn_case
 
 RECORD = ("s", "sigma", "act", "residue", "u", "v")
-
-
-def _equal(a, b) -> bool:
-    for la, lb in zip(a.layers, b.layers, strict=True):
-        for name in RECORD:
-            va, vb = getattr(la, name), getattr(lb, name)
-            if (va is None) != (vb is None) or (va is not None and not np.array_equal(va, vb)):
-                return False
-    return True
 
 
 @pytest.mark.parametrize("seed", range(12))
@@ -43,7 +35,7 @@ def test_layer_major_equals_the_step_schedule(tmp_path, seed, first):
             for inp in (x, batch):
                 a = step.run(steps, input_spikes=inp, record=RECORD)
                 b = layer.run(steps, input_spikes=inp, record=RECORD)
-                assert _equal(a, b), (seed, first, path, chunk, inp.ndim)
+                assert traces_equal(a, b, RECORD), (seed, first, path, chunk, inp.ndim)
 
 
 def test_layer_major_serves_only_plain_sigma_delta_layers(tmp_path):
